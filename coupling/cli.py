@@ -1,0 +1,168 @@
+"""The ``grainbridge`` command.
+
+::
+
+    grainbridge run SCENE.toml --out DIR [--steps N] [--threads T]
+    grainbridge run --resume DIR [--steps N] [--threads T]
+    grainbridge export lammps SCENE.toml --out DIR
+    grainbridge demo cooling [--quick] --out DIR [--threads T]
+
+Exit codes: 0 done; 2 bad input (the message names the key, the value and the allowed range);
+3 the run could not go on (SimulationError); 130 interrupted by SIGINT/SIGTERM after writing a
+checkpoint (continue with ``--resume``).
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from pathlib import Path
+
+log = logging.getLogger("grainbridge")
+
+
+class Progress:
+    """A tqdm bar on stderr, shown only on a terminal and only once a run has lasted 2 s."""
+
+    def __init__(self, enabled: bool = True, delay: float = 2.0, desc: str = "steps"):
+        self.enabled = enabled and sys.stderr.isatty()
+        self.delay = delay
+        self.desc = desc
+        self.t0 = time.monotonic()
+        self.bar = None
+
+    def __call__(self, step: int, total: int):
+        if not self.enabled:
+            return
+        if self.bar is None:
+            if time.monotonic() - self.t0 < self.delay:
+                return
+            from tqdm import tqdm
+            self.bar = tqdm(total=total, initial=step, desc=self.desc, unit="step", unit_scale=True,
+                            file=sys.stderr, dynamic_ncols=True)
+        self.bar.update(step - self.bar.n)
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _cmd_run(a) -> int:
+    from dem import Simulation, load_scene
+    if a.resume:
+        if a.scene:
+            raise SystemExit("error: give either SCENE or --resume DIR, not both")
+        sim = Simulation.resume(a.resume, threads=a.threads)
+        out = Path(a.resume)
+        total = a.steps if a.steps is not None else sim.scene.run.steps
+        print(f"resuming {out} at step {sim.step_count} of {total}")
+    else:
+        if not a.scene or not a.out:
+            raise SystemExit("error: `grainbridge run` needs SCENE and --out DIR (or --resume DIR)")
+        scene = load_scene(a.scene)
+        if a.steps is not None:
+            scene = scene.with_steps(a.steps)
+        out = Path(a.out)
+        total = scene.run.steps
+        sim = Simulation(scene, threads=a.threads)
+    bar = Progress(enabled=not a.quiet)
+    t0 = time.perf_counter()
+    try:
+        sim.run(steps=total, out=out, progress=bar)
+    finally:
+        bar.close()
+    el = time.perf_counter() - t0
+    s = sim.series
+    print(f"{sim.scene.name}: {sim.step_count} steps, t = {sim.time:g}, N = {sim.state.n}, "
+          f"{el:.1f} s wall ({sim.state.n * max(sim.step_count, 1) / max(el, 1e-9):.3g} particle-steps/s "
+          f"incl. compilation and output); E_trans = {s['E_trans'][-1]:.6g}, contacts = {s['contacts'][-1]}")
+    print(f"wrote {out / 'series.csv'}, {out / 'scene.toml'}, {out / 'checkpoint.h5'}"
+          + (f", {out / 'particles.pvd'}" if sim.scene.output.snapshots_every else ""))
+    return 0
+
+
+def _cmd_export(a) -> int:
+    from dem import load_scene
+    from dem.lammps import export_lammps
+    if a.format != "lammps":
+        raise SystemExit(f"error: export format {a.format!r} unknown; allowed: lammps")
+    paths = export_lammps(load_scene(a.scene), a.out)
+    for k, p in paths.items():
+        print(f"wrote {k}: {p}")
+    return 0
+
+
+def _cmd_demo(a) -> int:
+    if a.name != "cooling":
+        raise SystemExit(f"error: demo {a.name!r} unknown; allowed: cooling")
+    from .cooling import run_cooling
+    bar = Progress(enabled=not a.quiet, desc="cooling")
+    try:
+        res = run_cooling(a.out, quick=a.quick, threads=a.threads, progress=bar)
+    finally:
+        bar.close()
+    print(f"cooling, N = {res['N']}, {res['steps']} steps: Haff τ fitted over t < 2τ = {res['tau_fit']:.4f}, "
+          f"Enskog τ = {res['tau_enskog']:.4f} ({res['tau_fit'] / res['tau_enskog'] - 1:+.2%})")
+    print(f"picture: {res['png']}")
+    print(f"data:    {res['csv']}  (run folder {res['run']})")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="grainbridge", description=__doc__.split("\n\n")[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("run", help="run a scene file (or continue a run with --resume)")
+    r.add_argument("scene", nargs="?", help="scene file (TOML)")
+    r.add_argument("--out", help="output folder")
+    r.add_argument("--steps", type=int, help="total number of steps (overrides run.steps)")
+    r.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its checkpoint")
+    r.add_argument("--threads", type=int, default=1, help="threads for the force loop (default 1)")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.set_defaults(func=_cmd_run)
+
+    e = sub.add_parser("export", help="write the scene for another code")
+    e.add_argument("format", choices=["lammps"])
+    e.add_argument("scene")
+    e.add_argument("--out", required=True)
+    e.set_defaults(func=_cmd_export)
+
+    d = sub.add_parser("demo", help="run a demo study")
+    d.add_argument("name", choices=["cooling"])
+    d.add_argument("--quick", action="store_true", help="short version (t = 2τ)")
+    d.add_argument("--out", required=True)
+    d.add_argument("--threads", type=int, default=1)
+    d.add_argument("--quiet", action="store_true")
+    d.set_defaults(func=_cmd_demo)
+    return ap
+
+
+def main(argv=None) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    a = build_parser().parse_args(argv)
+    from dem import RunInterrupted, SceneError, SimulationError
+    if getattr(a, "steps", None) is not None and a.steps < 0:
+        print(f"error: --steps = {a.steps} must be >= 0", file=sys.stderr)
+        return 2
+    if getattr(a, "threads", 1) < 1:
+        print(f"error: --threads = {a.threads} must be >= 1", file=sys.stderr)
+        return 2
+    try:
+        return a.func(a)
+    except SceneError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except SimulationError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 3
+    except RunInterrupted as exc:
+        print(f"stopped: {exc}", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,538 @@
+"""Soft-sphere DEM: contact forces and the time-step loop (velocity Verlet with rotation).
+
+One step, in the order it runs (``run_steps`` / ``run_steps_parallel``)::
+
+    v_half  = v + dt/2 a           ω_half = ω + dt/2 α          (first half-kick)
+    x      += dt v_half                                         (drift; positions stay unwrapped)
+    v_pred  = v_half + dt/2 a      ω_pred = ω_half + dt/2 α     (velocity predicted at t + dt)
+    if max |x − x_ref| > skin/2:  rebuild the Verlet list, carry the contact history over
+    f, τ    = Σ pair contacts + Σ wall contacts (dashpots with v_pred, ω_pred)
+    a       = f/m + g              α = τ/I
+    v       = v_half + dt/2 a      ω = ω_half + dt/2 α          (second half-kick)
+
+The dashpots use the velocity predicted at the full step instead of the half-step velocity (LAMMPS
+``gran/hooke``): for strong damping (r = 0.1) that removes most of the O(dt) restitution error.
+
+Contact parameters come as tables indexed by species: ``pp[s_i, s_j]`` for pairs and
+``wp[w, s_i]`` for walls, each a row PARAM_* below; the normal law is f = k δ + γ δ̇ with
+k = k_abs + k_per·m_eff and γ = γ_abs + γ_per·m_eff (constants, or (r, t_c) resolved per m_eff).
+Tangential: LAMMPS ``gran/hooke/history`` — spring ξ kept in the tangent plane (rotated, so |ξ| is
+preserved: objective), f_t = −k_t ξ − γ_t v_t, capped at μ|f_n| with ξ reset to −(f_t + γ_t v_t)/k_t.
+
+When ``tang`` is None (no tangential law in the scene) Numba prunes every tangential and
+rotational branch at compile time: a frictionless scene compiles and computes none of it.
+"""
+import numpy as np
+
+from ._config import JIT, JIT_PARALLEL, INLINE, njit, prange
+from .cells import build_list, build_list_parallel, incidence, transfer_history
+
+# rows of the parameter tables
+K_ABS, K_PER, G_ABS, G_PER, KT, GT, MU = 0, 1, 2, 3, 4, 5, 6
+NPARAM = 7
+
+
+@njit(**INLINE)
+def _pair_force(i, j, s0, s1, s2, pk, wp, species, pp, tang, hist, p, dt, out):
+    """Force on i from j (out[0:3]) and the torque factor q = −n × f_t (out[3:6]); torque on i is
+    a_i q and on j a_j q. Returns True when the pair touches. Updates hist[p] when tang.
+    pk rows are (x, y, z, v_pred x, y, z, radius, mass): one cache line per particle."""
+    d0 = pk[i, 0] - pk[j, 0] + s0
+    d1 = pk[i, 1] - pk[j, 1] + s1
+    d2 = pk[i, 2] - pk[j, 2] + s2
+    ai = pk[i, 6]
+    aj = pk[j, 6]
+    R = ai + aj
+    r2 = d0 * d0 + d1 * d1 + d2 * d2
+    if r2 >= R * R:
+        if tang is not None:
+            hist[p, 0] = 0.0
+            hist[p, 1] = 0.0
+            hist[p, 2] = 0.0
+        return False
+    r = np.sqrt(r2)
+    rinv = 1.0 / r
+    n0 = d0 * rinv
+    n1 = d1 * rinv
+    n2 = d2 * rinv
+    delta = R - r
+    vr0 = pk[i, 3] - pk[j, 3]
+    vr1 = pk[i, 4] - pk[j, 4]
+    vr2 = pk[i, 5] - pk[j, 5]
+    vn = vr0 * n0 + vr1 * n1 + vr2 * n2
+    mi = pk[i, 7]
+    mj = pk[j, 7]
+    meff = mi * mj / (mi + mj)
+    if pp.shape[0] == 1:
+        prm = pp[0, 0]
+    else:
+        prm = pp[species[i], species[j]]
+    k = prm[K_ABS] + prm[K_PER] * meff
+    g = prm[G_ABS] + prm[G_PER] * meff
+    fn = k * delta - g * vn
+    out[0] = fn * n0
+    out[1] = fn * n1
+    out[2] = fn * n2
+    out[3] = 0.0
+    out[4] = 0.0
+    out[5] = 0.0
+    if tang is not None:
+        kt = prm[KT]
+        gt = prm[GT]
+        mu = prm[MU]
+        # relative velocity of the contact points: v_i − v_j − (a_i ω_i + a_j ω_j) × n
+        w0 = ai * wp[i, 0] + aj * wp[j, 0]
+        w1 = ai * wp[i, 1] + aj * wp[j, 1]
+        w2 = ai * wp[i, 2] + aj * wp[j, 2]
+        vt0 = vr0 - vn * n0 - (w1 * n2 - w2 * n1)
+        vt1 = vr1 - vn * n1 - (w2 * n0 - w0 * n2)
+        vt2 = vr2 - vn * n2 - (w0 * n1 - w1 * n0)
+        _tangential(hist, p, n0, n1, n2, vt0, vt1, vt2, kt, gt, mu, fn, dt, out)
+    return True
+
+
+@njit(**INLINE)
+def _tangential(hist, p, n0, n1, n2, vt0, vt1, vt2, kt, gt, mu, fn, dt, out):
+    """Rotate ξ into the tangent plane (keep |ξ|), integrate ξ += v_t dt, f_t with Coulomb cap."""
+    x0 = hist[p, 0]
+    x1 = hist[p, 1]
+    x2 = hist[p, 2]
+    xn = x0 * n0 + x1 * n1 + x2 * n2
+    old2 = x0 * x0 + x1 * x1 + x2 * x2
+    x0 -= xn * n0
+    x1 -= xn * n1
+    x2 -= xn * n2
+    new2 = x0 * x0 + x1 * x1 + x2 * x2
+    if new2 > 0.0:
+        sc = np.sqrt(old2 / new2)
+        x0 *= sc
+        x1 *= sc
+        x2 *= sc
+    x0 += vt0 * dt
+    x1 += vt1 * dt
+    x2 += vt2 * dt
+    ft0 = -kt * x0 - gt * vt0
+    ft1 = -kt * x1 - gt * vt1
+    ft2 = -kt * x2 - gt * vt2
+    ft2m = ft0 * ft0 + ft1 * ft1 + ft2 * ft2
+    fmax = mu * abs(fn)
+    if ft2m > fmax * fmax:
+        ftm = np.sqrt(ft2m)
+        sc = fmax / ftm
+        ft0 *= sc
+        ft1 *= sc
+        ft2 *= sc
+        if kt > 0.0:
+            x0 = -(ft0 + gt * vt0) / kt
+            x1 = -(ft1 + gt * vt1) / kt
+            x2 = -(ft2 + gt * vt2) / kt
+    hist[p, 0] = x0
+    hist[p, 1] = x1
+    hist[p, 2] = x2
+    out[0] += ft0
+    out[1] += ft1
+    out[2] += ft2
+    # q = −n × f_t
+    out[3] = -(n1 * ft2 - n2 * ft1)
+    out[4] = -(n2 * ft0 - n0 * ft2)
+    out[5] = -(n0 * ft1 - n1 * ft0)
+
+
+@njit(**INLINE)
+def _wall_force(i, w, pk, wp, species, wpt, wnrm, wvel, wtab, tang, whist, dt, out):
+    """Force and torque factor on particle i from plane w (normal pointing into the particle side)."""
+    nx = wnrm[w, 0]
+    ny = wnrm[w, 1]
+    nz = wnrm[w, 2]
+    dist = (pk[i, 0] - wpt[w, 0]) * nx + (pk[i, 1] - wpt[w, 1]) * ny + (pk[i, 2] - wpt[w, 2]) * nz
+    ai = pk[i, 6]
+    delta = ai - dist
+    if delta <= 0.0:
+        if tang is not None:
+            whist[w, i, 0] = 0.0
+            whist[w, i, 1] = 0.0
+            whist[w, i, 2] = 0.0
+        return False
+    vr0 = pk[i, 3] - wvel[w, 0]
+    vr1 = pk[i, 4] - wvel[w, 1]
+    vr2 = pk[i, 5] - wvel[w, 2]
+    vn = vr0 * nx + vr1 * ny + vr2 * nz
+    meff = pk[i, 7]
+    prm = wtab[w, species[i]]
+    k = prm[K_ABS] + prm[K_PER] * meff
+    g = prm[G_ABS] + prm[G_PER] * meff
+    fn = k * delta - g * vn
+    out[0] = fn * nx
+    out[1] = fn * ny
+    out[2] = fn * nz
+    out[3] = 0.0
+    out[4] = 0.0
+    out[5] = 0.0
+    if tang is not None:
+        w0 = ai * wp[i, 0]
+        w1 = ai * wp[i, 1]
+        w2 = ai * wp[i, 2]
+        vt0 = vr0 - vn * nx - (w1 * nz - w2 * ny)
+        vt1 = vr1 - vn * ny - (w2 * nx - w0 * nz)
+        vt2 = vr2 - vn * nz - (w0 * ny - w1 * nx)
+        _tangential(whist[w], i, nx, ny, nz, vt0, vt1, vt2, prm[KT], prm[GT], prm[MU], fn, dt, out)
+    return True
+
+
+@njit(**INLINE)
+def _kick_drift(i, v, w, a, alpha, pk, wp, dt, tang):
+    """First half-kick (v ← v + dt/2 a: v then holds v_half), drift of pk's position, prediction
+    v_pred = v_half + dt/2 a into pk; returns |v_half|² (for the displacement bound)."""
+    h = 0.5 * dt
+    s2 = 0.0
+    for c in range(3):
+        vh = v[i, c] + h * a[i, c]
+        v[i, c] = vh
+        pk[i, c] += dt * vh
+        pk[i, 3 + c] = vh + h * a[i, c]
+        s2 += vh * vh
+        if tang is not None:
+            wh = w[i, c] + h * alpha[i, c]
+            w[i, c] = wh
+            wp[i, c] = wh + h * alpha[i, c]
+    return s2
+
+
+@njit(**INLINE)
+def _walls_and_kick(i, f, tq, v, w, a, alpha, pk, wp, inertia, species, gravity,
+                    wpt, wnrm, wvel, wtab, tang, whist, dt, buf):
+    """Add wall contacts of particle i, then a = f/m + g, α = τ/I, the second half-kick (v is the
+    full-step velocity again), and clear f, τ for the next step."""
+    for wl in range(wpt.shape[0]):
+        if _wall_force(i, wl, pk, wp, species, wpt, wnrm, wvel, wtab, tang, whist, dt, buf):
+            for c in range(3):
+                f[i, c] += buf[c]
+                if tang is not None:
+                    tq[i, c] += pk[i, 6] * buf[3 + c]
+    h = 0.5 * dt
+    minv = 1.0 / pk[i, 7]
+    for c in range(3):
+        a[i, c] = f[i, c] * minv + gravity[c]
+        v[i, c] += h * a[i, c]
+        f[i, c] = 0.0
+    if tang is not None:
+        iinv = 1.0 / inertia[i]
+        for c in range(3):
+            alpha[i, c] = tq[i, c] * iinv
+            w[i, c] += h * alpha[i, c]
+            tq[i, c] = 0.0
+
+
+@njit(**JIT)
+def pack(x, radius, mass, pk):
+    """pk rows (x, ·, ·, ·, radius, mass); the predicted velocity is filled by the first kick."""
+    for i in range(x.shape[0]):
+        for c in range(3):
+            pk[i, c] = x[i, c]
+        pk[i, 6] = radius[i]
+        pk[i, 7] = mass[i]
+
+
+@njit(**JIT)
+def unpack(pk, x):
+    for i in range(x.shape[0]):
+        for c in range(3):
+            x[i, c] = pk[i, c]
+
+
+@njit(**INLINE)
+def _move_walls(wpt, wpt0, wvel, tnow):
+    for wl in range(wpt.shape[0]):
+        for c in range(3):
+            wpt[wl, c] = wpt0[wl, c] + wvel[wl, c] * tnow
+
+
+@njit(**JIT)
+def run_steps(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia, species, gravity,
+              lo, L, periodic, skin, cutoff, dimension, pp,
+              wpt0, wnrm, wvel, wtab, tang, whist,
+              nlist, ptr, nbr, shift, hist, pk, wp, f, tq):
+    """Advance nsteps (serial, forces scattered pair by pair). Returns the (possibly rebuilt)
+    list (ptr, nbr, shift, hist) and the number of rebuilds. t0 is the time at the start.
+
+    nlist[0] bounds the displacement of any particle since the last rebuild (Σ dt·max|v_half|);
+    the list is rebuilt when it exceeds skin/2. f and tq are zero on entry and on return.
+    The second half-kick of a step and the first of the next run in one loop (same arithmetic
+    as two loops, so a run split into chunks gives the same bits)."""
+    n = x.shape[0]
+    rebuilds = 0
+    buf = np.empty(6)
+    wpt = wpt0.copy()
+    pack(x, radius, mass, pk)
+    vmax2 = 0.0
+    for i in range(n):
+        s2 = _kick_drift(i, v, w, a, alpha, pk, wp, dt, tang)
+        if s2 > vmax2:
+            vmax2 = s2
+    for s in range(nsteps):
+        nlist[0] += dt * np.sqrt(vmax2)
+        _move_walls(wpt, wpt0, wvel, t0 + (s + 1) * dt)
+        if nlist[0] > 0.5 * skin:
+            nptr, nnbr, nshift = build_list(pk, radius, skin, lo, L, periodic, cutoff, dimension)
+            if tang is not None:
+                hist = transfer_history(ptr, nbr, hist, nptr, nnbr, 3)
+            ptr = nptr
+            nbr = nnbr
+            shift = nshift
+            nlist[0] = 0.0
+            rebuilds += 1
+        for i in range(n):
+            for p in range(ptr[i], ptr[i + 1]):
+                j = nbr[p]
+                if _pair_force(i, j, shift[p, 0], shift[p, 1], shift[p, 2], pk, wp, species, pp,
+                               tang, hist, p, dt, buf):
+                    f[i, 0] += buf[0]
+                    f[i, 1] += buf[1]
+                    f[i, 2] += buf[2]
+                    f[j, 0] -= buf[0]
+                    f[j, 1] -= buf[1]
+                    f[j, 2] -= buf[2]
+                    if tang is not None:
+                        for c in range(3):
+                            tq[i, c] += pk[i, 6] * buf[3 + c]
+                            tq[j, c] += pk[j, 6] * buf[3 + c]
+        last = s == nsteps - 1
+        vmax2 = 0.0
+        for i in range(n):
+            _walls_and_kick(i, f, tq, v, w, a, alpha, pk, wp, inertia, species, gravity,
+                            wpt, wnrm, wvel, wtab, tang, whist, dt, buf)
+            if not last:
+                s2 = _kick_drift(i, v, w, a, alpha, pk, wp, dt, tang)
+                if s2 > vmax2:
+                    vmax2 = s2
+    unpack(pk, x)
+    return ptr, nbr, shift, hist, rebuilds
+
+
+@njit(**JIT_PARALLEL)
+def _par_kick_drift(n, v, w, a, alpha, pk, wp, dt, tang, cmax):
+    nchunk = cmax.shape[0]
+    for ch in prange(nchunk):
+        m = 0.0
+        for i in range(ch * n // nchunk, (ch + 1) * n // nchunk):
+            s2 = _kick_drift(i, v, w, a, alpha, pk, wp, dt, tang)
+            if s2 > m:
+                m = s2
+        cmax[ch] = m
+
+
+@njit(**JIT_PARALLEL)
+def _par_pairs(n, ptr, nbr, shift, pk, wp, species, pp, tang, hist, dt, pf, touch, nchunk):
+    for ch in prange(nchunk):
+        buf = np.empty(6)
+        for i in range(ch * n // nchunk, (ch + 1) * n // nchunk):
+            for p in range(ptr[i], ptr[i + 1]):
+                t = _pair_force(i, nbr[p], shift[p, 0], shift[p, 1], shift[p, 2], pk, wp, species,
+                                pp, tang, hist, p, dt, buf)
+                touch[p] = t
+                if t:
+                    for c in range(6):
+                        pf[p, c] = buf[c]
+
+
+@njit(**JIT_PARALLEL)
+def _par_gather_kick(n, inc_ptr, inc, pf, touch, f, tq, v, w, a, alpha, pk, wp, inertia, species,
+                     gravity, wpt, wnrm, wvel, wtab, tang, whist, dt, last, cmax):
+    nchunk = cmax.shape[0]
+    for ch in prange(nchunk):
+        buf = np.empty(6)
+        m = 0.0
+        for i in range(ch * n // nchunk, (ch + 1) * n // nchunk):
+            for q in range(inc_ptr[i], inc_ptr[i + 1]):
+                p = inc[q]
+                first = p >= 0
+                if not first:
+                    p = ~p
+                if touch[p]:
+                    if first:
+                        f[i, 0] += pf[p, 0]
+                        f[i, 1] += pf[p, 1]
+                        f[i, 2] += pf[p, 2]
+                    else:
+                        f[i, 0] -= pf[p, 0]
+                        f[i, 1] -= pf[p, 1]
+                        f[i, 2] -= pf[p, 2]
+                    if tang is not None:
+                        for c in range(3):
+                            tq[i, c] += pk[i, 6] * pf[p, 3 + c]
+            _walls_and_kick(i, f, tq, v, w, a, alpha, pk, wp, inertia, species, gravity,
+                            wpt, wnrm, wvel, wtab, tang, whist, dt, buf)
+            if not last:
+                s2 = _kick_drift(i, v, w, a, alpha, pk, wp, dt, tang)
+                if s2 > m:
+                    m = s2
+        cmax[ch] = m
+
+
+@njit(**JIT)
+def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia, species, gravity,
+                       lo, L, periodic, skin, cutoff, dimension, pp,
+                       wpt0, wnrm, wvel, wtab, tang, whist,
+                       nlist, ptr, nbr, shift, hist, pk, wp, f, tq):
+    """:func:`run_steps` on several threads. Pair forces go to a per-pair buffer, then each
+    particle gathers its pairs in increasing pair order — the same sums in the same order as the
+    serial scatter, so no races and no dependence on the number of threads. (Each parallel
+    region is its own function: arrays rebuilt inside the step loop are passed explicitly.)"""
+    n = x.shape[0]
+    rebuilds = 0
+    wpt = wpt0.copy()
+    pack(x, radius, mass, pk)
+    inc_ptr, inc = incidence(ptr, nbr, n)
+    pf = np.empty((nbr.shape[0], 6))
+    touch = np.zeros(nbr.shape[0], dtype=np.bool_)
+    nchunk = 64
+    cmax = np.zeros(nchunk)
+    _par_kick_drift(n, v, w, a, alpha, pk, wp, dt, tang, cmax)
+    for s in range(nsteps):
+        nlist[0] += dt * np.sqrt(cmax.max())
+        _move_walls(wpt, wpt0, wvel, t0 + (s + 1) * dt)
+        if nlist[0] > 0.5 * skin:
+            nptr, nnbr, nshift = build_list_parallel(pk, radius, skin, lo, L, periodic, cutoff, dimension)
+            if tang is not None:
+                hist = transfer_history(ptr, nbr, hist, nptr, nnbr, 3)
+            ptr = nptr
+            nbr = nnbr
+            shift = nshift
+            nlist[0] = 0.0
+            rebuilds += 1
+            inc_ptr, inc = incidence(ptr, nbr, n)
+            pf = np.empty((nbr.shape[0], 6))
+            touch = np.zeros(nbr.shape[0], dtype=np.bool_)
+        _par_pairs(n, ptr, nbr, shift, pk, wp, species, pp, tang, hist, dt, pf, touch, nchunk)
+        _par_gather_kick(n, inc_ptr, inc, pf, touch, f, tq, v, w, a, alpha, pk, wp, inertia, species,
+                         gravity, wpt, wnrm, wvel, wtab, tang, whist, dt, s == nsteps - 1, cmax)
+    unpack(pk, x)
+    return ptr, nbr, shift, hist, rebuilds
+
+
+@njit(**JIT)
+def compute_forces(x, v, w, a, alpha, radius, mass, inertia, species, gravity, pp,
+                   wpt, wnrm, wvel, wtab, tang, whist, ptr, nbr, shift, hist):
+    """a = f/m + g and α = τ/I at the current state (v itself as the dashpot velocity), for the
+    start of a run; the contact history is read, not changed."""
+    n = x.shape[0]
+    f = np.zeros((n, 3))
+    tq = np.zeros((n, 3))
+    buf = np.empty(6)
+    pk = np.empty((n, 8))
+    pack(x, radius, mass, pk)
+    for i in range(n):
+        for c in range(3):
+            pk[i, 3 + c] = v[i, c]
+    h = hist.copy()
+    wh = whist.copy()
+    for i in range(n):
+        for p in range(ptr[i], ptr[i + 1]):
+            j = nbr[p]
+            if _pair_force(i, j, shift[p, 0], shift[p, 1], shift[p, 2], pk, w, species, pp, tang, h,
+                           p, 0.0, buf):
+                for c in range(3):
+                    f[i, c] += buf[c]
+                    f[j, c] -= buf[c]
+                    tq[i, c] += radius[i] * buf[3 + c]
+                    tq[j, c] += radius[j] * buf[3 + c]
+    for i in range(n):
+        for wl in range(wpt.shape[0]):
+            if _wall_force(i, wl, pk, w, species, wpt, wnrm, wvel, wtab, tang, wh, 0.0, buf):
+                for c in range(3):
+                    f[i, c] += buf[c]
+                    tq[i, c] += radius[i] * buf[3 + c]
+        for c in range(3):
+            a[i, c] = f[i, c] / mass[i] + gravity[c]
+            if tang is not None:
+                alpha[i, c] = tq[i, c] / inertia[i]
+    return f, tq
+
+
+@njit(**JIT)
+def contact_diagnostics(x, radius, species, pp, wpt, wnrm, wtab, ptr, nbr, shift, mass,
+                        tang, hist, whist):
+    """(touching pairs incl. wall contacts, max δ/min(a_i, a_j), elastic energy ½kδ² + ½k_t|ξ|²)."""
+    n = x.shape[0]
+    count = 0
+    omax = 0.0
+    eel = 0.0
+    for i in range(n):
+        for p in range(ptr[i], ptr[i + 1]):
+            j = nbr[p]
+            d0 = x[i, 0] - x[j, 0] + shift[p, 0]
+            d1 = x[i, 1] - x[j, 1] + shift[p, 1]
+            d2 = x[i, 2] - x[j, 2] + shift[p, 2]
+            R = radius[i] + radius[j]
+            r2 = d0 * d0 + d1 * d1 + d2 * d2
+            if r2 < R * R:
+                count += 1
+                delta = R - np.sqrt(r2)
+                o = delta / min(radius[i], radius[j])
+                if o > omax:
+                    omax = o
+                meff = mass[i] * mass[j] / (mass[i] + mass[j])
+                prm = pp[species[i], species[j]]
+                k = prm[K_ABS] + prm[K_PER] * meff
+                eel += 0.5 * k * delta * delta
+                if tang is not None:
+                    eel += 0.5 * prm[KT] * (hist[p, 0] ** 2 + hist[p, 1] ** 2 + hist[p, 2] ** 2)
+        for wl in range(wpt.shape[0]):
+            dist = ((x[i, 0] - wpt[wl, 0]) * wnrm[wl, 0] + (x[i, 1] - wpt[wl, 1]) * wnrm[wl, 1]
+                    + (x[i, 2] - wpt[wl, 2]) * wnrm[wl, 2])
+            delta = radius[i] - dist
+            if delta > 0.0:
+                count += 1
+                o = delta / radius[i]
+                if o > omax:
+                    omax = o
+                prm = wtab[wl, species[i]]
+                k = prm[K_ABS] + prm[K_PER] * mass[i]
+                eel += 0.5 * k * delta * delta
+                if tang is not None:
+                    eel += 0.5 * prm[KT] * (whist[wl, i, 0] ** 2 + whist[wl, i, 1] ** 2
+                                            + whist[wl, i, 2] ** 2)
+    return count, omax, eel
+
+
+@njit(**JIT)
+def contact_list(x, radius, ptr, nbr, shift, pp, species, mass, v):
+    """Touching pairs (i, j) and the normal force on i (for snapshots)."""
+    n = x.shape[0]
+    out_i = []
+    out_j = []
+    out_f = []
+    for i in range(n):
+        for p in range(ptr[i], ptr[i + 1]):
+            j = nbr[p]
+            d0 = x[i, 0] - x[j, 0] + shift[p, 0]
+            d1 = x[i, 1] - x[j, 1] + shift[p, 1]
+            d2 = x[i, 2] - x[j, 2] + shift[p, 2]
+            R = radius[i] + radius[j]
+            r2 = d0 * d0 + d1 * d1 + d2 * d2
+            if r2 < R * R:
+                r = np.sqrt(r2)
+                n0 = d0 / r
+                n1 = d1 / r
+                n2 = d2 / r
+                vn = (v[i, 0] - v[j, 0]) * n0 + (v[i, 1] - v[j, 1]) * n1 + (v[i, 2] - v[j, 2]) * n2
+                meff = mass[i] * mass[j] / (mass[i] + mass[j])
+                prm = pp[species[i], species[j]]
+                k = prm[K_ABS] + prm[K_PER] * meff
+                g = prm[G_ABS] + prm[G_PER] * meff
+                fn = k * (R - r) - g * vn
+                out_i.append(i)
+                out_j.append(j)
+                out_f.append(fn * n0)
+                out_f.append(fn * n1)
+                out_f.append(fn * n2)
+    m = len(out_i)
+    ij = np.empty((m, 2), dtype=np.int64)
+    fo = np.empty((m, 3))
+    for k in range(m):
+        ij[k, 0] = out_i[k]
+        ij[k, 1] = out_j[k]
+        fo[k, 0] = out_f[3 * k]
+        fo[k, 1] = out_f[3 * k + 1]
+        fo[k, 2] = out_f[3 * k + 2]
+    return ij, fo

@@ -1,0 +1,1054 @@
+"""Scene files (TOML) → a validated, frozen :class:`Scene`.
+
+The format is documented in ``docs/scenes.md`` (the contract is ``SCHEMA.md`` of the reference
+scenes, copied in ``demos/scenes/``). Every check happens here, before any computation: an
+unknown key, a wrong type or an out-of-range value raises :class:`SceneError` naming the key, the
+value and the allowed range.
+
+Public API
+----------
+``load_scene(path) -> Scene``                          read a TOML file (particle files relative to it)
+``scene_from_dict(d, base_dir=".", source=None)``      the same from a dict built in code
+``Scene.to_dict(particle_file=None) -> dict``          the resolved scene (every default filled in), TOML-ready
+``Scene.with_steps(n) -> Scene``                       the same scene run for n steps
+``Scene.particles``                                    a :class:`dem.state.ParticleState` (built and checked)
+
+Order of the work in :func:`scene_from_dict`:
+
+1. every table: unknown keys, types, ranges, choices, required keys, species names;
+2. the particles: read the file (columns, numbers) or draw the generated sizes;
+3. checks that need particle sizes and masses: periodic axes long enough for the neighbour search,
+   an ``[[interactions]]`` entry for every species pair that can touch, dt ≤ t_c/10 per pair;
+4. generated particles only: random placement and velocities (``dem.generate``);
+5. checks that need positions: no wall overlap, inside the domain, no particle overlap
+   (tolerance 1 % of the diameter).
+"""
+from __future__ import annotations
+
+import copy
+import csv
+import dataclasses
+import math
+import numbers
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+
+from dem.species import reduced_mass, stiffness_damping_from, time_step_limit_time
+from dem.state import ParticleState
+
+
+class SceneError(ValueError):
+    """Bad scene input. The message names the key (dotted path), the value and the allowed range."""
+
+
+@dataclass(frozen=True)
+class Species:
+    name: str
+    density: float  # [mass / length^3] (3D) or [mass / length^2] (2D, unit thickness)
+
+
+@dataclass(frozen=True)
+class NormalLaw:
+    """Normal contact law of one species pair.
+
+    ``law = "linear"``: f = k δ + γ δ̇. Given either as (stiffness k, damping γ) — constants for every
+    particle pair of these species — or as (restitution r, contact_time t_c), in which case k and γ
+    are resolved per particle pair from its own reduced mass: k = k_per_meff · m_eff,
+    γ = gamma_per_meff · m_eff (``dem.species.stiffness_damping_from``).
+    """
+    law: str                      # "linear" (others are refused by the loader for now)
+    stiffness: Optional[float]    # [force / length] when given directly
+    damping: Optional[float]      # [force / velocity] when given directly
+    restitution: Optional[float]  # when given as (r, t_c)
+    contact_time: Optional[float]
+
+    def stiffness_damping(self, m_eff: float) -> tuple[float, float]:
+        """(k, γ) for a contact of reduced mass m_eff (a wall contact: m_eff = particle mass)."""
+        if self.stiffness is not None:
+            return self.stiffness, self.damping
+        return stiffness_damping_from(self.restitution, self.contact_time, m_eff)
+
+    def contact_time_limit(self, m_eff: float) -> float:
+        """The contact time the dt check uses for reduced mass m_eff [time].
+
+        (k, γ) given: ``dem.species.time_step_limit_time`` (π/ω0, which is ≤ t_c and also defined
+        for over-damped contacts); (r, t_c) given: t_c itself, the same for every m_eff.
+        """
+        if self.stiffness is not None:
+            return time_step_limit_time(self.stiffness, self.damping, m_eff)
+        return self.contact_time
+
+
+@dataclass(frozen=True)
+class TangentialLaw:
+    """Linear sliding spring + dashpot with a Coulomb cap |f_t| ≤ μ |f_n| (LAMMPS gran/hooke/history)."""
+    stiffness: float  # k_t [force / length]
+    damping: float    # γ_t [force / velocity]
+    friction: float   # μ [-]
+
+
+@dataclass(frozen=True)
+class Interaction:
+    species: tuple[str, str]
+    normal: NormalLaw
+    tangential: Optional[TangentialLaw] = None
+
+
+@dataclass(frozen=True)
+class Wall:
+    """Infinite plane; particles live on the side the unit normal points to."""
+    kind: str                             # "plane"
+    point: tuple[float, ...]              # a point of the plane at t = 0 (dimension entries)
+    normal: tuple[float, ...]             # unit normal (normalised by the loader)
+    species: str
+    velocity: tuple[float, ...]           # prescribed velocity (zeros when absent)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    dt: Optional[float]        # soft engine time step
+    steps: int                 # number of steps (resolved from duration / dt when duration is given)
+    duration: Optional[float]  # as given (None when steps was given)
+    skin: float                # Verlet-list skin [length]
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    series_every: int          # steps between series rows (resolved from series_interval if given)
+    series_interval: Optional[float]
+    snapshots_every: int       # 0 = none
+    checkpoint_every: int      # 0 = only at the end
+
+
+@dataclass(frozen=True)
+class Scene:
+    name: str
+    dimension: int                      # 2 or 3
+    engine: str                         # "soft"
+    seed: int
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
+    periodic: tuple[bool, ...]
+    gravity: tuple[float, ...]
+    species: tuple[Species, ...]
+    interactions: tuple[Interaction, ...]
+    walls: tuple[Wall, ...]
+    run: RunSpec
+    output: OutputSpec
+    particles: "object"                 # dem.state.ParticleState, positions always (N, 3)
+    particles_spec: dict = field(default_factory=dict)  # the [particles] table as given (resolved)
+    source: Optional[str] = None        # path of the scene file, if any
+
+    def species_index(self, name: str) -> int:
+        for k, s in enumerate(self.species):
+            if s.name == name:
+                return k
+        raise SceneError(f"species '{name}' is not defined (defined: {[s.name for s in self.species]})")
+
+    def interaction_for(self, a: str, b: str) -> Optional[Interaction]:
+        """The [[interactions]] entry of the species pair (a, b) in either order, or None."""
+        for inter in self.interactions:
+            if {a, b} == set(inter.species):
+                return inter
+        return None
+
+    def with_steps(self, n: int) -> "Scene":
+        """The same scene run for ``n`` steps (run.duration becomes None; particles are copied)."""
+        n = _integer(n, "run.steps", minimum=0)
+        return dataclasses.replace(self, run=dataclasses.replace(self.run, steps=n, duration=None),
+                                   particles=self.particles.copy())
+
+    def to_dict(self, particle_file: Optional[str] = None) -> dict:
+        """The resolved scene as plain Python values, ready for ``tomli_w.dumps``.
+
+        Every default is filled in; ``scene_from_dict(scene.to_dict(), base_dir)`` gives the same
+        scene with the same particles. A file-based ``[particles]`` table stores the file as an
+        absolute path, or as ``particle_file`` when given (a path relative to the folder the dict
+        will be loaded from, e.g. a copy of the file in a run's output folder). Generated particles
+        keep their generation keys: the seed regenerates them bit for bit.
+        """
+        d: dict[str, Any] = {
+            "scene": {"name": self.name, "dimension": self.dimension, "engine": self.engine,
+                      "seed": self.seed},
+            "domain": {"lower": list(self.lower), "upper": list(self.upper),
+                       "periodic": list(self.periodic), "gravity": list(self.gravity)},
+            "species": [{"name": s.name, "density": s.density} for s in self.species],
+        }
+        particles = copy.deepcopy(self.particles_spec)
+        if particle_file is not None:
+            if "file" not in particles:
+                raise SceneError("Scene.to_dict(particle_file=...) needs a file-based [particles] "
+                                 "table; this scene's particles are generated")
+            particles["file"] = str(particle_file)
+        d["particles"] = particles
+        if self.walls:
+            d["walls"] = [{"kind": w.kind, "point": list(w.point), "normal": list(w.normal),
+                           "species": w.species, "velocity": list(w.velocity)} for w in self.walls]
+        if self.interactions:
+            d["interactions"] = [_interaction_to_dict(i) for i in self.interactions]
+        run: dict[str, Any] = {"dt": self.run.dt}
+        if self.run.duration is not None:
+            run["duration"] = self.run.duration
+        else:
+            run["steps"] = self.run.steps
+        run["skin"] = self.run.skin
+        d["run"] = run
+        out: dict[str, Any] = {}
+        if self.output.series_interval is not None:
+            out["series_interval"] = self.output.series_interval
+        else:
+            out["series_every"] = self.output.series_every
+        out["snapshots_every"] = self.output.snapshots_every
+        out["checkpoint_every"] = self.output.checkpoint_every
+        d["output"] = out
+        return d
+
+
+def _interaction_to_dict(inter: Interaction) -> dict:
+    n = inter.normal
+    normal: dict[str, Any] = {"law": n.law}
+    if n.stiffness is not None:
+        normal.update(stiffness=n.stiffness, damping=n.damping)
+    else:
+        normal.update(restitution=n.restitution, contact_time=n.contact_time)
+    d = {"species": list(inter.species), "normal": normal}
+    if inter.tangential is not None:
+        t = inter.tangential
+        d["tangential"] = {"stiffness": t.stiffness, "damping": t.damping, "friction": t.friction}
+    return d
+
+
+# ----------------------------------------------------------------------------------------------
+# Vocabulary of the format
+# ----------------------------------------------------------------------------------------------
+
+TOP_KEYS = ("scene", "domain", "species", "particles", "walls", "interactions", "run", "output")
+TOP_REQUIRED = ("scene", "domain", "species", "particles", "run")
+SCENE_KEYS = ("name", "dimension", "engine", "seed")
+DOMAIN_KEYS = ("lower", "upper", "periodic", "gravity")
+SPECIES_KEYS = ("name", "density")
+WALL_KEYS = ("kind", "point", "normal", "species", "velocity")
+INTERACTION_KEYS = ("species", "normal", "tangential")
+NORMAL_LINEAR_KEYS = ("law", "stiffness", "damping", "restitution", "contact_time")
+TANGENTIAL_KEYS = ("stiffness", "damping", "friction")
+RUN_KEYS = ("dt", "steps", "duration", "skin")
+OUTPUT_KEYS = ("series_every", "series_interval", "snapshots_every", "checkpoint_every")
+PARTICLE_FILE_KEYS = ("file", "species", "diameter")
+PARTICLE_GENERATED_KEYS = ("count", "size", "placement", "velocity", "species")
+
+ENGINES = ("soft",)
+#: in the schema, not available in this version
+PLANNED_ENGINES = ("event",)
+NORMAL_LAWS = ("linear",)
+PLANNED_NORMAL_LAWS = ("hertz", "luding")
+PLANNED_INTERACTION_TABLES = ("rolling", "torsion")
+WALL_KINDS = ("plane",)
+
+#: allowed overlap (particle–particle, particle–wall, particle–domain face) as a fraction of the
+#: (smaller) diameter
+OVERLAP_TOLERANCE = 0.01
+#: the run is refused when dt > t_c · DT_FRACTION for a pair that can touch
+DT_FRACTION = 0.1
+#: default skin as a fraction of the largest diameter
+DEFAULT_SKIN_FRACTION = 0.1
+#: default output.series_every = max(1, steps // DEFAULT_SERIES_ROWS)
+DEFAULT_SERIES_ROWS = 100
+
+_AXES = "xyz"
+
+
+# ----------------------------------------------------------------------------------------------
+# Readers of single values: each returns the value or raises SceneError naming key and value
+# ----------------------------------------------------------------------------------------------
+
+def _fmt(v: Any, limit: int = 160) -> str:
+    """A value as TOML-like text for messages (strings quoted, booleans true/false)."""
+    if isinstance(v, (bool, np.bool_)):
+        s = "true" if v else "false"
+    elif isinstance(v, str):
+        s = '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    elif isinstance(v, numbers.Integral):
+        s = str(int(v))
+    elif isinstance(v, numbers.Real):
+        s = repr(float(v))
+    elif isinstance(v, dict):
+        s = "{" + ", ".join(f"{k} = {_fmt(x)}" for k, x in v.items()) + "}"
+    elif isinstance(v, (list, tuple, np.ndarray)):
+        s = "[" + ", ".join(_fmt(x) for x in v) + "]"
+    else:
+        s = repr(v)
+    return s if len(s) <= limit else s[: limit - 3] + "..."
+
+
+def _kind(v: Any) -> str:
+    if isinstance(v, (bool, np.bool_)):
+        return "boolean"
+    if isinstance(v, numbers.Integral):
+        return "integer"
+    if isinstance(v, numbers.Real):
+        return "float"
+    if isinstance(v, str):
+        return "string"
+    if isinstance(v, dict):
+        return "table"
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return "array"
+    return type(v).__name__
+
+
+def _range_text(lo, hi, lo_closed: bool, hi_closed: bool) -> str:
+    """Interval notation, e.g. (0, 1] or [0, inf)."""
+    def bound(x):
+        return f"{x:g}"
+    return (("[" if lo_closed else "(") + ("-inf" if lo is None else bound(lo)) + ", "
+            + ("inf" if hi is None else bound(hi)) + ("]" if hi_closed else ")"))
+
+
+def _real(v: Any, key: str) -> float:
+    if isinstance(v, (bool, np.bool_)):
+        raise SceneError(f"{key} = {_fmt(v)} has type boolean; expected a number (integer or "
+                         f"float; a boolean is not a number)")
+    if not isinstance(v, numbers.Real):
+        raise SceneError(f"{key} = {_fmt(v)} has type {_kind(v)}; expected a number (integer or float)")
+    x = float(v)
+    if not math.isfinite(x):
+        raise SceneError(f"{key} = {_fmt(v)} is not a finite number")
+    return x
+
+
+def _in_range(v: Any, key: str, lo=None, hi=None, lo_closed=True, hi_closed=True) -> float:
+    x = _real(v, key)
+    below = lo is not None and (x < lo if lo_closed else x <= lo)
+    above = hi is not None and (x > hi if hi_closed else x >= hi)
+    if below or above:
+        raise SceneError(f"{key} = {_fmt(v)} is outside the allowed range "
+                         f"{_range_text(lo, hi, lo_closed, hi_closed)}")
+    return x
+
+
+def _positive(v: Any, key: str) -> float:
+    return _in_range(v, key, lo=0.0, lo_closed=False, hi_closed=False)
+
+
+def _non_negative(v: Any, key: str) -> float:
+    return _in_range(v, key, lo=0.0, hi_closed=False)
+
+
+def _integer(v: Any, key: str, minimum: Optional[int] = None) -> int:
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Integral):
+        raise SceneError(f"{key} = {_fmt(v)} has type {_kind(v)}; expected an integer")
+    n = int(v)
+    if minimum is not None and n < minimum:
+        raise SceneError(f"{key} = {n} is outside the allowed range [{minimum}, inf)")
+    return n
+
+
+def _string(v: Any, key: str) -> str:
+    if not isinstance(v, str):
+        raise SceneError(f"{key} = {_fmt(v)} has type {_kind(v)}; expected a string")
+    return v
+
+
+def _boolean(v: Any, key: str) -> bool:
+    if not isinstance(v, (bool, np.bool_)):
+        raise SceneError(f"{key} = {_fmt(v)} has type {_kind(v)}; expected a boolean (true or false)")
+    return bool(v)
+
+
+def _array(v: Any, key: str, n: int, what: str) -> list:
+    """A list of exactly n entries (TOML array, list, tuple or 1-D numpy array)."""
+    if isinstance(v, np.ndarray):
+        v = v.tolist()
+    if not isinstance(v, (list, tuple)):
+        raise SceneError(f"{key} = {_fmt(v)} has type {_kind(v)}; expected an array of {n} {what}")
+    if len(v) != n:
+        raise SceneError(f"{key} = {_fmt(v)} has {len(v)} entries; expected {n} {what}")
+    return list(v)
+
+
+def _vector(v: Any, key: str, dimension: int) -> tuple[float, ...]:
+    a = _array(v, key, dimension, f"numbers (one per axis, dimension = {dimension})")
+    return tuple(_real(x, f"{key}[{i}]") for i, x in enumerate(a))
+
+
+def _table(v: Any, key: str) -> dict:
+    if not isinstance(v, dict):
+        raise SceneError(f"{key} = {_fmt(v)} has type {_kind(v)}; expected a table")
+    return v
+
+
+def _tables(v: Any, key: str) -> list:
+    """An array of tables ([[key]] in TOML)."""
+    if isinstance(v, dict):
+        raise SceneError(f"{key} = {_fmt(v)} is a single table; expected an array of tables "
+                         f"([[{key}]] in TOML, a list of dicts in Python)")
+    if not isinstance(v, (list, tuple)):
+        raise SceneError(f"{key} = {_fmt(v)} has type {_kind(v)}; expected an array of tables ([[{key}]])")
+    for i, t in enumerate(v):
+        _table(t, f"{key}[{i}]")
+    return list(v)
+
+
+def _check_keys(t: dict, key: str, allowed: tuple, context: str = "") -> None:
+    for k in t:
+        if k not in allowed:
+            where = f"{key}.{k}" if key else str(k)
+            scope = f"in {key}" if key else "at the top level"
+            raise SceneError(f"unknown key {where} = {_fmt(t[k])}; allowed keys {scope}{context}: "
+                             f"{', '.join(allowed)}")
+
+
+def _require(t: dict, key: str, name: str, what: str) -> Any:
+    if name not in t:
+        where = f"{key}.{name}" if key else name
+        raise SceneError(f"missing required key {where} ({what})")
+    return t[name]
+
+
+def _choice(v: Any, key: str, allowed: tuple, planned: tuple = (), planned_what: str = "") -> str:
+    s = _string(v, key)
+    allowed_text = ", ".join(f'"{a}"' for a in allowed)
+    if s in planned:
+        raise SceneError(f"{key} = {_fmt(s)} is not available yet in this version{planned_what}; "
+                         f"allowed: {allowed_text}")
+    if s not in allowed:
+        later = f" ({', '.join(repr(p) for p in planned)} are planned)" if planned else ""
+        raise SceneError(f"{key} = {_fmt(s)} is not an allowed value; allowed: {allowed_text}{later}")
+    return s
+
+
+def _species_name(v: Any, key: str, names: list[str]) -> str:
+    s = _string(v, key)
+    if s not in names:
+        raise SceneError(f"{key} = {_fmt(s)} is not a defined species; defined in [[species]]: "
+                         f"{', '.join(_fmt(n) for n in names)}")
+    return s
+
+
+# ----------------------------------------------------------------------------------------------
+# Tables
+# ----------------------------------------------------------------------------------------------
+
+def _parse_scene(t: Any, source: Optional[str]) -> tuple[str, int, str, int]:
+    t = _table(t, "scene")
+    _check_keys(t, "scene", SCENE_KEYS)
+    dim = _integer(_require(t, "scene", "dimension", "2 for disks or 3 for spheres"), "scene.dimension")
+    if dim not in (2, 3):
+        raise SceneError(f"scene.dimension = {dim} is not allowed; allowed: 2 (disks in the x-y "
+                         f"plane), 3 (spheres)")
+    engine = _choice(t.get("engine", "soft"), "scene.engine", ENGINES, PLANNED_ENGINES)
+    seed = _integer(t.get("seed", 0), "scene.seed", minimum=0)
+    default_name = Path(source).stem if source else "scene"
+    name = _string(t.get("name", default_name), "scene.name")
+    return name, dim, engine, seed
+
+
+def _parse_domain(t: Any, dim: int):
+    t = _table(t, "domain")
+    _check_keys(t, "domain", DOMAIN_KEYS)
+    what = f"an array of {dim} numbers"
+    lower = _vector(_require(t, "domain", "lower", what), "domain.lower", dim)
+    upper = _vector(_require(t, "domain", "upper", what), "domain.upper", dim)
+    for a in range(dim):
+        if not upper[a] > lower[a]:
+            raise SceneError(f"domain.upper[{a}] = {_fmt(upper[a])} is not greater than "
+                             f"domain.lower[{a}] = {_fmt(lower[a])}; each axis needs lower < upper")
+    periodic = tuple(_boolean(x, f"domain.periodic[{i}]") for i, x in enumerate(
+        _array(t.get("periodic", [False] * dim), "domain.periodic", dim,
+               f"booleans (one per axis, dimension = {dim})")))
+    gravity = _vector(t.get("gravity", [0.0] * dim), "domain.gravity", dim)
+    return lower, upper, periodic, gravity
+
+
+def _parse_species(v: Any) -> tuple[Species, ...]:
+    tables = _tables(v, "species")
+    if not tables:
+        raise SceneError("species = [] defines no species; at least one [[species]] table is needed")
+    out: list[Species] = []
+    for i, t in enumerate(tables):
+        key = f"species[{i}]"
+        _check_keys(t, key, SPECIES_KEYS)
+        name = _string(_require(t, key, "name", "a string"), f"{key}.name")
+        if not name:
+            raise SceneError(f'{key}.name = "" is empty; a species needs a name')
+        for j, s in enumerate(out):
+            if s.name == name:
+                raise SceneError(f"{key}.name = {_fmt(name)} is a duplicate of species[{j}].name; "
+                                 f"species names must be unique")
+        density = _positive(_require(t, key, "density", "a number > 0"), f"{key}.density")
+        out.append(Species(name, density))
+    return tuple(out)
+
+
+def _parse_walls(v: Any, dim: int, periodic: tuple, names: list[str]) -> tuple[Wall, ...]:
+    out = []
+    for i, t in enumerate(_tables(v, "walls")):
+        key = f"walls[{i}]"
+        _check_keys(t, key, WALL_KEYS)
+        kind = _choice(t.get("kind", "plane"), f"{key}.kind", WALL_KINDS)
+        vec = f"an array of {dim} numbers"
+        point = _vector(_require(t, key, "point", vec), f"{key}.point", dim)
+        normal = _vector(_require(t, key, "normal", vec), f"{key}.normal", dim)
+        norm = math.sqrt(sum(c * c for c in normal))
+        if norm == 0.0:
+            raise SceneError(f"{key}.normal = {_fmt(normal)} is the zero vector; a wall normal must "
+                             f"be non-zero (it points to the side where the particles are)")
+        for a in range(dim):
+            if periodic[a] and normal[a] != 0.0:
+                raise SceneError(f"{key}.normal = {_fmt(normal)} has a non-zero component along the "
+                                 f"periodic axis {_AXES[a]} (domain.periodic[{a}] = true): a wall across "
+                                 f"a periodic axis is not allowed; make the axis non-periodic or the "
+                                 f"normal perpendicular to it")
+        if abs(norm - 1.0) > 4.0 * np.finfo(float).eps:
+            normal = tuple(c / norm for c in normal)
+        species = _species_name(_require(t, key, "species", "a species name"), f"{key}.species", names)
+        velocity = _vector(t.get("velocity", [0.0] * dim), f"{key}.velocity", dim)
+        out.append(Wall(kind, point, normal, species, velocity))
+    return tuple(out)
+
+
+def _parse_normal(v: Any, key: str) -> NormalLaw:
+    t = _table(v, key)
+    law = _choice(t.get("law", "linear"), f"{key}.law", NORMAL_LAWS, PLANNED_NORMAL_LAWS,
+                  " (the law is in the scene schema, its contact force is not in this version)")
+    _check_keys(t, key, NORMAL_LINEAR_KEYS, context=' with law = "linear"')
+    given = tuple(k for k in NORMAL_LINEAR_KEYS[1:] if k in t)
+    if given == ("stiffness", "damping"):
+        k = _positive(t["stiffness"], f"{key}.stiffness")
+        g = _non_negative(t["damping"], f"{key}.damping")
+        return NormalLaw(law, k, g, None, None)
+    if given == ("restitution", "contact_time"):
+        r = _in_range(t["restitution"], f"{key}.restitution", lo=0.0, hi=1.0, lo_closed=False)
+        tc = _positive(t["contact_time"], f"{key}.contact_time")
+        return NormalLaw(law, None, None, r, tc)
+    raise SceneError(f"{key} = {_fmt(t)}: a linear normal law must be given as exactly one of "
+                     f"(stiffness, damping) or (restitution, contact_time); given: "
+                     f"({', '.join(given) if given else 'none of them'})")
+
+
+def _parse_tangential(v: Any, key: str) -> TangentialLaw:
+    t = _table(v, key)
+    _check_keys(t, key, TANGENTIAL_KEYS)
+    k = _positive(_require(t, key, "stiffness", "a number > 0"), f"{key}.stiffness")
+    g = _non_negative(t.get("damping", 0.0), f"{key}.damping")
+    mu = _non_negative(_require(t, key, "friction", "a number ≥ 0"), f"{key}.friction")
+    return TangentialLaw(k, g, mu)
+
+
+def _parse_interactions(v: Any, names: list[str]) -> tuple[Interaction, ...]:
+    out: list[Interaction] = []
+    seen: dict[frozenset, int] = {}
+    for i, t in enumerate(_tables(v, "interactions")):
+        key = f"interactions[{i}]"
+        for planned in PLANNED_INTERACTION_TABLES:
+            if planned in t:
+                raise SceneError(f"{key}.{planned} = {_fmt(t[planned])} is not available yet in this "
+                                 f"version ({planned} resistance is in the scene schema, its torque is "
+                                 f"not in this version); allowed tables: normal, tangential")
+        _check_keys(t, key, INTERACTION_KEYS)
+        pair = _array(_require(t, key, "species", "an array of 2 species names"), f"{key}.species",
+                      2, "species names")
+        pair = tuple(_species_name(s, f"{key}.species[{j}]", names) for j, s in enumerate(pair))
+        fs = frozenset(pair)
+        if fs in seen:
+            raise SceneError(f"{key}.species = {_fmt(pair)} duplicates interactions[{seen[fs]}] (the "
+                             f"order of the pair does not matter); give each species pair once")
+        seen[fs] = i
+        normal = _parse_normal(_require(t, key, "normal", "an inline table, e.g. { law = \"linear\", "
+                                                          "stiffness = ..., damping = ... }"),
+                               f"{key}.normal")
+        tangential = _parse_tangential(t["tangential"], f"{key}.tangential") if "tangential" in t else None
+        out.append(Interaction(pair, normal, tangential))
+    return tuple(out)
+
+
+def _parse_run(v: Any, engine: str) -> tuple[float, int, Optional[float], Optional[float]]:
+    t = _table(v, "run")
+    _check_keys(t, "run", RUN_KEYS)
+    dt = _positive(_require(t, "run", "dt", f"the {engine} engine's time step, a number > 0"), "run.dt")
+    if "steps" in t and "duration" in t:
+        raise SceneError(f"run.steps = {_fmt(t['steps'])} and run.duration = {_fmt(t['duration'])} "
+                         f"are both given; give exactly one of them")
+    if "steps" in t:
+        steps, duration = _integer(t["steps"], "run.steps", minimum=0), None
+    elif "duration" in t:
+        duration = _positive(t["duration"], "run.duration")
+        steps = int(round(duration / dt))
+    else:
+        raise SceneError("missing required key run.steps or run.duration (give exactly one: steps an "
+                         "integer ≥ 0, or duration a number > 0, with steps = round(duration / dt))")
+    skin = _positive(t["skin"], "run.skin") if "skin" in t else None
+    return dt, steps, duration, skin
+
+
+def _parse_output(v: Any, dt: float, steps: int) -> OutputSpec:
+    t = _table(v, "output")
+    _check_keys(t, "output", OUTPUT_KEYS)
+    if "series_every" in t and "series_interval" in t:
+        raise SceneError(f"output.series_every = {_fmt(t['series_every'])} and output.series_interval = "
+                         f"{_fmt(t['series_interval'])} are both given; give at most one of them")
+    interval = None
+    if "series_every" in t:
+        every = _integer(t["series_every"], "output.series_every", minimum=1)
+    elif "series_interval" in t:
+        interval = _positive(t["series_interval"], "output.series_interval")
+        every = max(1, int(round(interval / dt)))
+    else:
+        every = max(1, steps // DEFAULT_SERIES_ROWS)
+    snapshots = _integer(t.get("snapshots_every", 0), "output.snapshots_every", minimum=0)
+    checkpoints = _integer(t.get("checkpoint_every", 0), "output.checkpoint_every", minimum=0)
+    return OutputSpec(every, interval, snapshots, checkpoints)
+
+
+def _default_species(t: dict, names: list[str], needed: bool) -> Optional[str]:
+    """particles.species, resolved: given, or the only species; required when ``needed`` and
+    more than one species is defined."""
+    if "species" in t:
+        return _species_name(t["species"], "particles.species", names)
+    if len(names) == 1:
+        return names[0]
+    if needed:
+        raise SceneError(f"missing required key particles.species (the species of the particles; "
+                         f"required because {len(names)} species are defined: "
+                         f"{', '.join(_fmt(n) for n in names)})")
+    return None
+
+
+def _parse_size(v: Any) -> dict:
+    from dem.generate import SIZE_DISTRIBUTIONS
+    key = "particles.size"
+    t = _table(v, key)
+    dist = _choice(_require(t, key, "distribution", f"one of {', '.join(SIZE_DISTRIBUTIONS)}"),
+                   f"{key}.distribution", tuple(SIZE_DISTRIBUTIONS))
+    allowed = ("distribution",) + SIZE_DISTRIBUTIONS[dist]
+    _check_keys(t, key, allowed, context=f' with distribution = "{dist}"')
+    for k in SIZE_DISTRIBUTIONS[dist]:
+        _require(t, key, k, f'needed by distribution = "{dist}"')
+    out: dict[str, Any] = {"distribution": dist}
+    if dist == "mono":
+        out["diameter"] = _positive(t["diameter"], f"{key}.diameter")
+    elif dist == "bidisperse":
+        dd = _array(t["diameters"], f"{key}.diameters", 2, "diameters")
+        out["diameters"] = [_positive(x, f"{key}.diameters[{i}]") for i, x in enumerate(dd)]
+        ff = _array(t["number_fractions"], f"{key}.number_fractions", 2, "number fractions")
+        fr = [_in_range(x, f"{key}.number_fractions[{i}]", lo=0.0, hi=1.0) for i, x in enumerate(ff)]
+        if abs(fr[0] + fr[1] - 1.0) > 1e-9:
+            raise SceneError(f"{key}.number_fractions = {_fmt(fr)} must sum to 1 (sum = {fr[0] + fr[1]!r})")
+        out["number_fractions"] = fr
+    elif dist in ("uniform-size", "uniform-volume"):
+        lo = _positive(t["min"], f"{key}.min")
+        hi = _positive(t["max"], f"{key}.max")
+        if not hi > lo:
+            raise SceneError(f"{key}.max = {_fmt(hi)} must be greater than {key}.min = {_fmt(lo)}")
+        out.update(min=lo, max=hi)
+    else:  # lognormal
+        out["median"] = _positive(t["median"], f"{key}.median")
+        out["sigma"] = _positive(t["sigma"], f"{key}.sigma")
+    return out
+
+
+def _parse_velocity(v: Any, count: int) -> dict:
+    from dem.generate import VELOCITY_KINDS
+    key = "particles.velocity"
+    t = _table(v, key)
+    kind = _choice(_require(t, key, "kind", "\"maxwell\" or \"rest\""), f"{key}.kind", tuple(VELOCITY_KINDS))
+    _check_keys(t, key, ("kind",) + VELOCITY_KINDS[kind], context=f' with kind = "{kind}"')
+    if kind == "rest":
+        return {"kind": "rest"}
+    rms = _positive(_require(t, key, "rms", "a number > 0"), f"{key}.rms")
+    if count < 2:
+        raise SceneError(f"{key} = {_fmt(t)} needs particles.count ≥ 2 (given {count}): one particle "
+                         f"with zero total momentum is at rest")
+    return {"kind": "maxwell", "rms": rms}
+
+
+def _parse_particles(v: Any, names: list[str], base_dir: Path) -> dict:
+    """The resolved [particles] table (file path absolute, defaults filled in)."""
+    from dem.generate import PLACEMENTS
+    t = _table(v, "particles")
+    if "file" in t and "count" in t:
+        raise SceneError(f"particles.file = {_fmt(t['file'])} and particles.count = {_fmt(t['count'])} "
+                         f"are both given: particles are either read from a file or generated")
+    if "file" in t:
+        _check_keys(t, "particles", PARTICLE_FILE_KEYS, context=" with particles.file")
+        given = _string(t["file"], "particles.file")
+        path = Path(given).expanduser()
+        if not path.is_absolute():
+            path = Path(base_dir) / path
+        path = path.resolve()
+        if not path.is_file():
+            raise SceneError(f"particles.file = {_fmt(given)} does not exist (looked for {path}; a "
+                             f"relative path is relative to the scene file)")
+        spec: dict[str, Any] = {"file": str(path)}
+        sp = _default_species(t, names, needed=False)
+        if sp is not None:
+            spec["species"] = sp
+        if "diameter" in t:
+            spec["diameter"] = _positive(t["diameter"], "particles.diameter")
+        return spec
+    if "count" in t:
+        _check_keys(t, "particles", PARTICLE_GENERATED_KEYS, context=" with particles.count")
+        count = _integer(t["count"], "particles.count", minimum=1)
+        size = _parse_size(_require(t, "particles", "size",
+                                    'an inline table, e.g. { distribution = "mono", diameter = 1.0 }'))
+        placement = _choice(t.get("placement", "random"), "particles.placement", PLACEMENTS)
+        velocity = _parse_velocity(t.get("velocity", {"kind": "rest"}), count)
+        species = _default_species(t, names, needed=True)
+        return {"count": count, "size": size, "placement": placement, "velocity": velocity,
+                "species": species}
+    raise SceneError("missing required key particles.file or particles.count (the particles are "
+                     "read from a CSV file, or generated from count, size, placement, velocity)")
+
+
+# ----------------------------------------------------------------------------------------------
+# Particle files
+# ----------------------------------------------------------------------------------------------
+
+def particle_file_columns(dimension: int) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(required, optional) column names of a particle file in ``dimension``."""
+    if dimension == 3:
+        return ("x", "y", "z"), ("id", "vx", "vy", "vz", "wx", "wy", "wz", "diameter", "species")
+    return ("x", "y"), ("id", "vx", "vy", "wz", "diameter", "species")
+
+
+@dataclass
+class _Rows:
+    ids: Optional[np.ndarray]
+    x: np.ndarray
+    v: Optional[np.ndarray]
+    omega: Optional[np.ndarray]
+    diameter: np.ndarray
+    species: np.ndarray
+    lines: np.ndarray
+
+
+def _read_particle_file(path: str, dim: int, names: list[str], default_species: Optional[str],
+                        default_diameter: Optional[float]) -> _Rows:
+    """Read and check a particle CSV: '#' comment lines, a header row, one row per particle.
+
+    An empty ``diameter`` or ``species`` cell takes ``particles.diameter`` / ``particles.species``.
+    """
+    where = f"particles.file = {_fmt(path)}"
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            text = f.read().splitlines()
+    except (OSError, UnicodeDecodeError) as e:
+        raise SceneError(f"{where} cannot be read as a UTF-8 text file: {e}") from e
+    body = [(no, line) for no, line in enumerate(text, 1)
+            if line.strip() and not line.lstrip().startswith("#")]
+    if not body:
+        raise SceneError(f"{where} is empty: no header row and no particles (lines starting with "
+                         f"'#' are comments)")
+    records = list(csv.reader([line for _, line in body]))
+    header = [h.strip() for h in records[0]]
+    header_line = body[0][0]
+    required, optional = particle_file_columns(dim)
+    for col in header:
+        if col not in required + optional:
+            raise SceneError(f"{where}, line {header_line}: unknown column {_fmt(col)}; allowed "
+                             f"columns in {dim}D: {', '.join(required + optional)}")
+        if header.count(col) > 1:
+            raise SceneError(f"{where}, line {header_line}: column {_fmt(col)} appears twice")
+    for col in required:
+        if col not in header:
+            raise SceneError(f"{where}, line {header_line}: missing required column {_fmt(col)} "
+                             f"(required in {dim}D: {', '.join(required)})")
+    rows = records[1:]
+    if not rows:
+        raise SceneError(f"{where} has a header row but no particle rows")
+    lines = np.array([no for no, _ in body[1:]], dtype=np.int64)
+    for r, line in zip(rows, lines):
+        if len(r) != len(header):
+            raise SceneError(f"{where}, line {line}: {len(r)} fields; the header has {len(header)} "
+                             f"({', '.join(header)})")
+    cells = {col: [r[c].strip() for r in rows] for c, col in enumerate(header)}
+
+    def bad_cell(col: str, i: int, value: str, expected: str) -> SceneError:
+        return SceneError(f"{where}, line {lines[i]}, column {col}: value {_fmt(value)} is not "
+                          f"{expected}")
+
+    def numbers_of(col: str) -> np.ndarray:
+        try:
+            a = np.array(cells[col], dtype=np.float64)
+        except ValueError:
+            a = None
+        if a is None or not np.all(np.isfinite(a)):
+            for i, s in enumerate(cells[col]):
+                try:
+                    ok = math.isfinite(float(s))
+                except ValueError:
+                    ok = False
+                if not ok:
+                    raise bad_cell(col, i, s, "a finite number")
+            a = np.array([float(s) for s in cells[col]], dtype=np.float64)
+        return a
+
+    def with_default(col: str, default, key: str) -> list:
+        out = cells[col]
+        if default is not None:
+            out = [s if s else default for s in out]
+        for i, s in enumerate(out):
+            if s == "":
+                raise SceneError(f"{where}, line {lines[i]}, column {col}: the cell is empty and "
+                                 f"{key} is not given")
+        return out
+
+    n = len(rows)
+    x = np.column_stack([numbers_of(c) for c in required])
+    ids = None
+    if "id" in cells:
+        ids = np.empty(n, dtype=np.int64)
+        for i, s in enumerate(cells["id"]):
+            try:
+                ids[i] = int(s)
+            except ValueError:
+                raise bad_cell("id", i, s, "an integer") from None
+        uniq, first, counts = np.unique(ids, return_index=True, return_counts=True)
+        if np.any(counts > 1):
+            dup = uniq[counts > 1][0]
+            at = lines[np.flatnonzero(ids == dup)[:2]]
+            raise SceneError(f"{where}, column id: id {dup} appears more than once (lines {at[0]} "
+                             f"and {at[1]}); particle ids must be unique")
+    vel_cols = ("vx", "vy", "vz")[:dim]
+    v = None
+    if any(c in cells for c in vel_cols):
+        v = np.column_stack([numbers_of(c) if c in cells else np.zeros(n) for c in vel_cols])
+    omega = None
+    spin_cols = ("wx", "wy", "wz") if dim == 3 else ("wz",)
+    if any(c in cells for c in spin_cols):
+        omega = np.zeros((n, 3))
+        for c in spin_cols:
+            if c in cells:
+                omega[:, "xyz".index(c[1])] = numbers_of(c)
+    if "diameter" in cells:
+        cells["diameter"] = with_default("diameter", None if default_diameter is None
+                                         else repr(default_diameter), "particles.diameter")
+        diameter = numbers_of("diameter")
+        bad = np.flatnonzero(diameter <= 0.0)
+        if bad.size:
+            raise bad_cell("diameter", bad[0], cells["diameter"][bad[0]], "a diameter > 0")
+    elif default_diameter is not None:
+        diameter = np.full(n, default_diameter)
+    else:
+        raise SceneError(f"missing required key particles.diameter (the file {path} has no diameter "
+                         f"column)")
+    index = {name: k for k, name in enumerate(names)}
+    if "species" in cells:
+        sp_names = with_default("species", default_species, "particles.species")
+        species = np.empty(n, dtype=np.int32)
+        for i, s in enumerate(sp_names):
+            if s not in index:
+                raise SceneError(f"{where}, line {lines[i]}, column species: {_fmt(s)} is not a "
+                                 f"defined species; defined: {', '.join(_fmt(m) for m in names)}")
+            species[i] = index[s]
+    elif default_species is not None:
+        species = np.full(n, index[default_species], dtype=np.int32)
+    else:
+        raise SceneError(f"missing required key particles.species (the file {path} has no species "
+                         f"column and {len(names)} species are defined)")
+    return _Rows(ids, x, v, omega, diameter, species, lines)
+
+
+# ----------------------------------------------------------------------------------------------
+# Checks that need particles
+# ----------------------------------------------------------------------------------------------
+
+def _check_periodic_lengths(lower, upper, periodic, dmax: float, skin: float, skin_given: bool) -> None:
+    need = 2.0 * (dmax + skin)
+    for a, per in enumerate(periodic):
+        length = upper[a] - lower[a]
+        if per and length < need:
+            skin_text = "run.skin" if skin_given else "the default skin 0.1 · largest diameter"
+            raise SceneError(
+                f"domain.upper[{a}] - domain.lower[{a}] = {_fmt(length)}: the periodic axis {_AXES[a]} "
+                f"is shorter than 2 · (largest diameter + skin) = 2 · ({dmax!r} + {skin!r}) = "
+                f"{need!r} ({skin_text}); the neighbour search needs it. Enlarge the domain along "
+                f"{_AXES[a]} or make the axis non-periodic")
+
+
+def _contact_pairs(state: ParticleState, names: list[str], walls: tuple[Wall, ...]):
+    """Species pairs that can touch, with the smallest reduced mass of each and why they can.
+
+    Yields (name_a, name_b, m_eff_min, reason). Particle pairs: every two species present, and a
+    species with itself when it has at least two particles; m_eff from the lightest particles.
+    Wall pairs: every wall species with every particle species; m_eff = lightest particle mass.
+    """
+    present = [int(s) for s in np.unique(state.species)]
+    light: dict[int, np.ndarray] = {}
+    for s in present:
+        m = state.mass[state.species == s]
+        light[s] = np.sort(np.partition(m, 1)[:2]) if m.size > 2 else np.sort(m)
+    for i, s in enumerate(present):
+        if light[s].size >= 2:
+            yield (names[s], names[s], reduced_mass(float(light[s][0]), float(light[s][1])),
+                   f"two particles of species {_fmt(names[s])}")
+        for s2 in present[i + 1:]:
+            yield (names[s], names[s2], reduced_mass(float(light[s][0]), float(light[s2][0])),
+                   f"particles of species {_fmt(names[s])} and {_fmt(names[s2])}")
+    for w, wall in enumerate(walls):
+        for s in present:
+            yield (wall.species, names[s], float(light[s][0]),
+                   f"walls[{w}] and particles of species {_fmt(names[s])}")
+
+
+def _check_interactions_and_dt(state, names, walls, interactions, dt: float) -> None:
+    index = {frozenset(inter.species): i for i, inter in enumerate(interactions)}
+    pairs = list(_contact_pairs(state, names, walls))
+    for a, b, _, why in pairs:
+        if frozenset((a, b)) not in index:
+            raise SceneError(f"interactions: no entry for the species pair [{_fmt(a)}, {_fmt(b)}], "
+                             f"which can touch ({why}); add an [[interactions]] table with species = "
+                             f"[{_fmt(a)}, {_fmt(b)}]")
+    for a, b, m_eff, why in pairs:
+        i = index[frozenset((a, b))]
+        tc = interactions[i].normal.contact_time_limit(m_eff)
+        if dt > DT_FRACTION * tc:
+            raise SceneError(
+                f"run.dt = {_fmt(dt)} is larger than t_c/10 = {DT_FRACTION * tc!r} for the pair "
+                f"[{_fmt(a)}, {_fmt(b)}] of interactions[{i}] ({why}): t_c = {tc!r} at the smallest "
+                f"reduced mass of the scene m_eff = {m_eff!r}; allowed: run.dt ≤ t_c/10")
+
+
+def _check_inside_domain(state: ParticleState, lower, upper, periodic) -> None:
+    dim = state.dimension
+    r = state.radius
+    tol = OVERLAP_TOLERANCE * 2.0 * r
+    for a in range(dim):
+        xa = state.x[:, a]
+        if periodic[a]:
+            bad = np.flatnonzero((xa < lower[a]) | (xa > upper[a]))
+            rule = (f"the axis is periodic: allowed domain.lower[{a}] ≤ {_AXES[a]} ≤ domain.upper[{a}], "
+                    f"[{lower[a]!r}, {upper[a]!r}]")
+        else:
+            bad = np.flatnonzero((xa - r < lower[a] - tol) | (xa + r > upper[a] + tol))
+            rule = (f"the axis is not periodic: the whole particle must lie within "
+                    f"[{lower[a]!r}, {upper[a]!r}] (to 1 % of its diameter)")
+        if bad.size:
+            i = bad[0]
+            raise SceneError(f"particles: particle id {state.ids[i]} (diameter {2 * r[i]!r}) at "
+                             f"{_AXES[a]} = {xa[i]!r} is outside the domain; {rule}; {bad.size} "
+                             f"particle(s) outside along {_AXES[a]}")
+
+
+def _check_wall_overlaps(state: ParticleState, walls: tuple[Wall, ...]) -> None:
+    dim = state.dimension
+    for w, wall in enumerate(walls):
+        n = np.asarray(wall.normal)
+        dist = (state.x[:, :dim] - np.asarray(wall.point)) @ n
+        overlap = state.radius - dist
+        bad = np.flatnonzero(overlap > OVERLAP_TOLERANCE * 2.0 * state.radius)
+        if bad.size:
+            i = bad[np.argmax(overlap[bad])]
+            raise SceneError(f"particles: particle id {state.ids[i]} overlaps walls[{w}] by "
+                             f"{overlap[i]:.6g} (distance of its centre from the plane {dist[i]:.6g}, "
+                             f"radius {state.radius[i]!r}); allowed: at most 1 % of its diameter, "
+                             f"{OVERLAP_TOLERANCE * 2.0 * state.radius[i]:.6g}; {bad.size} particle(s) "
+                             f"overlap this wall")
+
+
+def _check_particle_overlaps(state: ParticleState, lower, upper, periodic) -> None:
+    """Pairs overlapping by more than 1 % of the smaller diameter, found with cKDTree.
+
+    Runs after :func:`_check_inside_domain`: ``dem.generate.PeriodicBox`` needs the centres inside
+    the domain along non-periodic axes, and handles mixed periodic / non-periodic axes.
+    """
+    from dem.generate import PeriodicBox
+    if state.n < 2:
+        return
+    x = state.x[:, : state.dimension]
+    r = state.radius
+    reach = 2.0 * float(r.max())
+    box = PeriodicBox(lower, upper, periodic, reach)
+    pairs = box.tree(x).query_pairs(reach, output_type="ndarray")
+    if len(pairs) == 0:
+        return
+    i, j = pairs[:, 0], pairs[:, 1]
+    overlap = r[i] + r[j] - box.separation(x[i], x[j])
+    allowed = OVERLAP_TOLERANCE * 2.0 * np.minimum(r[i], r[j])
+    bad = np.flatnonzero(overlap > allowed)
+    if bad.size:
+        k = bad[np.argmax(overlap[bad])]
+        a, b = i[k], j[k]
+        raise SceneError(f"particles: particles id {state.ids[a]} and id {state.ids[b]} overlap by "
+                         f"{overlap[k]:.6g} (diameters {2 * r[a]!r} and {2 * r[b]!r}); allowed: at most "
+                         f"1 % of the smaller diameter, {allowed[k]:.6g}; {bad.size} pair(s) overlap")
+
+
+# ----------------------------------------------------------------------------------------------
+# Entry points
+# ----------------------------------------------------------------------------------------------
+
+def scene_from_dict(d: dict, base_dir=".", source: Optional[str] = None) -> Scene:
+    """Validate a scene given as a dict (the parsed TOML) and build its particles.
+
+    ``base_dir``: the folder a relative ``particles.file`` is relative to. ``source``: the scene
+    file's path (recorded in :attr:`Scene.source`; its stem is the default ``scene.name``).
+    The dict is not modified. Raises :class:`SceneError` on the first problem found.
+    """
+    top = _table(d, "the scene")
+    _check_keys(top, "", TOP_KEYS)
+    for k in TOP_REQUIRED:
+        _require(top, "", k, f"the [{k}] table")
+    name, dim, engine, seed = _parse_scene(top["scene"], source)
+    lower, upper, periodic, gravity = _parse_domain(top["domain"], dim)
+    species = _parse_species(top["species"])
+    names = [s.name for s in species]
+    walls = _parse_walls(top.get("walls", []), dim, periodic, names)
+    interactions = _parse_interactions(top.get("interactions", []), names)
+    dt, steps, duration, skin = _parse_run(top["run"], engine)
+    output = _parse_output(top.get("output", {}), dt, steps)
+    spec = _parse_particles(top["particles"], names, Path(base_dir))
+    density = np.array([s.density for s in species])
+
+    if "file" in spec:
+        rows = _read_particle_file(spec["file"], dim, names, spec.get("species"), spec.get("diameter"))
+        state = ParticleState.from_arrays(rows.x, 0.5 * rows.diameter, density[rows.species],
+                                          rows.species, ids=rows.ids, v=rows.v, omega=rows.omega,
+                                          dimension=dim)
+    else:
+        from dem import generate
+        rng_size, rng_place, rng_velocity = generate.rng_streams(seed)
+        diameter = generate.draw_diameters(spec["size"], spec["count"], dim, rng_size)
+        sp = np.full(spec["count"], names.index(spec["species"]), dtype=np.int32)
+        state = ParticleState.from_arrays(np.zeros((spec["count"], dim)), 0.5 * diameter,
+                                          density[sp], sp, dimension=dim)
+
+    dmax = 2.0 * float(state.radius.max())
+    skin_given = skin is not None
+    if skin is None:
+        skin = DEFAULT_SKIN_FRACTION * dmax
+    _check_periodic_lengths(lower, upper, periodic, dmax, skin, skin_given)
+    _check_interactions_and_dt(state, names, walls, interactions, dt)
+
+    if "count" in spec:
+        state.x[:, :dim] = generate.place_random(2.0 * state.radius, dim, lower, upper, periodic,
+                                                 [(w.point, w.normal) for w in walls], rng_place)
+        state.v[:, :dim] = generate.draw_velocities(spec["velocity"], state.mass, dim, rng_velocity)
+
+    _check_wall_overlaps(state, walls)
+    _check_inside_domain(state, lower, upper, periodic)
+    _check_particle_overlaps(state, lower, upper, periodic)
+
+    return Scene(name=name, dimension=dim, engine=engine, seed=seed, lower=lower, upper=upper,
+                 periodic=periodic, gravity=gravity, species=species, interactions=interactions,
+                 walls=walls, run=RunSpec(dt, steps, duration, skin), output=output,
+                 particles=state, particles_spec=spec, source=source)
+
+
+def load_scene(path) -> Scene:
+    """Read a scene TOML file; a relative ``particles.file`` is relative to the scene file."""
+    p = Path(path)
+    try:
+        with open(p, "rb") as f:
+            d = tomllib.load(f)
+    except FileNotFoundError:
+        raise SceneError(f"scene file {str(p)!r} does not exist") from None
+    except OSError as e:
+        raise SceneError(f"scene file {str(p)!r} cannot be read: {e}") from e
+    except tomllib.TOMLDecodeError as e:
+        raise SceneError(f"scene file {str(p)!r} is not valid TOML: {e}") from e
+    return scene_from_dict(d, base_dir=p.resolve().parent, source=str(p.resolve()))

@@ -1,0 +1,413 @@
+"""The soft-sphere engine's public API: a :class:`Simulation` of a validated :class:`~dem.scene.Scene`.
+
+::
+
+    from dem import load_scene, Simulation
+    sim = Simulation(load_scene("demos/scenes/cooling_n2000.toml"))
+    sim.run(steps=2000, out="out/cooling")      # series.csv, scene.toml, checkpoint.h5 in out/
+    sim.series["E_trans"], sim.state.x
+
+A run is a sequence of compiled chunks of steps (``dem._kernels.soft.run_steps``); between chunks
+the Python layer writes the outputs that are due (series rows, VTK snapshots, checkpoints), shows
+progress, and reacts to SIGINT/SIGTERM by writing a checkpoint. Chunking never changes a number:
+the state after n steps is the same however the n steps were split, and a run resumed from a
+checkpoint reproduces the uninterrupted series bit for bit.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import shutil
+import signal
+import threading
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Callable, Optional
+
+import numba
+import numpy as np
+
+from . import io as dio
+from ._kernels import cells as kcells
+from ._kernels import soft as ksoft
+from .contact import build_tables
+from .scene import Scene, load_scene
+from .state import ParticleState, kinetic_energies, wrapped_positions
+
+log = logging.getLogger(__name__)
+
+SERIES_COLUMNS = ["step", "t", "E_trans", "E_rot", "E_el", "contacts", "max_overlap"]
+#: a run stops when an overlap exceeds this fraction of the smaller radius (contacts far too soft)
+MAX_OVERLAP_FRACTION = 0.5
+CHECKPOINT_NAME = "checkpoint.h5"
+FORMAT_VERSION = 1
+
+
+class SimulationError(RuntimeError):
+    """The run cannot go on (unstable time step, contacts too soft, ...); the message says why."""
+
+
+class RunInterrupted(RuntimeError):
+    """SIGINT/SIGTERM arrived; a checkpoint was written before stopping."""
+
+
+def _pad3(v, fill=0.0):
+    out = np.full(3, fill, dtype=np.float64)
+    out[: len(v)] = v
+    return out
+
+
+class Simulation:
+    """Soft-sphere DEM of one scene.
+
+    Parameters
+    ----------
+    scene : Scene
+        A validated scene (``dem.load_scene`` or ``dem.scene_from_dict``).
+    threads : int
+        Threads for the force loop. 1 runs the serial kernel (pair forces scattered); more runs
+        the parallel kernel (pair forces gathered per particle in the same order).
+    """
+
+    def __init__(self, scene: Scene, threads: int = 1, _state: Optional[dict] = None):
+        if scene.engine != "soft":
+            raise ValueError(f"scene.engine = {scene.engine!r}: Simulation runs the soft engine")
+        if not (isinstance(threads, int) and threads >= 1):
+            raise ValueError(f"threads = {threads!r} must be an integer >= 1")
+        self.scene = scene
+        self.threads = threads
+        self.dt = float(scene.run.dt)
+        p: ParticleState = scene.particles.copy()
+        self.state = p
+        d = scene.dimension
+        self._lo = _pad3(scene.lower)
+        L = _pad3(np.subtract(scene.upper, scene.lower), 1.0)
+        self._L = L
+        self._periodic = np.array([bool(x) for x in scene.periodic] + [False] * (3 - d), dtype=np.bool_)
+        self._gravity = _pad3(scene.gravity)
+        self._skin = float(scene.run.skin)
+        self._cutoff = 2.0 * float(p.radius.max()) + self._skin if p.n else 1.0
+        tables = build_tables(scene)
+        self.tables = tables
+        nw = len(scene.walls)
+        self._wpt0 = np.array([_pad3(w.point) for w in scene.walls]).reshape(nw, 3)
+        self._wnrm = np.array([_pad3(w.normal) for w in scene.walls]).reshape(nw, 3)
+        self._wvel = np.array([_pad3(w.velocity) for w in scene.walls]).reshape(nw, 3)
+        self._tang = np.zeros(1) if tables.has_tangential else None
+        n = p.n
+        self._whist = np.zeros((nw, n if tables.has_tangential else 0, 3))
+        self._a = np.zeros((n, 3))
+        self._alpha = np.zeros((n, 3))
+        self._pk = np.zeros((n, 8))
+        self._wp = np.zeros((n, 3))
+        self._f = np.zeros((n, 3))
+        self._tq = np.zeros((n, 3))
+        self.step_count = 0
+        self.rebuilds = 0
+        self.series: dict[str, list] = {c: [] for c in SERIES_COLUMNS}
+        self._build_list()
+        self._hist = np.zeros((self._nbr.shape[0] if tables.has_tangential else 0, 3))
+        if _state is None:
+            ksoft.compute_forces(p.x, p.v, p.omega, self._a, self._alpha, p.radius, p.mass, p.inertia,
+                                 p.species, self._gravity, tables.pair, self._wpt0, self._wnrm,
+                                 self._wvel, tables.wall, self._tang, self._whist, self._ptr,
+                                 self._nbr, self._shift, self._hist)
+        else:
+            self._restore(_state)
+        self._interrupt = None
+
+    # ------------------------------------------------------------------ state
+    def _build_list(self):
+        p = self.state
+        build = kcells.build_list_parallel if self.threads > 1 else kcells.build_list
+        self._set_threads()
+        self._ptr, self._nbr, self._shift = build(p.x, p.radius, self._skin, self._lo, self._L,
+                                                  self._periodic, self._cutoff, self.scene.dimension)
+        self._nlist = np.zeros(1)  # displacement bound since the last rebuild
+
+    def _set_threads(self):
+        if self.threads > 1:
+            numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
+
+    @property
+    def time(self) -> float:
+        """t = step · dt (computed, never accumulated)."""
+        return self.step_count * self.dt
+
+    def wall_points(self) -> np.ndarray:
+        return self._wpt0 + self._wvel * self.time
+
+    # ------------------------------------------------------------------ stepping
+    def advance(self, nsteps: int) -> None:
+        """nsteps velocity-Verlet steps (one compiled call)."""
+        if nsteps <= 0:
+            return
+        p = self.state
+        self._set_threads()
+        kern = ksoft.run_steps_parallel if self.threads > 1 else ksoft.run_steps
+        t = self.tables
+        self._ptr, self._nbr, self._shift, self._hist, nreb = kern(
+            nsteps, self.dt, self.time, p.x, p.v, p.omega, self._a, self._alpha, p.radius, p.mass,
+            p.inertia, p.species, self._gravity, self._lo, self._L, self._periodic, self._skin,
+            self._cutoff, self.scene.dimension, t.pair, self._wpt0, self._wnrm, self._wvel, t.wall,
+            self._tang, self._whist, self._nlist, self._ptr, self._nbr, self._shift, self._hist,
+            self._pk, self._wp, self._f, self._tq)
+        self.rebuilds += nreb
+        self.step_count += nsteps
+
+    def diagnostics(self) -> dict:
+        """One series row at the current step (and checks that the run is still sound)."""
+        p = self.state
+        et, er = kinetic_energies(p)
+        t = self.tables
+        count, omax, eel = ksoft.contact_diagnostics(p.x, p.radius, p.species, t.pair,
+                                                     self.wall_points(), self._wnrm, t.wall, self._ptr,
+                                                     self._nbr, self._shift, p.mass, self._tang,
+                                                     self._hist, self._whist)
+        if not (math.isfinite(et) and math.isfinite(er) and math.isfinite(eel)):
+            raise SimulationError(
+                f"the run blew up at step {self.step_count} (t = {self.time:g}): non-finite energy. "
+                f"dt = {self.dt:g} is too large for the stiffest contact (stability needs ω0·dt < 2; "
+                f"the loader's limit is dt ≤ t_c/10)")
+        if omax > MAX_OVERLAP_FRACTION:
+            raise SimulationError(
+                f"at step {self.step_count} (t = {self.time:g}) an overlap reached {omax:.3g} of the "
+                f"smaller radius (limit {MAX_OVERLAP_FRACTION}): the contacts are too soft for these "
+                f"impact speeds (particles would pass through each other). Raise the stiffness or "
+                f"shorten contact_time")
+        return dict(step=self.step_count, t=self.time, E_trans=et, E_rot=er, E_el=eel,
+                    contacts=int(count), max_overlap=float(omax))
+
+    def record(self) -> dict:
+        row = self.diagnostics()
+        for c in SERIES_COLUMNS:
+            self.series[c].append(row[c])
+        return row
+
+    def contacts(self):
+        """Touching particle pairs (indices (M, 2)) and the normal force on the first (M, 3)."""
+        p = self.state
+        return ksoft.contact_list(p.x, p.radius, self._ptr, self._nbr, self._shift, self.tables.pair,
+                                  p.species, p.mass, p.v)
+
+    def momentum(self) -> np.ndarray:
+        return (self.state.mass[:, None] * self.state.v).sum(axis=0)
+
+    # ------------------------------------------------------------------ the run loop
+    def run(self, steps: Optional[int] = None, out: Optional[str | os.PathLike] = None,
+            progress: Optional[Callable[[int, int], None]] = None, handle_signals: bool = True):
+        """Run until step ``steps`` (total, default: the scene's ``run.steps``).
+
+        Series rows every ``output.series_every`` steps (row 0 is the initial state), VTK
+        snapshots every ``output.snapshots_every`` (0: none), checkpoints every
+        ``output.checkpoint_every`` and at the end. With ``out`` everything is written into that
+        folder (``scene.toml``, ``series.csv``, ``snapshots/``, ``particles.pvd``,
+        ``checkpoint.h5``); without it the series stays in memory (``self.series``).
+        """
+        total = self.scene.run.steps if steps is None else int(steps)
+        if total < self.step_count:
+            raise ValueError(f"steps = {total} is before the current step {self.step_count}")
+        o = self.scene.output
+        writer = _RunWriter(Path(out), self) if out is not None else None
+        if writer is not None and self.step_count == 0 and not self.series["step"]:
+            writer.start()
+        if not self.series["step"] or self.series["step"][-1] != self.step_count:
+            if self.step_count % o.series_every == 0 or self.step_count == total:
+                self.record()
+        if writer is not None and o.snapshots_every and self.step_count % o.snapshots_every == 0 \
+                and not writer.has_snapshot(self.step_count):
+            writer.snapshot()
+        restore = self._install_signals() if (handle_signals and writer is not None) else None
+        try:
+            chunk_cap = 64
+            last_flush = time.monotonic()
+            while self.step_count < total:
+                s = self.step_count
+                nxt = [total, (s // o.series_every + 1) * o.series_every]
+                if o.snapshots_every:
+                    nxt.append((s // o.snapshots_every + 1) * o.snapshots_every)
+                if o.checkpoint_every:
+                    nxt.append((s // o.checkpoint_every + 1) * o.checkpoint_every)
+                n = min(min(nxt) - s, chunk_cap)
+                t0 = time.perf_counter()
+                self.advance(n)
+                el = time.perf_counter() - t0
+                # keep chunks around 0.5 s so that signals and progress stay responsive
+                chunk_cap = max(1, min(1_000_000, int(chunk_cap * 2 if el < 0.25 else
+                                                      max(1, n * 0.5 / max(el, 1e-9)))))
+                st = self.step_count
+                if st % o.series_every == 0 or st == total:
+                    self.record()
+                if writer is not None:
+                    if o.snapshots_every and st % o.snapshots_every == 0:
+                        writer.snapshot()
+                    if o.checkpoint_every and st % o.checkpoint_every == 0:
+                        writer.checkpoint()
+                    if time.monotonic() - last_flush > 2.0:
+                        writer.write_series()
+                        last_flush = time.monotonic()
+                if progress is not None:
+                    progress(st, total)
+                if self._interrupt is not None:
+                    if writer is not None:
+                        writer.checkpoint()
+                    raise RunInterrupted(
+                        f"{self._interrupt} at step {st} (t = {self.time:g}); checkpoint written to "
+                        f"{writer.dir / CHECKPOINT_NAME if writer else '(none)'}; continue with "
+                        f"`grainbridge run --resume {writer.dir if writer else 'DIR'}`")
+            if writer is not None:
+                writer.checkpoint()
+        finally:
+            if restore is not None:
+                restore()
+        return self
+
+    def _install_signals(self):
+        if threading.current_thread() is not threading.main_thread():
+            return None
+        old = {}
+
+        def handler(signum, frame):
+            self._interrupt = signal.Signals(signum).name
+
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            old[sig] = signal.signal(sig, handler)
+
+        def restore():
+            for sig, h in old.items():
+                signal.signal(sig, h)
+
+        return restore
+
+    # ------------------------------------------------------------------ checkpoints
+    def checkpoint_arrays(self) -> tuple[dict, dict]:
+        p = self.state
+        arrays = dict(x=p.x, v=p.v, omega=p.omega, a=self._a, alpha=self._alpha, radius=p.radius,
+                      mass=p.mass, inertia=p.inertia, species=p.species, ids=p.ids,
+                      wall_history=self._whist)
+        if self.tables.has_tangential:
+            rows = np.repeat(np.arange(p.n), np.diff(self._ptr))
+            keep = np.any(self._hist != 0.0, axis=1)
+            arrays.update(contact_i=rows[keep], contact_j=self._nbr[keep], contact_history=self._hist[keep])
+        rng = np.random.default_rng(self.scene.seed)
+        attrs = dict(step=int(self.step_count), dt=self.dt, format_version=FORMAT_VERSION,
+                     rng_state=json.dumps(rng.bit_generator.state), scene_name=self.scene.name)
+        return arrays, attrs
+
+    def _restore(self, st: dict):
+        arrays, attrs = st["arrays"], st["attrs"]
+        p = self.state
+        if arrays["x"].shape != p.x.shape or not np.array_equal(arrays["ids"], p.ids):
+            raise ValueError("the checkpoint does not belong to this scene (particle count or ids differ)")
+        for name in ("x", "v", "omega"):
+            getattr(p, name)[...] = arrays[name]
+        self._a[...] = arrays["a"]
+        self._alpha[...] = arrays["alpha"]
+        self._whist[...] = arrays["wall_history"]
+        self.step_count = int(attrs["step"])
+        self._build_list()
+        if self.tables.has_tangential:
+            ci, cj = arrays["contact_i"].astype(np.int64), arrays["contact_j"].astype(np.int64)
+            sptr = np.zeros(p.n + 1, dtype=np.int64)
+            np.add.at(sptr, ci + 1, 1)
+            sptr = np.cumsum(sptr)
+            self._hist = kcells.transfer_history(sptr, cj, np.ascontiguousarray(arrays["contact_history"]),
+                                                 self._ptr, self._nbr, 3)
+
+    @classmethod
+    def resume(cls, run_dir, threads: int = 1) -> "Simulation":
+        """Continue the run in ``run_dir`` from its checkpoint (scene.toml + checkpoint.h5 +
+        series.csv rows up to the checkpoint step)."""
+        run_dir = Path(run_dir)
+        ck = run_dir / CHECKPOINT_NAME
+        if not ck.exists():
+            raise FileNotFoundError(f"{ck} not found: nothing to resume in {run_dir}")
+        scene = load_scene(run_dir / "scene.toml")
+        arrays, attrs = dio.read_checkpoint(ck)
+        sim = cls(scene, threads=threads, _state=dict(arrays=arrays, attrs=attrs))
+        sp = run_dir / "series.csv"
+        if sp.exists():
+            old = dio.read_series_csv(sp)
+            keep = np.asarray(old["step"]) <= sim.step_count
+            for c in SERIES_COLUMNS:
+                vals = np.asarray(old[c])[keep]
+                sim.series[c] = [int(v) for v in vals] if c in ("step", "contacts") else [float(v) for v in vals]
+        return sim
+
+
+class _RunWriter:
+    """Writes a run's folder; every file atomically."""
+
+    def __init__(self, out: Path, sim: Simulation):
+        self.dir = out
+        self.sim = sim
+        out.mkdir(parents=True, exist_ok=True)
+        self._pvd = out / "particles.pvd"
+        self._snapshots: list[tuple[float, str, int]] = []
+        if self._pvd.exists():
+            self._snapshots = _read_pvd_entries(self._pvd)
+
+    def start(self):
+        import tomli_w
+        sc = self.sim.scene
+        pfile = sc.particles_spec.get("file") if sc.particles_spec else None
+        if pfile:
+            shutil.copyfile(pfile, self.dir / "particles.csv.tmp")
+            os.replace(self.dir / "particles.csv.tmp", self.dir / "particles.csv")
+            d = sc.to_dict(particle_file="particles.csv")
+        else:
+            d = sc.to_dict()
+        dio.atomic_write_text(self.dir / "scene.toml",
+                              f"# resolved scene written by grainbridge (every default filled in)\n"
+                              + tomli_w.dumps(d))
+
+    def has_snapshot(self, step: int) -> bool:
+        return any(s == step for _, _, s in self._snapshots)
+
+    def write_series(self):
+        s = self.sim.series
+        rows = list(zip(*[s[c] for c in SERIES_COLUMNS]))
+        dio.write_series_csv(self.dir / "series.csv", SERIES_COLUMNS, rows)
+
+    def snapshot(self):
+        sim = self.sim
+        p = sim.state
+        sc = sim.scene
+        (self.dir / "snapshots").mkdir(exist_ok=True)
+        name = f"snapshots/particles_{sim.step_count:09d}.vtu"
+        ij, fc = sim.contacts()
+        xw = wrapped_positions(p.x, _pad3(sc.lower), _pad3(sc.upper), list(sc.periodic) + [False] * (3 - sc.dimension))
+        dio.write_vtu(self.dir / name, xw,
+                      dict(id=p.ids, radius=p.radius, velocity=p.v, angular_velocity=p.omega,
+                           species=p.species, mass=p.mass),
+                      lines=ij, cell_data=dict(force=fc))
+        self._snapshots = [e for e in self._snapshots if e[2] != sim.step_count]
+        self._snapshots.append((sim.time, name, sim.step_count))
+        dio.write_pvd(self._pvd, [(t, nm) for t, nm, _ in self._snapshots])
+
+    def checkpoint(self):
+        arrays, attrs = self.sim.checkpoint_arrays()
+        self.write_series()
+        dio.write_checkpoint(self.dir / CHECKPOINT_NAME, arrays, attrs)
+
+
+def _read_pvd_entries(path: Path):
+    import re
+    out = []
+    for m in re.finditer(r'timestep="([^"]+)"[^>]*file="([^"]+)"', path.read_text()):
+        t, name = float(m.group(1)), m.group(2)
+        st = re.search(r"_(\d+)\.vtu$", name)
+        out.append((t, name, int(st.group(1)) if st else -1))
+    return out
+
+
+def run_scene(scene, out=None, steps: Optional[int] = None, threads: int = 1, progress=None) -> Simulation:
+    """Load (if a path) and run a scene; returns the finished :class:`Simulation`."""
+    if not isinstance(scene, Scene):
+        scene = load_scene(scene)
+    if steps is not None:
+        scene = scene.with_steps(int(steps))
+    return Simulation(scene, threads=threads).run(out=out, progress=progress)

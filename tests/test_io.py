@@ -1,0 +1,232 @@
+"""dem.io: atomic writes, CSV series, VTK (.vtu/.pvd) snapshots, HDF5 checkpoints."""
+import os
+import stat
+import time
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+from dem import io
+
+
+def _leftovers(folder):
+    return [p for p in os.listdir(folder) if p.endswith(".tmp")]
+
+
+# ------------------------------------------------------------------------------ atomic writes
+def test_atomic_write_replaces_and_leaves_no_temp(tmp_path):
+    p = tmp_path / "a.txt"
+    io.atomic_write_text(p, "first\n")
+    assert p.read_text() == "first\n"
+    with io.atomic_write(p) as f:
+        f.write("second\n")
+        # while writing, the destination still holds the complete old file
+        assert p.read_text() == "first\n"
+    assert p.read_text() == "second\n"
+    assert _leftovers(tmp_path) == []
+    with io.atomic_write(tmp_path / "b.bin", "wb") as f:
+        f.write(b"\x00\x01")
+    assert (tmp_path / "b.bin").read_bytes() == b"\x00\x01"
+
+
+def test_atomic_write_exception_keeps_old_file(tmp_path):
+    p = tmp_path / "keep.txt"
+    io.atomic_write_text(p, "complete old content\n")
+    with pytest.raises(RuntimeError, match="boom"):
+        with io.atomic_write(p) as f:
+            f.write("partial new cont")
+            raise RuntimeError("boom")
+    assert p.read_text() == "complete old content\n"
+    assert _leftovers(tmp_path) == []
+    q = tmp_path / "never.txt"
+    with pytest.raises(KeyError):
+        with io.atomic_write(q) as f:
+            f.write("x")
+            raise KeyError("k")
+    assert not q.exists()
+    assert _leftovers(tmp_path) == []
+
+
+def test_atomic_write_keeps_permissions_and_refuses_bad_input(tmp_path):
+    p = tmp_path / "mode.txt"
+    p.write_text("old")
+    os.chmod(p, 0o640)
+    io.atomic_write_text(p, "new")
+    assert stat.S_IMODE(os.stat(p).st_mode) == 0o640
+    with pytest.raises(ValueError, match="mode"):
+        with io.atomic_write(p, "a"):
+            pass
+    with pytest.raises(ValueError, match="does not exist"):
+        io.atomic_write_text(tmp_path / "no_such_dir" / "x.txt", "x")
+    assert p.read_text() == "new"
+
+
+# ------------------------------------------------------------------------------ CSV series
+def test_series_csv_round_trip_is_exact(tmp_path):
+    rng = np.random.default_rng(7)
+    vals = rng.standard_normal(50) * 10.0 ** rng.integers(-300, 300, 50)
+    special = [1.0 / 3.0, 0.1, 1e-310, -0.0, 2.0 ** 60, float("inf"), 5e-324, 1.0]
+    rows = [(k, float(k) * 0.05, v, np.float64(v / 7), np.int64(3 * k)) for k, v in enumerate(vals)]
+    rows += [(100 + k, s, s, s, k) for k, s in enumerate(special)]
+    cols = ["step", "t", "E_trans", "E_rot", "contacts"]
+    p = tmp_path / "series.csv"
+    io.write_series_csv(p, cols, rows)
+    text = p.read_text().splitlines()
+    assert text[0] == "step,t,E_trans,E_rot,contacts"
+    assert text[1].startswith("0,0.0,")           # an int stays an int, a float keeps its point
+    back = io.read_series_csv(p)
+    assert list(back) == cols
+    assert back["step"].dtype == np.int64 and back["contacts"].dtype == np.int64
+    assert back["t"].dtype == np.float64
+    for j, c in enumerate(cols):
+        expect = np.array([r[j] for r in rows])
+        assert np.array_equal(back[c], expect.astype(back[c].dtype))
+        if back[c].dtype == np.float64:
+            assert back[c].tobytes() == expect.astype(np.float64).tobytes()   # bit for bit (-0.0 too)
+
+
+def test_series_csv_comments_and_errors(tmp_path):
+    p = tmp_path / "s.csv"
+    p.write_text("# a comment\nstep,t\n\n0,0.0\n# another\n1,0.5\n")
+    back = io.read_series_csv(p)
+    assert back["step"].tolist() == [0, 1] and back["t"].tolist() == [0.0, 0.5]
+    io.write_series_csv(p, ["a", "b"], [(1, 2.0)])
+    with pytest.raises(ValueError, match="row 1 has 1 values"):
+        io.write_series_csv(p, ["a", "b"], [(1, 2.0), (3,)])
+    with pytest.raises(ValueError, match="not a number"):
+        io.write_series_csv(p, ["a", "b"], [(1, "x")])
+    with pytest.raises(ValueError, match="column name"):
+        io.write_series_csv(p, ["a,b"], [(1,)])
+    assert io.read_series_csv(p)["a"].tolist() == [1]      # failed writes left the old file
+    assert _leftovers(tmp_path) == []
+
+
+# ------------------------------------------------------------------------------ VTK
+def _vtu_case(n=50, m=30, seed=3):
+    rng = np.random.default_rng(seed)
+    x = rng.random((n, 3)) * 10
+    pd = dict(radius=rng.random(n), velocity=rng.standard_normal((n, 3)),
+              id=np.arange(1, n + 1, dtype=np.int64), species=rng.integers(0, 2, n).astype(np.int32))
+    lines = rng.integers(0, n, (m, 2))
+    cd = dict(force=rng.standard_normal((m, 3)), overlap=rng.random(m))
+    return x, pd, lines, cd
+
+
+def test_vtu_read_by_meshio(tmp_path):
+    meshio = pytest.importorskip("meshio")
+    x, pd, lines, cd = _vtu_case()
+    p = tmp_path / "p.vtu"
+    io.write_vtu(p, x, pd, lines, cd)
+    mesh = meshio.read(p)
+    assert np.array_equal(mesh.points, x)
+    for k, v in pd.items():
+        assert np.array_equal(mesh.point_data[k], v), k
+        assert mesh.point_data[k].dtype == v.dtype
+    types = [b.type for b in mesh.cells]
+    assert types == ["vertex", "line"]
+    assert np.array_equal(mesh.cells[0].data.ravel(), np.arange(len(x)))
+    assert np.array_equal(mesh.cells[1].data, lines)
+    # contact fields: zeros on the vertex cells, the values on the line cells
+    assert np.array_equal(mesh.cell_data["force"][0], np.zeros((len(x), 3)))
+    assert np.array_equal(mesh.cell_data["force"][1], cd["force"])
+    assert np.array_equal(mesh.cell_data["overlap"][1], cd["overlap"])
+    assert mesh.cell_data["cell_kind"][0].tolist() == [0] * len(x)
+    assert mesh.cell_data["cell_kind"][1].tolist() == [1] * len(lines)
+
+
+def test_vtu_without_contacts_2d_points_and_empty(tmp_path):
+    meshio = pytest.importorskip("meshio")
+    x2 = np.array([[0.0, 1.0], [2.0, 3.0]])
+    io.write_vtu(tmp_path / "a.vtu", x2, dict(radius=np.array([0.5, 0.25])))
+    mesh = meshio.read(tmp_path / "a.vtu")
+    assert np.array_equal(mesh.points, [[0, 1, 0], [2, 3, 0]])
+    assert [b.type for b in mesh.cells] == ["vertex"]
+    io.write_vtu(tmp_path / "b.vtu", x2, dict(radius=np.array([0.5, 0.25])),
+                 lines=np.zeros((0, 2), dtype=np.int64), cell_data=dict(force=np.zeros((0, 3))))
+    mesh = meshio.read(tmp_path / "b.vtu")
+    assert mesh.cell_data["force"][0].shape == (2, 3)
+    io.write_vtu(tmp_path / "c.vtu", np.zeros((0, 3)), {})
+    root = ET.parse(tmp_path / "c.vtu").getroot()
+    assert root.find("UnstructuredGrid/Piece").get("NumberOfPoints") == "0"
+
+
+def test_vtu_xml_layout_and_errors(tmp_path):
+    x, pd, lines, cd = _vtu_case(n=4, m=2)
+    p = tmp_path / "p.vtu"
+    io.write_vtu(p, x, pd, lines, cd)
+    root = ET.parse(p).getroot()
+    assert root.get("type") == "UnstructuredGrid" and root.get("header_type") == "UInt64"
+    piece = root.find("UnstructuredGrid/Piece")
+    assert piece.get("NumberOfPoints") == "4" and piece.get("NumberOfCells") == "6"
+    names = [a.get("Name") for a in piece.find("PointData")]
+    assert names == ["radius", "velocity", "id", "species"]
+    assert all(a.get("format") == "binary" for a in piece.iter("DataArray"))
+    with pytest.raises(ValueError, match="point indices"):
+        io.write_vtu(p, x, pd, np.array([[0, 4]]), None)
+    with pytest.raises(ValueError, match="without lines"):
+        io.write_vtu(p, x, pd, None, dict(force=np.zeros((1, 3))))
+    with pytest.raises(ValueError, match="shape"):
+        io.write_vtu(p, x, dict(radius=np.zeros(3)))
+    with pytest.raises(ValueError, match="reserved"):
+        io.write_vtu(p, x, pd, lines, dict(cell_kind=np.zeros(2)))
+    assert ET.parse(p).getroot() is not None       # the failed writes left the first file intact
+
+
+def test_vtu_is_fast_for_1e5_particles(tmp_path):
+    x, pd, lines, cd = _vtu_case(n=100_000, m=300_000)
+    t0 = time.perf_counter()
+    io.write_vtu(tmp_path / "big.vtu", x, pd, lines, cd)
+    assert time.perf_counter() - t0 < 3.0
+
+
+def test_pvd_lists_the_files(tmp_path):
+    entries = [(0.0, "snapshots/particles_000000000.vtu"), (0.05, "snapshots/particles_000000500.vtu"),
+               (1.0 / 3.0, 'odd "name" & <x>.vtu')]
+    p = tmp_path / "particles.pvd"
+    io.write_pvd(p, entries)
+    root = ET.parse(p).getroot()
+    assert root.get("type") == "Collection"
+    ds = root.findall("Collection/DataSet")
+    assert [d.get("file") for d in ds] == [e[1] for e in entries]
+    assert [float(d.get("timestep")) for d in ds] == [e[0] for e in entries]
+    with pytest.raises(ValueError, match="finite"):
+        io.write_pvd(p, [(float("nan"), "a.vtu")])
+    assert len(ET.parse(p).getroot().findall("Collection/DataSet")) == 3
+
+
+# ------------------------------------------------------------------------------ checkpoints
+def test_checkpoint_round_trip_is_bit_identical(tmp_path):
+    rng = np.random.default_rng(11)
+    f = rng.standard_normal((1000, 3))
+    f[0, :] = [np.nan, -0.0, np.inf]
+    f[1, :] = [5e-324, -np.inf, np.nextafter(1.0, 2.0)]
+    arrays = dict(x=f, ids=np.arange(1000, dtype=np.int64), species=np.zeros(1000, dtype=np.int32),
+                  flags=rng.random(7) > 0.5, scalar=np.float64(np.pi), empty=np.zeros((0, 3)),
+                  f32=rng.random(5).astype(np.float32))
+    attrs = dict(step=123456789012, time=0.1 + 0.2, name="cooling-n2000", ok=True, version=1)
+    p = tmp_path / "checkpoint.h5"
+    io.write_checkpoint(p, arrays, attrs)
+    back, battrs = io.read_checkpoint(p)
+    assert set(back) == set(arrays)
+    for k, a in arrays.items():
+        a = np.asarray(a)
+        assert back[k].dtype == a.dtype and back[k].shape == a.shape, k
+        assert back[k].tobytes() == a.tobytes(), k
+    assert battrs == attrs
+    assert type(battrs["step"]) is int and type(battrs["time"]) is float and type(battrs["ok"]) is bool
+    assert _leftovers(tmp_path) == []
+
+
+def test_checkpoint_failed_write_keeps_old_file(tmp_path):
+    p = tmp_path / "checkpoint.h5"
+    io.write_checkpoint(p, dict(x=np.ones(3)), dict(step=1))
+    with pytest.raises(ValueError, match="attribute 'bad'"):
+        io.write_checkpoint(p, dict(x=np.zeros(3)), dict(step=2, bad=[1, 2]))
+    with pytest.raises(ValueError, match="dtype"):
+        io.write_checkpoint(p, dict(x=np.array(["a"])), dict(step=2))
+    arrays, attrs = io.read_checkpoint(p)
+    assert attrs == {"step": 1} and arrays["x"].tolist() == [1.0, 1.0, 1.0]
+    assert _leftovers(tmp_path) == []
+    with pytest.raises(FileNotFoundError):
+        io.read_checkpoint(tmp_path / "missing.h5")

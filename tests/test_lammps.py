@@ -1,0 +1,492 @@
+"""dem.lammps: data/dump files, and exported scenes run with Debian's lmp against the peer inputs.
+
+The peer inputs live in ../shared/peers (read-only); every output goes to tmp_path.
+"""
+import dataclasses
+import math
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dem import lammps as lmp
+from dem.scene import load_scene, scene_from_dict
+from dem.state import ParticleState, kinetic_energies
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENES = ROOT / "demos" / "scenes"
+PEERS = ROOT.parent / "shared" / "peers"
+LMP = shutil.which("lmp")
+needs_lmp = pytest.mark.skipif(LMP is None, reason="Debian's lmp is not installed")
+needs_peers = pytest.mark.skipif(not PEERS.is_dir(), reason="../shared/peers is not present")
+
+
+def _run_lmp(cwd, infile, *var, log="log.lammps"):
+    args = [LMP, "-in", str(infile), "-log", log, "-screen", "none"]
+    for name, value in var:
+        args += ["-var", name, str(value)]
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    r = subprocess.run(args, cwd=cwd, capture_output=True, text=True, env=env, timeout=120)
+    if r.returncode != 0:
+        logtext = (Path(cwd) / log).read_text() if (Path(cwd) / log).exists() else ""
+        raise AssertionError(f"lmp failed ({r.returncode}):\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}\n{logtext[-3000:]}")
+    return r
+
+
+def _series(path):
+    """LAMMPS fix ave/time file → (n, k) array."""
+    return np.loadtxt(path, comments="#", ndmin=2)
+
+
+def _with_output(scene, steps=None, **output):
+    if steps is not None:
+        scene = scene.with_steps(steps)
+    return dataclasses.replace(scene, output=dataclasses.replace(scene.output, **output))
+
+
+def _state(n=40, seed=5, dim=3):
+    rng = np.random.default_rng(seed)
+    x = rng.random((n, dim)) * 10.0
+    radius = 0.3 + 0.4 * rng.random(n)
+    species = rng.integers(0, 2, n)
+    dens = np.array([1.909859317102744, 2.5])[species]
+    return ParticleState.from_arrays(x, radius, dens, species, ids=np.arange(101, 101 + n),
+                                     v=rng.standard_normal((n, dim)), omega=rng.standard_normal((n, 3)),
+                                     dimension=dim)
+
+
+# ------------------------------------------------------------------------------ data files
+def test_data_round_trip(tmp_path):
+    st = _state()
+    lo, hi = np.zeros(3), np.full(3, 10.0)
+    st.x[0] = [-3.7, 25.1, 4.0]           # outside the box along periodic x and y: wrapped + image flags
+    st.x[1] = [10.0, -1e-17, 5.0]
+    p = tmp_path / "a.data"
+    lmp.write_data(p, st, lo, hi, title="round trip", periodic=[True, True, False])
+    d = lmp.read_data(p)
+    assert d["title"] == "round trip" and d["natoms"] == st.n and d["ntypes"] == 2
+    assert np.array_equal(d["box"]["lo"], lo) and np.array_equal(d["box"]["hi"], hi)
+    assert np.array_equal(d["id"], st.ids) and np.array_equal(d["type"], st.species + 1)
+    assert np.array_equal(d["diameter"], 2.0 * st.radius)
+    inside = np.ones(st.n, bool)
+    inside[:2] = False
+    assert np.array_equal(d["x"][inside], st.x[inside])             # bit for bit
+    assert np.allclose(d["x"], st.x, rtol=0, atol=1e-13)            # wrapped + image·L
+    assert d["image"][0].tolist() == [-1, 2, 0] and d["image"][1].tolist() == [1, 0, 0]
+    assert np.array_equal(d["v"], st.v) and np.array_equal(d["omega"], st.omega)
+    # LAMMPS' mass = density · (4π/3 r) r r reproduces our mass (to the last bit where a double exists)
+    r = 0.5 * d["diameter"]
+    m_lammps = d["density"] * (lmp.LAMMPS_4PI3 * r * r * r)
+    assert np.all(np.abs(m_lammps - st.mass) <= np.spacing(st.mass))
+    assert np.mean(m_lammps == st.mass) > 0.5
+    # without periodic flags the stored (unwrapped) positions are written as they are
+    lmp.write_data(p, st, lo, hi, species_types=[3, 1])
+    d = lmp.read_data(p)
+    assert np.array_equal(d["x"], st.x) and d["ntypes"] == 3
+    assert np.array_equal(d["type"], np.array([3, 1])[st.species])
+
+
+def test_read_data_formats_and_refusals(tmp_path):
+    p = tmp_path / "h.data"
+    p.write_text("""LAMMPS data file via write_data, version 29 Sep 2021, timestep = 0
+
+3 atoms   # a comment
+2 atom types
+-1.0 1.0 xlo xhi
+-2.0 2.0 ylo yhi
+0 4 zlo zhi
+0.5 0.0 0.0 xy xz yz
+
+Masses
+
+1 1.0
+2 2.0
+
+Atoms # sphere
+
+3 2 1.0 2.0 0.5 0.5 1.0 0 0 0
+1 1 1.0 1.0 0.1 0.2 0.3 1 -1 2   # trailing comment
+2 1 0.5 1.5 -0.1 0.0 3.0 0 1 0
+
+Velocities
+
+1 1 2 3 4 5 6
+""")
+    d = lmp.read_data(p)
+    assert d["id"].tolist() == [3, 1, 2] and d["type"].tolist() == [2, 1, 1]
+    assert d["box"]["tilt"] == (0.5, 0.0, 0.0) and d["masses"] == {1: 1.0, 2: 2.0}
+    # unwrapped with the triclinic image shift: x += ix Lx + iy xy + iz xz, y += iy Ly + iz yz, z += iz Lz
+    assert np.allclose(d["x"][1], [0.1 + 2.0 - 0.5, 0.2 - 4.0, 0.3 + 8.0])
+    assert np.allclose(d["x"][2], [-0.1 + 0.5, 4.0, 3.0])
+    assert d["v"][1].tolist() == [1, 2, 3] and d["omega"][1].tolist() == [4, 5, 6]
+    assert d["v"][0].tolist() == [0, 0, 0]                       # not listed → zero
+    p.write_text("t\n\n1 atoms\n1 atom types\n\nAtoms # atomic\n\n1 1 0 0 0\n")
+    with pytest.raises(ValueError, match="atom_style sphere"):
+        lmp.read_data(p)
+    p.write_text("t\n\n2 atoms\n1 atom types\n\nAtoms\n\n1 1 1 1 0 0 0\n")
+    with pytest.raises(ValueError, match="2 atoms"):
+        lmp.read_data(p)
+
+
+@needs_peers
+def test_read_data_of_gen_init_matches_the_scene_csv(tmp_path):
+    subprocess.run([sys.executable, str(PEERS / "tools" / "gen_init.py"), "cooling", "--n", "2000",
+                    "--out-dir", str(tmp_path)], check=True, capture_output=True, timeout=120)
+    d = lmp.read_data(tmp_path / "cooling_n2000.data")
+    csv = np.loadtxt(SCENES / "init" / "cooling_n2000.csv", delimiter=",", comments="#", skiprows=3)
+    assert d["natoms"] == 2000
+    assert np.array_equal(d["id"], csv[:, 0].astype(int))
+    assert np.array_equal(d["x"], csv[:, 1:4])                   # the same decimal strings: equal doubles
+    assert np.array_equal(d["v"], csv[:, 4:7])
+    scene = load_scene(SCENES / "cooling_n2000.toml")
+    assert np.allclose(d["box"]["hi"], scene.upper, rtol=0, atol=1e-10)
+    assert np.array_equal(d["x"], scene.particles.x)
+
+
+# ------------------------------------------------------------------------------ dump files
+def test_dump_round_trip_with_contacts(tmp_path):
+    st = _state(n=30)
+    st.x[3, 0] = 12.5                      # unwrapped beyond the periodic box
+    lo, hi = np.zeros(3), np.full(3, 10.0)
+    pairs = np.array([[0, 1], [2, 5], [7, 3]])
+    forces = np.random.default_rng(1).standard_normal((3, 3))
+    out = lmp.write_dump(tmp_path / "snap.lammpstrj", 500, st, lo, hi, [True, True, False],
+                         contacts=(pairs, forces))
+    assert out["contacts"] == str(tmp_path / "snap.contacts.lammpstrj")
+    (fr,) = lmp.read_dump(out["particles"])
+    assert fr["timestep"] == 500 and fr["n"] == 30 and fr["box"]["flags"] == ("pp", "pp", "ff")
+    c = fr["columns"]
+    assert list(c) == ["id", "type", "x", "y", "z", "vx", "vy", "vz", "omegax", "omegay", "omegaz",
+                       "radius", "ix", "iy", "iz"]
+    assert c["id"].dtype == np.int64 and np.array_equal(c["id"], st.ids)
+    assert np.array_equal(c["type"], st.species + 1)
+    assert 0.0 <= c["x"][3] < 10.0 and c["ix"][3] == 1
+    assert np.allclose(lmp.dump_positions(fr), st.x, rtol=0, atol=1e-13)
+    assert np.array_equal(np.stack([c["vx"], c["vy"], c["vz"]], 1), st.v)
+    assert np.array_equal(np.stack([c["omegax"], c["omegay"], c["omegaz"]], 1), st.omega)
+    assert np.array_equal(c["radius"], st.radius)
+    (lf,) = lmp.read_local_dump(out["contacts"])
+    assert lf["n"] == 3 and list(lf["columns"]) == ["patom1", "patom2", "fx", "fy", "fz"]
+    assert np.array_equal(lf["columns"]["patom1"], st.ids[pairs[:, 0]])
+    assert np.array_equal(np.stack([lf["columns"][k] for k in ("fx", "fy", "fz")], 1), forces)
+    with pytest.raises(ValueError, match="read_local_dump"):
+        lmp.read_dump(out["contacts"])
+    with pytest.raises(ValueError, match="read_dump"):
+        lmp.read_local_dump(out["particles"])
+
+
+def test_read_dump_several_frames_triclinic_and_scaled(tmp_path):
+    p = tmp_path / "multi.dump"
+    p.write_text("""ITEM: TIMESTEP
+0
+ITEM: NUMBER OF ATOMS
+2
+ITEM: BOX BOUNDS pp pp pp
+0.0000000000000000e+00 1.0000000000000000e+01
+0.0000000000000000e+00 1.0000000000000000e+01
+0.0000000000000000e+00 1.0000000000000000e+01
+ITEM: ATOMS id type xs ys zs
+1 1 0.1 0.2 0.3
+2 1 0.5 0.5 0.5
+ITEM: TIMESTEP
+100
+ITEM: NUMBER OF ATOMS
+1
+ITEM: BOX BOUNDS xy xz yz pp pp ff
+-1.0 11.0 1.0
+0.0 10.0 0.0
+0.0 10.0 0.0
+ITEM: ATOMS id x y z fx
+7 1.5 2.5 3.5 -2e-3
+""")
+    f0, f1 = lmp.read_dump(p)
+    assert f0["timestep"] == 0 and f1["timestep"] == 100
+    assert np.allclose(lmp.dump_positions(f0), [[1, 2, 3], [5, 5, 5]])
+    assert f1["box"]["tilt"] == (1.0, 0.0, 0.0)
+    assert np.allclose(f1["box"]["lo"], [-1.0, 0, 0]) and np.allclose(f1["box"]["hi"], [10.0, 10, 10])
+    assert f1["columns"]["id"].tolist() == [7] and f1["columns"]["fx"].tolist() == [-2e-3]
+    p.write_text(p.read_text().rsplit("\n", 2)[0] + "\n")
+    with pytest.raises(ValueError, match="truncated"):
+        lmp.read_dump(p)
+
+
+# ------------------------------------------------------------------------------ export: refusals
+def _two_species_scene(tmp_path):
+    (tmp_path / "p.csv").write_text("x,y,z,species,diameter\n1,1,1,a,1.0\n3,1,1,a,1.0\n"
+                                    "5,1,1,b,1.0\n7,1,1,b,1.0\n")
+    law = {"law": "linear", "stiffness": 1e4, "damping": 1.0}
+    wall_law = {"law": "linear", "stiffness": 1e4, "damping": 2.0}
+    d = {
+        "scene": {"name": "t", "dimension": 3, "engine": "soft", "seed": 1},
+        "domain": {"lower": [0.0, 0.0, 0.0], "upper": [10.0, 10.0, 10.0], "periodic": [True, True, False],
+                   "gravity": [0.0, 0.0, -1.0]},
+        "species": [{"name": "a", "density": 1.0}, {"name": "b", "density": 1.0},
+                    {"name": "floor", "density": 1.0}],
+        "particles": {"file": "p.csv"},
+        "walls": [{"kind": "plane", "point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0], "species": "floor"}],
+        "interactions": [{"species": ["a", "a"], "normal": law}, {"species": ["a", "b"], "normal": law},
+                         {"species": ["b", "b"], "normal": law},
+                         {"species": ["a", "floor"], "normal": wall_law},
+                         {"species": ["b", "floor"], "normal": wall_law}],
+        "run": {"dt": 1e-4, "steps": 10, "skin": 0.1},
+        "output": {"series_every": 5},
+    }
+    return scene_from_dict(d, base_dir=tmp_path)
+
+
+def test_export_refuses_what_lammps_cannot_represent(tmp_path):
+    sc = _two_species_scene(tmp_path)
+    text = Path(lmp.export_lammps(sc, tmp_path / "ok")["input"]).read_text()
+    assert "pair_style      gran/hooke 10000.0 0.0 " in text and "exclude" not in text
+    assert "fix             wall0 all wall/gran hooke 10000.0 0.0 " in text
+    assert "gamma_n(LAMMPS) = gamma / m_eff" in text
+    it = {tuple(i.species): i for i in sc.interactions}
+    # a scene built in code may leave pairs without interaction: excluded from the neighbour list,
+    # and a wall fix on the group of the species that touch the wall
+    few = dataclasses.replace(sc, interactions=(it[("a", "a")], it[("a", "floor")]))
+    text = Path(lmp.export_lammps(few, tmp_path / "few")["input"]).read_text()
+    assert "neigh_modify    exclude type 1 2" in text and "neigh_modify    exclude type 2 2" in text
+    assert "group           wall0_g0 type 1" in text and "wall0 wall0_g0 wall/gran hooke " in text
+
+    stiff = dataclasses.replace(it[("b", "b")], normal=dataclasses.replace(it[("b", "b")].normal, stiffness=2e4))
+    with pytest.raises(ValueError, match=r"\['b', 'b'\].*global set of coefficients"):
+        lmp.export_lammps(dataclasses.replace(sc, interactions=tuple(
+            stiff if k == ("b", "b") else v for k, v in it.items())), tmp_path / "x")
+
+    hertz = dataclasses.replace(it[("a", "a")], normal=dataclasses.replace(it[("a", "a")].normal, law="hertz"))
+    with pytest.raises(ValueError, match="normal law 'hertz'"):
+        lmp.export_lammps(dataclasses.replace(sc, interactions=(hertz,) + sc.interactions[1:]), tmp_path / "x")
+
+    st = sc.particles.copy()
+    st.radius[1] = 0.4
+    st.mass[1] = 4.0 / 3.0 * math.pi * 0.4 ** 3
+    st.inertia[:] = 0.4 * st.mass * st.radius ** 2
+    with pytest.raises(ValueError, match=r"interaction \['a', 'b'\].*reduced masses of the pairs differ"):
+        lmp.export_lammps(dataclasses.replace(sc, particles=st), tmp_path / "x")
+
+    w = sc.walls[0]
+    for wall, msg in [(dataclasses.replace(w, normal=(0.6, 0.0, 0.8)), "not along x, y or z"),
+                      (dataclasses.replace(w, velocity=(0.0, 0.0, 0.1)), "along its normal"),
+                      (dataclasses.replace(w, velocity=(0.1, 0.2, 0.0)), "two tangential components"),
+                      (dataclasses.replace(w, normal=(1.0, 0.0, 0.0)), "periodic axis x")]:
+        with pytest.raises(ValueError, match=msg):
+            lmp.export_lammps(dataclasses.replace(sc, walls=(wall,)), tmp_path / "x")
+    out = lmp.export_lammps(dataclasses.replace(sc, walls=(dataclasses.replace(w, velocity=(0.0, -0.5, 0.0)),)),
+                            tmp_path / "shear")
+    assert "zplane 0.0 NULL shear y -0.5" in Path(out["input"]).read_text()
+    with pytest.raises(ValueError, match="engine"):
+        lmp.export_lammps(dataclasses.replace(sc, engine="event"), tmp_path / "x")
+    assert not (tmp_path / "x").exists()                  # refused before anything was written
+
+
+@pytest.mark.lammps
+@needs_lmp
+def test_pairs_without_interaction_pass_through(tmp_path):
+    """Species a and b without an a-b interaction (neigh_modify exclude): a head-on pair crosses."""
+    sc = _two_species_scene(tmp_path)
+    st = sc.particles.copy()
+    st.x[:] = [[4.0, 5.0, 5.0], [9.0, 5.0, 5.0], [6.0, 5.0, 5.0], [1.0, 5.0, 5.0]]
+    st.v[:] = [[1.0, 0, 0], [0, 0, 0], [-1.0, 0, 0], [0, 0, 0]]
+    it = {tuple(i.species): i for i in sc.interactions}
+    sc = dataclasses.replace(sc, particles=st, walls=(), gravity=(0.0, 0.0, 0.0),
+                             interactions=(it[("a", "a")], it[("b", "b")]))
+    sc = _with_output(sc, steps=20000, series_every=20000, snapshots_every=20000)
+    out = lmp.export_lammps(sc, tmp_path / "run")
+    _run_lmp(tmp_path / "run", out["input"])
+    c = lmp.read_dump(out["dump"])[-1]["columns"]
+    assert c["vx"].tolist() == [1.0, 0.0, -1.0, 0.0]
+    assert lmp.dump_positions(lmp.read_dump(out["dump"])[-1])[:, 0] == pytest.approx([6.0, 9.0, 4.0, 1.0])
+
+
+# ------------------------------------------------------------------------------ export: runs with lmp
+@pytest.mark.lammps
+@needs_lmp
+def test_lammps_reads_our_masses_and_positions(tmp_path):
+    """lmp's masses from write_data's densities are ours (bit for bit, or within one ulp where no
+    density gives them), in 3D and for 2D disks; unwrapped positions survive the image flags."""
+    for dim in (3, 2):
+        st = _state(n=500, seed=9, dim=dim)
+        st.x[0, 0] = 23.0
+        lo, hi = [0.0] * dim, [10.0] * dim
+        lmp.write_data(tmp_path / "m.data", st, lo, hi, periodic=[True] * dim)
+        (tmp_path / "m.in").write_text(
+            f"units si\ndimension {dim}\natom_style sphere\nboundary p p p\nread_data m.data\n"
+            "write_dump all custom m.dump id mass radius x y z ix iy iz modify sort id format float %.17g\n")
+        _run_lmp(tmp_path, "m.in")
+        (fr,) = lmp.read_dump(tmp_path / "m.dump")
+        order = np.argsort(st.ids)
+        m = fr["columns"]["mass"]
+        assert np.array_equal(fr["columns"]["id"], st.ids[order])
+        assert np.all(np.abs(m - st.mass[order]) <= np.spacing(st.mass[order])), dim
+        assert np.mean(m == st.mass[order]) > 0.85, dim
+        assert np.array_equal(fr["columns"]["radius"], st.radius[order])
+        assert np.allclose(lmp.dump_positions(fr), st.x[order], rtol=0, atol=1e-13)
+
+
+@pytest.mark.lammps
+@needs_lmp
+@needs_peers
+def test_cooling_export_matches_peer_input(tmp_path):
+    steps, every = 1000, 100
+    subprocess.run([sys.executable, str(PEERS / "tools" / "gen_init.py"), "cooling", "--n", "2000",
+                    "--out-dir", str(tmp_path)], check=True, capture_output=True, timeout=120)
+    _run_lmp(tmp_path, PEERS / "lammps" / "cooling.in", ("n", 2000), ("steps", steps), ("nout", every),
+             ("contacts", 0), ("data", "cooling_n2000.data"), ("out", 'peer.ke format " %.17g"'),
+             log="log.peer")
+    scene = _with_output(load_scene(SCENES / "cooling_n2000.toml"), steps=steps, series_every=every)
+    out = lmp.export_lammps(scene, tmp_path / "export")
+    assert "pair_style      gran/hooke 197614.1047869808 0.0 42.14420626313052" in Path(out["input"]).read_text()
+    _run_lmp(tmp_path / "export", out["input"])
+    peer = _series(tmp_path / "peer.ke")
+    ours = _series(out["series"])
+    assert ours.shape == (steps // every + 1, 4) and np.array_equal(ours[:, 0], peer[:, 0])
+    rel = np.max(np.abs(ours[:, 2] / peer[:, 2] - 1.0))
+    print(f"cooling N=2000, {steps} steps: max |E_trans(export)/E_trans(peer) - 1| = {rel:.2e}")
+    assert rel < 1e-10
+    assert ours[-1, 2] < 0.99 * ours[0, 2]                      # it did cool
+    et, er = kinetic_energies(scene.particles)
+    assert ours[0, 2] == pytest.approx(et, rel=1e-15) and ours[0, 3] == 0.0
+
+
+@pytest.mark.lammps
+@needs_lmp
+def test_collision_export_restitution(tmp_path):
+    scene = load_scene(SCENES / "collision_r09.toml")
+    scene = _with_output(scene, snapshots_every=scene.run.steps)
+    out = lmp.export_lammps(scene, tmp_path)
+    _run_lmp(tmp_path, out["input"])
+    first, last = lmp.read_dump(out["dump"])
+    assert first["timestep"] == 0 and last["timestep"] == scene.run.steps
+    v_in = first["columns"]["vx"][1] - first["columns"]["vx"][0]
+    v_out = last["columns"]["vx"][1] - last["columns"]["vx"][0]
+    r = -v_out / v_in
+    print(f"collision r=0.9 exported: effective restitution {r:.6f} (peers: 0.8997)")
+    assert abs(r - 0.8997) <= 2e-4
+    s = _series(out["series"])
+    assert math.sqrt(s[-1, 2] / s[0, 2]) == pytest.approx(r, rel=1e-12)
+
+
+@pytest.mark.lammps
+@needs_lmp
+def test_read_what_lammps_writes(tmp_path):
+    """LAMMPS' own write_data, dump custom and dump local (property/local + pair/local) files."""
+    scene = load_scene(SCENES / "collision_r09.toml").with_steps(380)    # contact from step ~356
+    scene = _with_output(scene, snapshots_every=1)
+    out = lmp.export_lammps(scene, tmp_path)
+    text = Path(out["input"]).read_text().replace("run             ${steps}", """\
+compute         prop all property/local patom1 patom2
+compute         pl all pair/local dist force
+dump            c all local 1 contacts.dump c_prop[1] c_prop[2] c_pl[1] c_pl[2]
+dump_modify     c format float %.17g
+write_data      back.data
+run             ${steps}""")
+    (tmp_path / "in.local").write_text(text)
+    _run_lmp(tmp_path, "in.local")
+    back = lmp.read_data(tmp_path / "back.data")
+    st = scene.particles
+    assert np.array_equal(back["x"], st.x) and np.array_equal(back["v"], st.v)
+    r = 0.5 * back["diameter"]
+    assert np.allclose(back["density"] * (lmp.LAMMPS_4PI3 * r * r * r), st.mass, rtol=1e-15)
+    frames = lmp.read_dump(out["dump"])
+    local = lmp.read_local_dump(tmp_path / "contacts.dump")
+    assert len(frames) == len(local) == 381
+    touching = [k for k, f in enumerate(local) if f["n"] > 0]
+    assert touching and touching[-1] == 380 and local[0]["n"] == 0
+    for k in touching:
+        c = local[k]["columns"]
+        assert sorted([c["c_prop[1]"][0], c["c_prop[2]"][0]]) == [1.0, 2.0]
+        x = lmp.dump_positions(frames[k])
+        assert c["c_pl[1]"][0] == pytest.approx(x[1, 0] - x[0, 0], rel=1e-14)
+        assert c["c_pl[2]"][0] > 0.0
+
+
+@pytest.mark.lammps
+@needs_lmp
+@needs_peers
+def test_settle_export_matches_peer_input(tmp_path):
+    steps, every = 2500, 250
+    scene = _with_output(load_scene(SCENES / "settle_n10000.toml"), steps=steps, series_every=every)
+    out = lmp.export_lammps(scene, tmp_path)
+    text = Path(out["input"]).read_text()
+    assert "boundary        p p f" in text and "wall/gran hooke/history" in text and "zplane 0.0 NULL" in text
+    _run_lmp(tmp_path, out["input"])
+    # the peer input on the same data file
+    _run_lmp(tmp_path, PEERS / "lammps" / "settle.in", ("n", 10000), ("steps", steps), ("nout", every),
+             ("data", "scene.data"), ("out", 'peer.ts format " %.17g"'), ("final", "peer.final"),
+             log="log.peer")
+    peer = _series(tmp_path / "peer.ts")
+    ours = _series(out["series"])
+    assert np.array_equal(ours[:, 0], peer[:, 0])
+    rel_t = np.max(np.abs(ours[:, 2] - peer[:, 2])) / np.max(peer[:, 2])
+    rel_r = np.max(np.abs(ours[:, 3] - peer[:, 3])) / np.max(peer[:, 3])
+    print(f"settle N=10000, {steps} steps: E_trans rel. diff {rel_t:.2e}, E_rot rel. diff {rel_r:.2e}")
+    assert rel_t < 1e-10 and rel_r < 1e-8
+    assert np.max(peer[:, 3]) > 0.0                               # friction and the floor were active
+
+
+@pytest.mark.lammps
+@needs_lmp
+def test_2d_export_masses_inertia_and_plane(tmp_path):
+    """Disks: LAMMPS gets our masses (π a² ρ) and rotational energy (I = m a²/2), stays in the plane."""
+    (tmp_path / "d.csv").write_text("x,y,vx,vy,wz,diameter\n2,5,1,0.2,3,1.0\n4,5,-1,0,-1,0.8\n"
+                                    "6,2,0,0.5,0.5,1.2\n8,8,0.3,-0.4,0,1.0\n")
+    d = {"scene": {"name": "disks", "dimension": 2, "engine": "soft", "seed": 1},
+         "domain": {"lower": [0.0, 0.0], "upper": [10.0, 10.0], "periodic": [True, False],
+                    "gravity": [0.0, -1.0]},
+         "species": [{"name": "g", "density": 1.0}, {"name": "wall", "density": 1.0}],
+         "particles": {"file": "d.csv", "species": "g"},
+         "walls": [{"kind": "plane", "point": [0.0, 0.0], "normal": [0.0, 1.0], "species": "wall"},
+                   {"kind": "plane", "point": [0.0, 10.0], "normal": [0.0, -1.0], "species": "wall"}],
+         "interactions": [
+             {"species": ["g", "g"], "normal": {"law": "linear", "restitution": 0.8, "contact_time": 0.01},
+              "tangential": {"stiffness": 1e3, "damping": 0.0, "friction": 0.3}},
+             {"species": ["g", "wall"], "normal": {"law": "linear", "restitution": 0.8, "contact_time": 0.01},
+              "tangential": {"stiffness": 1e3, "damping": 0.0, "friction": 0.3}}],
+         "run": {"dt": 1e-4, "steps": 3000, "skin": 0.1},
+         "output": {"series_every": 1000, "snapshots_every": 3000}}
+    (tmp_path / "g.csv").write_text("x,y\n1,1\n3,1\n")
+    with pytest.raises(ValueError, match="reduced masses differ"):
+        lmp.export_lammps(scene_from_dict(d, base_dir=tmp_path), tmp_path / "x")
+    d["interactions"] = [dict(it, normal={"law": "linear", "stiffness": 1e4, "damping": 0.0})
+                         for it in d["interactions"]]
+    scene = scene_from_dict(d, base_dir=tmp_path)
+    out = lmp.export_lammps(scene, tmp_path / "run")
+    text = Path(out["input"]).read_text()
+    assert "dimension       2" in text and "nve/sphere disc" in text and "enforce2d" in text
+    assert "boundary        p f p" in text and "yplane 0.0 NULL" in text and "yplane NULL 10.0" in text
+    _run_lmp(tmp_path / "run", out["input"])
+    s = _series(out["series"])
+    et, er = kinetic_energies(scene.particles)
+    assert s[0, 2] == pytest.approx(et, rel=1e-14) and s[0, 3] == pytest.approx(er, rel=1e-14)
+    last = lmp.read_dump(out["dump"])[-1]
+    assert np.all(last["columns"]["z"] == 0.0) and np.all(last["columns"]["omegax"] == 0.0)
+
+
+@pytest.mark.lammps
+@needs_lmp
+def test_shearing_floor_drags_a_sphere_to_rolling(tmp_path):
+    """A sphere at rest on a floor moving at v_w ends up rolling with v = (2/7) v_w: checks the
+    exported wall shear keyword, friction and the wall damping conversion together."""
+    (tmp_path / "one.csv").write_text("x,y,z\n5,5,0.5\n")
+    d = {"scene": {"name": "belt", "dimension": 3, "engine": "soft", "seed": 1},
+         "domain": {"lower": [0.0, 0.0, 0.0], "upper": [10.0, 10.0, 10.0], "periodic": [True, True, False],
+                    "gravity": [0.0, 0.0, -1.0]},
+         "species": [{"name": "g", "density": 1.909859317102744}, {"name": "belt", "density": 1.0}],
+         "particles": {"file": "one.csv", "species": "g", "diameter": 1.0},
+         "walls": [{"kind": "plane", "point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0], "species": "belt",
+                    "velocity": [0.7, 0.0, 0.0]}],
+         "interactions": [{"species": ["g", "belt"],
+                           "normal": {"law": "linear", "stiffness": 1e4, "damping": 20.0},
+                           "tangential": {"stiffness": 3e3, "damping": 10.0, "friction": 0.5}}],
+         "run": {"dt": 2e-4, "steps": 10000, "skin": 0.1},
+         "output": {"series_every": 10000, "snapshots_every": 10000}}
+    out = lmp.export_lammps(scene_from_dict(d, base_dir=tmp_path), tmp_path / "run")
+    assert "shear x 0.7" in Path(out["input"]).read_text()
+    _run_lmp(tmp_path / "run", out["input"])
+    c = lmp.read_dump(out["dump"])[-1]["columns"]
+    assert c["vx"][0] == pytest.approx(0.2, rel=2e-3)
+    assert c["omegay"][0] * 0.5 == pytest.approx(-0.5, rel=2e-3)   # v - ω a = v_w at the contact
