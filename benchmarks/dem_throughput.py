@@ -1,0 +1,397 @@
+"""Throughput of grainbridge's soft-sphere engine beside LAMMPS, in one command.
+
+    PYTHONPATH=. /usr/bin/python3 benchmarks/dem_throughput.py [--repeats 3] [--settle-steps N]
+
+Scenes (the reference scenes of demos/scenes/ and the peers' LAMMPS inputs in
+/work/shared/peers/lammps/, same initial state from the peers' gen_init.py):
+
+  cooling  N = 20000, the first 20000 steps (frictionless, periodic; LAMMPS cooling.in, contacts 0)
+  settle   N = 10000, the whole 75000 steps (friction, gravity, floor; LAMMPS settle.in)
+
+Pairings timed side by side, each run in its own fresh process: grainbridge 1 thread vs LAMMPS
+1 rank, grainbridge 2 threads vs LAMMPS 2 MPI ranks (mpirun -np 2). The repeats are interleaved
+(gb-1, lmp-1, gb-2, lmp-2, next scene, next repeat), so slow phases of a noisy machine hit all of
+them alike. Reported: median particle-steps/s of each and the ratio grainbridge/LAMMPS.
+
+What is timed: grainbridge ``Simulation.advance(steps)`` on a fresh Simulation, after a warm-up
+Simulation + advance(10) in the same process has loaded (or compiled) the kernels; LAMMPS the
+"Loop time" of its log (the run loop, without read_data and setup). Both exclude start-up; the whole
+process wall time of both is recorded too. Compile time is measured separately: first
+Simulation() + advance(10) in a fresh process with an empty Numba cache (cold) and with the warm
+on-disk cache.
+
+Physics check while timing: E_trans at the end of the cooling run (grainbridge vs LAMMPS, relative
+difference) and <z> at the end of the settle run.
+
+Writes benchmarks/work/throughput.json and benchmarks/work/throughput.md (work dir: --work).
+Uses only the public API of dem (load_scene, Simulation).
+"""
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import hashlib
+import json
+import os
+import re
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+PEERS = Path(os.environ.get("GRAINBRIDGE_PEERS", "/work/shared/peers"))
+SCENES = REPO / "demos" / "scenes"
+sys.path.insert(0, str(REPO))
+PY = "/usr/bin/python3" if Path("/usr/bin/python3").exists() else sys.executable
+
+SCENE_DEF = {
+    "cooling": dict(toml="cooling_n20000.toml", n=20000, steps=20000, lmp_in="cooling.in"),
+    "settle": dict(toml="settle_n10000.toml", n=10000, steps=75000, lmp_in="settle.in"),
+}
+
+
+# ---------------------------------------------------------------------------------------- helpers
+def ensure_lmp() -> str:
+    exe = shutil.which("lmp")
+    if exe is None:
+        print("lmp not found: apt-get install -y lammps", file=sys.stderr)
+        env = dict(os.environ, DEBIAN_FRONTEND="noninteractive")
+        subprocess.run(["apt-get", "update", "-qq"], check=False, env=env)
+        subprocess.run(["apt-get", "install", "-y", "-qq", "lammps"], check=True, env=env)
+        exe = shutil.which("lmp")
+        if exe is None:
+            raise SystemExit("apt-get install lammps did not provide lmp")
+    return exe
+
+
+def lmp_version(exe: str) -> str:
+    out = subprocess.run([exe, "-h"], capture_output=True, text=True).stdout
+    m = re.search(r"LAMMPS - (.+)", out)
+    return m.group(1).strip() if m else "unknown"
+
+
+def machine_info() -> dict:
+    info = {"nproc": os.cpu_count()}
+    try:
+        out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
+        for key in ("Model name", "CPU(s)", "Thread(s) per core", "Core(s) per socket", "Socket(s)",
+                    "Hypervisor vendor", "L2 cache", "L3 cache"):
+            m = re.search(rf"^{re.escape(key)}:\s*(.+)$", out, re.M)
+            if m:
+                info[key] = m.group(1).strip()
+    except OSError:
+        pass
+    try:
+        info["os"] = Path("/etc/debian_version").read_text().strip()
+    except OSError:
+        pass
+    return info
+
+
+def code_version() -> dict:
+    """Git commit if any, else the time; plus a hash of the kernel sources (they change while tuning)."""
+    head = subprocess.run(["git", "-C", str(REPO), "log", "-1", "--format=%h"], capture_output=True,
+                          text=True).stdout.strip()
+    h = hashlib.sha256()
+    for src in sorted((REPO / "dem" / "_kernels").glob("*.py")):
+        h.update(src.name.encode())
+        h.update(src.read_bytes())
+    now = _dt.datetime.now().strftime("%Y-%m-%d %H:%M:%S")
+    return {"commit": head or None, "label": head or f"working tree of {now}",
+            "kernels_sha256": h.hexdigest()[:12], "time": now}
+
+
+def gen_data(work: Path, scene: str, n: int) -> Path:
+    """The peers' data file (gen_init.py, seed of the scene file) in the work dir, made once."""
+    path = work / f"{scene}_n{n}.data"
+    if not path.exists():
+        subprocess.run([PY, str(PEERS / "tools" / "gen_init.py"), scene, "--n", str(n), "--out-dir",
+                        str(work)], check=True)
+    return path
+
+
+def check_same_start(data: Path, toml: Path) -> float:
+    """max |x_data - x_scene| over particles: both codes must start from the same state."""
+    import numpy as np
+    from dem import load_scene
+    from dem.lammps import read_data
+    d = read_data(data)
+    sc = load_scene(toml)
+    order = np.argsort(d["id"])
+    x = d["x"][order]
+    v = d["v"][order]
+    xs = sc.particles.x[np.argsort(sc.particles.ids)]
+    vs = sc.particles.v[np.argsort(sc.particles.ids)]
+    return float(max(np.abs(x - xs).max(), np.abs(v - vs).max()))
+
+
+def env_for(threads: int, extra: dict | None = None) -> dict:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(REPO) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    env["NUMBA_NUM_THREADS"] = str(threads)
+    env["OMP_NUM_THREADS"] = "1"
+    env.update(extra or {})
+    return env
+
+
+def run_worker(spec: dict, threads: int, extra_env: dict | None = None) -> dict:
+    t0 = time.perf_counter()
+    p = subprocess.run([PY, str(Path(__file__).resolve()), "--worker", json.dumps(spec)],
+                       capture_output=True, text=True, env=env_for(threads, extra_env))
+    wall = time.perf_counter() - t0
+    if p.returncode != 0:
+        raise RuntimeError(f"grainbridge worker failed ({spec}):\n{p.stderr[-3000:]}")
+    res = json.loads(p.stdout.strip().splitlines()[-1])
+    res["process_wall"] = wall
+    return res
+
+
+def last_loop_time(log: Path) -> tuple[float, int, int]:
+    """(seconds, procs, steps) of the last 'Loop time of ...' line of a LAMMPS log."""
+    txt = log.read_text()
+    m = re.findall(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps", txt)
+    if not m:
+        raise RuntimeError(f"{log}: no 'Loop time' line (did lmp fail?)\n{txt[-2000:]}")
+    s, p, n = m[-1]
+    return float(s), int(p), int(n)
+
+
+def load_cols(path: Path):
+    import numpy as np
+    rows = [[float(x) for x in s.split()] for s in path.read_text().splitlines()
+            if s.strip() and not s.lstrip().startswith("#")]
+    return np.array(rows)
+
+
+def run_lammps(exe: str, scene: str, ranks: int, steps: int, data: Path, work: Path, tag: str) -> dict:
+    d = SCENE_DEF[scene]
+    out = work / f"{scene}_lammps_{tag}.txt"
+    log = work / f"log.{scene}_lammps_{tag}"
+    args = [exe, "-in", str(PEERS / "lammps" / d["lmp_in"]), "-var", "n", str(d["n"]),
+            "-var", "steps", str(steps), "-var", "data", str(data), "-var", "out", str(out),
+            "-log", str(log), "-screen", "none"]
+    if scene == "cooling":
+        args += ["-var", "contacts", "0"]
+    else:
+        args += ["-var", "final", str(work / f"{scene}_lammps_{tag}.final")]
+    if ranks > 1:
+        args = ["mpirun", "--allow-run-as-root", "-np", str(ranks)] + args
+    t0 = time.perf_counter()
+    p = subprocess.run(args, capture_output=True, text=True, cwd=work, env=env_for(1))
+    wall = time.perf_counter() - t0
+    if p.returncode != 0:
+        raise RuntimeError(f"lmp failed: {' '.join(args)}\n{p.stdout[-2000:]}\n{p.stderr[-2000:]}")
+    loop, procs, nsteps = last_loop_time(log)
+    if procs != ranks or nsteps != steps:
+        raise RuntimeError(f"{log}: ran {nsteps} steps on {procs} procs, expected {steps} on {ranks}")
+    a = load_cols(out)
+    res = dict(code="lammps", scene=scene, ranks=ranks, steps=steps, n=d["n"], loop_time=loop,
+               process_wall=wall, pst=d["n"] * steps / loop, last_step=int(a[-1, 0]))
+    if scene == "cooling":       # step t E_trans E_rot E/E0 ncont
+        res["E_trans"] = float(a[-1, 2])
+        res["E0"] = float(a[0, 2])
+    else:                        # step t ke rot zavg zmax cn
+        res["E_trans"] = float(a[-1, 2])
+        res["zavg"] = float(a[-1, 4])
+    res["cmd"] = " ".join(str(x) for x in args)
+    return res
+
+
+# ---------------------------------------------------------------------------------------- worker
+def worker(spec: dict) -> dict:
+    """Runs inside a fresh process with NUMBA_NUM_THREADS set by the caller."""
+    t_imp = time.perf_counter()
+    from dem import Simulation, load_scene
+    import numpy as np
+    t0 = time.perf_counter()
+    sc = load_scene(spec["toml"]).with_steps(spec["steps"])
+    t1 = time.perf_counter()
+    warm = Simulation(sc, threads=spec["threads"])
+    warm.advance(10)
+    t2 = time.perf_counter()
+    res = dict(code="grainbridge", threads=spec["threads"], steps=spec["steps"], n=warm.state.n,
+               import_time=t0 - t_imp, load_time=t1 - t0, first_time=t2 - t1)
+    if spec.get("compile_only"):
+        return res
+    del warm
+    sim = Simulation(sc, threads=spec["threads"])
+    t3 = time.perf_counter()
+    sim.advance(spec["steps"])
+    t4 = time.perf_counter()
+    row = sim.record()
+    res.update(setup_time=t3 - t2, run_time=t4 - t3, pst=sim.state.n * spec["steps"] / (t4 - t3),
+               step=sim.step_count, rebuilds=sim.rebuilds, E_trans=row["E_trans"], E_rot=row["E_rot"],
+               zavg=float(np.mean(sim.state.x[:, 2])), contacts=row["contacts"])
+    return res
+
+
+# ---------------------------------------------------------------------------------------- main
+def fmt(x: float) -> str:
+    return f"{x:.3g}"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--repeats", type=int, default=3, help="timed repeats per run (median; default 3)")
+    ap.add_argument("--settle-steps", type=int, default=SCENE_DEF["settle"]["steps"],
+                    help="steps of the settle scene (default: the whole run, 75000)")
+    ap.add_argument("--cooling-steps", type=int, default=SCENE_DEF["cooling"]["steps"],
+                    help="steps of the cooling scene (default 20000)")
+    ap.add_argument("--scenes", default="cooling,settle", help="comma list (default cooling,settle)")
+    ap.add_argument("--threads", default="1,2", help="grainbridge threads = LAMMPS ranks (default 1,2)")
+    ap.add_argument("--work", default=str(REPO / "benchmarks" / "work"), help="work/output folder")
+    ap.add_argument("--no-cold-compile", action="store_true", help="skip the cold-cache compile timing")
+    ap.add_argument("--worker", help=argparse.SUPPRESS)
+    a = ap.parse_args(argv)
+    if a.worker:
+        print(json.dumps(worker(json.loads(a.worker))))
+        return
+
+    work = Path(a.work).resolve()
+    work.mkdir(parents=True, exist_ok=True)
+    exe = ensure_lmp()
+    scenes = [s.strip() for s in a.scenes.split(",") if s.strip()]
+    threads = [int(t) for t in a.threads.split(",")]
+    steps = {"cooling": a.cooling_steps, "settle": a.settle_steps}
+    meta = dict(machine=machine_info(), code_start=code_version(), lammps=lmp_version(exe),
+                python=sys.version.split()[0], repeats=a.repeats, steps=steps,
+                command=" ".join([Path(sys.executable).name] + sys.argv))
+    try:
+        import numba
+        import numpy
+        meta["numba"], meta["numpy"] = numba.__version__, numpy.__version__
+    except ImportError:
+        pass
+    print(f"machine: {meta['machine'].get('Model name')} ({meta['machine'].get('CPU(s)')} CPUs); "
+          f"LAMMPS {meta['lammps']}; code {meta['code_start']['label']} "
+          f"(kernels {meta['code_start']['kernels_sha256']})", flush=True)
+
+    data = {}
+    for s in scenes:
+        d = SCENE_DEF[s]
+        data[s] = gen_data(work, s, d["n"])
+        diff = check_same_start(data[s], SCENES / d["toml"])
+        print(f"{s}: data file {data[s].name}; max |state(data) - state(scene)| = {diff:.2g}", flush=True)
+        if diff > 1e-9:
+            raise SystemExit(f"{s}: LAMMPS data file and scene file do not hold the same initial state")
+
+    # ---- compile time (cold: an empty Numba cache; warm: the on-disk cache)
+    compile_rows = []
+    for s in scenes:
+        for t in threads:
+            spec = dict(toml=str(SCENES / SCENE_DEF[s]["toml"]), steps=10, threads=t, compile_only=True)
+            row = dict(scene=s, threads=t)
+            if not a.no_cold_compile:
+                with tempfile.TemporaryDirectory(prefix="numba-cold-") as cold:
+                    r = run_worker(spec, t, {"NUMBA_CACHE_DIR": cold})
+                row["cold"] = r["first_time"]
+                row["import"] = r["import_time"]
+            run_worker(spec, t)                 # make sure the project cache is warm
+            r = run_worker(spec, t)
+            row["warm"] = r["first_time"]
+            compile_rows.append(row)
+            print(f"compile {s} threads={t}: first Simulation()+advance(10) cold {row.get('cold', float('nan')):.2f} s, "
+                  f"warm cache {row['warm']:.2f} s", flush=True)
+
+    # ---- timed runs, interleaved
+    runs = []
+    for rep in range(a.repeats):
+        for s in scenes:
+            d = SCENE_DEF[s]
+            for t in threads:
+                spec = dict(toml=str(SCENES / d["toml"]), steps=steps[s], threads=t)
+                g = run_worker(spec, t)
+                g.update(scene=s, repeat=rep)
+                runs.append(g)
+                lm = run_lammps(exe, s, t, steps[s], data[s], work, f"np{t}_r{rep}")
+                lm.update(repeat=rep)
+                runs.append(lm)
+                extra = ""
+                if s == "cooling":
+                    extra = f"; E_trans gb {g['E_trans']:.6f} lmp {lm['E_trans']:.6f} rel.diff {g['E_trans'] / lm['E_trans'] - 1:+.2e}"
+                else:
+                    extra = f"; <z> gb {g['zavg']:.4f} lmp {lm['zavg']:.4f}"
+                print(f"[{rep + 1}/{a.repeats}] {s} {t} thr/rank: grainbridge {fmt(g['pst'])} pst/s "
+                      f"({g['run_time']:.2f} s), LAMMPS {fmt(lm['pst'])} pst/s ({lm['loop_time']:.2f} s), "
+                      f"ratio {g['pst'] / lm['pst']:.2f}{extra}", flush=True)
+
+    # ---- summary
+    summary = []
+    for s in scenes:
+        for t in threads:
+            g = [r for r in runs if r["code"] == "grainbridge" and r["scene"] == s and r["threads"] == t]
+            lm = [r for r in runs if r["code"] == "lammps" and r["scene"] == s and r["ranks"] == t]
+            gp = statistics.median(r["pst"] for r in g)
+            lp = statistics.median(r["pst"] for r in lm)
+            per = [x["pst"] / y["pst"] for x, y in zip(g, lm)]
+            row = dict(scene=s, n=SCENE_DEF[s]["n"], steps=steps[s], threads=t, gb_pst=gp, lmp_pst=lp,
+                       ratio=gp / lp, ratio_min=min(per), ratio_max=max(per),
+                       gb_all=[r["pst"] for r in g], lmp_all=[r["pst"] for r in lm],
+                       gb_rebuilds=g[0]["rebuilds"])
+            if s == "cooling":
+                rel = [x["E_trans"] / y["E_trans"] - 1 for x, y in zip(g, lm)]
+                row.update(E_trans_gb=g[0]["E_trans"], E_trans_lmp=[y["E_trans"] for y in lm],
+                           E_rel_diff=rel, E0_lmp=lm[0]["E0"])
+            else:
+                row.update(zavg_gb=g[0]["zavg"], zavg_lmp=[y["zavg"] for y in lm])
+            summary.append(row)
+    # parallel speed-up of each code
+    for s in scenes:
+        base = {r["threads"]: r for r in summary if r["scene"] == s}
+        if 1 in base:
+            for r in summary:
+                if r["scene"] == s:
+                    r["gb_speedup"] = r["gb_pst"] / base[1]["gb_pst"]
+                    r["lmp_speedup"] = r["lmp_pst"] / base[1]["lmp_pst"]
+
+    meta["code_end"] = code_version()
+    if meta["code_end"]["kernels_sha256"] != meta["code_start"]["kernels_sha256"]:
+        print("WARNING: the kernel sources changed during the benchmark; the repeats may mix versions",
+              flush=True)
+    result = dict(meta=meta, compile=compile_rows, summary=summary, runs=runs)
+    (work / "throughput.json").write_text(json.dumps(result, indent=1))
+    md = markdown(result)
+    (work / "throughput.md").write_text(md)
+    print()
+    print(md)
+    print(f"wrote {work / 'throughput.json'} and {work / 'throughput.md'}")
+
+
+def markdown(res: dict) -> str:
+    m = res["meta"]
+    L = [f"Measured {m['code_end']['time']} on {m['machine'].get('Model name')} "
+         f"({m['machine'].get('CPU(s)')} CPUs), code {m['code_start']['label']} "
+         f"(kernel sources sha256 {m['code_start']['kernels_sha256']}"
+         + ("" if m['code_end']['kernels_sha256'] == m['code_start']['kernels_sha256']
+            else f" → {m['code_end']['kernels_sha256']}, CHANGED during the run") + "), "
+         f"LAMMPS {m['lammps']}; median of {m['repeats']} interleaved repeats.", "",
+         "| scene | N | steps | threads / ranks | grainbridge (particle-steps/s) | LAMMPS (particle-steps/s) "
+         "| ratio gb/LAMMPS (min–max of repeats) | parallel speed-up gb / LAMMPS |",
+         "|---|---|---|---|---|---|---|---|"]
+    for r in res["summary"]:
+        sp = f"{r.get('gb_speedup', float('nan')):.2f} / {r.get('lmp_speedup', float('nan')):.2f}"
+        L.append(f"| {r['scene']} | {r['n']} | {r['steps']} | {r['threads']} | {r['gb_pst']:.3g} | "
+                 f"{r['lmp_pst']:.3g} | **{r['ratio']:.2f}** ({r['ratio_min']:.2f}–{r['ratio_max']:.2f}) | {sp} |")
+    L += ["", "Compile time (first `Simulation()` + `advance(10)` in a fresh process):", "",
+          "| scene | threads | cold (empty Numba cache) | warm (on-disk cache) |", "|---|---|---|---|"]
+    for c in res["compile"]:
+        L.append(f"| {c['scene']} | {c['threads']} | {c.get('cold', float('nan')):.2f} s | {c['warm']:.2f} s |")
+    L += ["", "Physics check while timing:", ""]
+    for r in res["summary"]:
+        if r["scene"] == "cooling":
+            rel = ", ".join(f"{x:+.2e}" for x in r["E_rel_diff"])
+            L.append(f"- cooling, {r['threads']} thread(s)/rank(s): E_trans at step {r['steps']} grainbridge "
+                     f"{r['E_trans_gb']:.6f}, LAMMPS {', '.join(f'{x:.6f}' for x in r['E_trans_lmp'])} "
+                     f"(E0 = {r['E0_lmp']:.6f}); relative difference per repeat {rel}")
+        else:
+            L.append(f"- settle, {r['threads']} thread(s)/rank(s): <z> at step {r['steps']} grainbridge "
+                     f"{r['zavg_gb']:.4f}, LAMMPS {', '.join(f'{x:.4f}' for x in r['zavg_lmp'])}")
+    return "\n".join(L) + "\n"
+
+
+if __name__ == "__main__":
+    main()

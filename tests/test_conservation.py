@@ -1,0 +1,40 @@
+"""Elastic gas: energy conserved (bounded, no drift); momentum conserved to round-off in
+periodic boxes, with and without friction (validation case 34, r → 1 of case 35)."""
+import numpy as np
+import pytest
+
+from dem import Simulation, scene_from_dict
+
+from conftest import scene_dict
+
+
+def gas(n=400, nu=0.3, tangential=None, steps=100_000, series_every=1000, seed=11):
+    L = (n * np.pi / 6 / nu) ** (1 / 3)
+    d = scene_dict(lower=[0.0] * 3, upper=[L] * 3, periodic=[True] * 3, dt=1e-4, steps=steps,
+                   normal={"law": "linear", "restitution": 1.0, "contact_time": 0.005},
+                   tangential=tangential, series_every=series_every, seed=seed,
+                   particles={"count": n, "size": {"distribution": "mono", "diameter": 1.0},
+                              "placement": "random", "velocity": {"kind": "maxwell", "rms": 1.0}})
+    return scene_from_dict(d)
+
+
+def test_elastic_dense_gas_energy_no_drift():
+    sim = Simulation(gas()).run()
+    s = {k: np.asarray(v) for k, v in sim.series.items()}
+    e = s["E_trans"] + s["E_rot"] + s["E_el"]
+    rel = e / e[0] - 1
+    assert np.max(np.abs(rel)) < 2e-4            # bounded fluctuation (contacts in progress)
+    k = len(e) // 10
+    drift = rel[-k:].mean() - rel[:k].mean()
+    assert abs(drift) < 2e-5                      # no secular drift over 10^5 steps
+    assert s["contacts"].max() > 0                # it really collided
+
+
+@pytest.mark.parametrize("tangential", [None, {"stiffness": 2e4, "damping": 5.0, "friction": 0.5}])
+def test_momentum_conserved_to_round_off(tangential):
+    sim = Simulation(gas(n=300, tangential=tangential, steps=5000, series_every=5000))
+    p0 = sim.momentum()
+    speed = np.sqrt(np.mean(np.sum(sim.state.v ** 2, axis=1)))
+    sim.run()
+    assert np.all(np.abs(sim.momentum() - p0) < 1e-12 * sim.state.n * speed)
+    assert sim.series["contacts"][-1] >= 0
