@@ -70,7 +70,7 @@ def ensure_lmp() -> str:
 
 def lmp_version(exe: str) -> str:
     out = subprocess.run([exe, "-h"], capture_output=True, text=True).stdout
-    m = re.search(r"LAMMPS - (.+)", out)
+    m = re.search(r"Simulator - (.+)", out)
     return m.group(1).strip() if m else "unknown"
 
 

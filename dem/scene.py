@@ -253,6 +253,9 @@ WALL_KINDS = ("plane",)
 OVERLAP_TOLERANCE = 0.01
 #: the run is refused when dt > t_c · DT_FRACTION for a pair that can touch
 DT_FRACTION = 0.1
+#: largest η·dt (η = γ/(2 m_eff)) accepted: the restitution error of the velocity-Verlet dashpot
+#: grows as (η dt)²; at η·dt = 0.05 it is below 1 % for any r (r = 0.01 needs dt ≤ t_c/92)
+DAMPING_STEP_LIMIT = 0.05
 #: default skin as a fraction of the largest diameter
 DEFAULT_SKIN_FRACTION = 0.1
 #: default output.series_every = max(1, steps // DEFAULT_SERIES_ROWS)
@@ -911,6 +914,15 @@ def _check_interactions_and_dt(state, names, walls, interactions, dt: float) -> 
                 f"run.dt = {_fmt(dt)} is larger than t_c/10 = {DT_FRACTION * tc!r} for the pair "
                 f"[{_fmt(a)}, {_fmt(b)}] of interactions[{i}] ({why}): t_c = {tc!r} at the smallest "
                 f"reduced mass of the scene m_eff = {m_eff!r}; allowed: run.dt ≤ t_c/10")
+        k, gamma = interactions[i].normal.stiffness_damping(m_eff)
+        eta = gamma / (2.0 * m_eff)
+        if eta * dt > DAMPING_STEP_LIMIT:
+            raise SceneError(
+                f"run.dt = {_fmt(dt)} is too large for the damping of the pair [{_fmt(a)}, {_fmt(b)}] "
+                f"of interactions[{i}] ({why}): η·dt = {eta * dt:.3g} with η = γ/(2 m_eff) = {eta!r}; "
+                f"allowed: η·dt ≤ {DAMPING_STEP_LIMIT}, i.e. run.dt ≤ {DAMPING_STEP_LIMIT / eta!r} "
+                f"(beyond it the restitution of strongly damped contacts is off by more than 1 %, "
+                f"see docs/performance.md)")
 
 
 def _check_inside_domain(state: ParticleState, lower, upper, periodic) -> None:

@@ -331,7 +331,10 @@ class Simulation:
         sp = run_dir / "series.csv"
         if sp.exists():
             old = dio.read_series_csv(sp)
-            keep = np.asarray(old["step"]) <= sim.step_count
+            st = np.asarray(old["step"])
+            # rows up to the checkpoint, on the series schedule (an off-schedule last row of a
+            # stopped run is not part of the uninterrupted series)
+            keep = (st <= sim.step_count) & (st % scene.output.series_every == 0)
             for c in SERIES_COLUMNS:
                 vals = np.asarray(old[c])[keep]
                 sim.series[c] = [int(v) for v in vals] if c in ("step", "contacts") else [float(v) for v in vals]

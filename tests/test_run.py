@@ -1,0 +1,120 @@
+"""Runs from scene files: outputs, restarts bit-identical to uninterrupted runs, signals,
+chunking and threads that change no bit, and the README's Python example."""
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from coupling.cli import main
+from coupling.scenes import reference_scene
+from dem import Simulation, load_scene
+from dem.io import read_checkpoint, read_series_csv
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.mark.parametrize("name, steps", [("collision_r09", None), ("cooling_n2000", 500),
+                                         ("cooling_n20000", 40), ("settle_n10000", 250)])
+def test_reference_scenes_run_unchanged(tmp_path, name, steps, capsys):
+    out = tmp_path / name
+    args = ["run", str(reference_scene(name)), "--out", str(out), "--quiet"]
+    if steps:
+        args += ["--steps", str(steps)]
+    assert main(args) == 0
+    s = read_series_csv(out / "series.csv")
+    for col in ("step", "t", "E_trans", "E_rot", "contacts"):
+        assert col in s
+    sc = load_scene(out / "scene.toml")       # the resolved scene runs again as it is
+    assert sc.particles.n == load_scene(reference_scene(name)).particles.n
+    assert np.array_equal(sc.particles.x, load_scene(reference_scene(name)).particles.x)
+    arrays, attrs = read_checkpoint(out / "checkpoint.h5")
+    assert attrs["step"] == s["step"][-1]
+    if name == "collision_r09":
+        assert s["step"][-1] == 1068 and s["E_trans"][-1] == pytest.approx(0.9 ** 2, rel=1e-3)
+
+
+def test_resume_is_bit_identical(tmp_path):
+    sc = load_scene(reference_scene("settle_n10000"))      # friction + wall + gravity
+    full = Simulation(sc).run(steps=800, out=tmp_path / "full")
+    Simulation(sc).run(steps=330, out=tmp_path / "part")   # stops off the series schedule
+    res = Simulation.resume(tmp_path / "part")
+    assert res.step_count == 330
+    res.run(steps=800, out=tmp_path / "part")
+    a = read_series_csv(tmp_path / "full" / "series.csv")
+    b = read_series_csv(tmp_path / "part" / "series.csv")
+    assert a.keys() == b.keys()
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
+    assert np.array_equal(full.state.x, res.state.x) and np.array_equal(full.state.omega, res.state.omega)
+
+
+def test_chunking_changes_nothing():
+    sc = load_scene(reference_scene("settle_n10000"))
+    a, b = Simulation(sc), Simulation(sc)
+    a.advance(300)
+    for n in (1, 2, 97, 200):
+        b.advance(n)
+    assert np.array_equal(a.state.x, b.state.x) and np.array_equal(a.state.v, b.state.v)
+    assert np.array_equal(a.state.omega, b.state.omega)
+
+
+def test_two_threads_give_the_same_bits():
+    sc = load_scene(reference_scene("settle_n10000"))
+    a, b = Simulation(sc, threads=1), Simulation(sc, threads=2)
+    a.advance(300)
+    b.advance(300)
+    assert np.array_equal(a.state.x, b.state.x) and np.array_equal(a.state.omega, b.state.omega)
+
+
+def test_sigint_writes_checkpoint_and_resume_completes(tmp_path):
+    scene = reference_scene("cooling_n2000")
+    out = tmp_path / "run"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    cmd = [sys.executable, "-m", "coupling.cli", "run", str(scene), "--out", str(out), "--steps", "150000",
+           "--quiet"]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    t0 = time.time()
+    while not (out / "scene.toml").exists() and time.time() - t0 < 60:
+        time.sleep(0.05)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "checkpoint" in err and "--resume" in err
+    step = read_checkpoint(out / "checkpoint.h5")[1]["step"]
+    assert 0 < step < 150000
+    assert main(["run", "--resume", str(out), "--quiet"]) == 0
+    ref = Simulation(load_scene(scene).with_steps(150000)).run()
+    got = read_series_csv(out / "series.csv")
+    assert np.array_equal(got["step"], np.asarray(ref.series["step"]))
+    assert np.array_equal(got["E_trans"], np.asarray(ref.series["E_trans"]))
+
+
+def test_snapshots_are_vtk(tmp_path):
+    meshio = pytest.importorskip("meshio")
+    sc = load_scene(reference_scene("settle_n10000")).with_steps(500)
+    sc = type(sc)(**{**sc.__dict__, "output": type(sc.output)(250, None, 250, 0)})
+    Simulation(sc).run(out=tmp_path)
+    pvd = (tmp_path / "particles.pvd").read_text()
+    files = re.findall(r'file="([^"]+)"', pvd)
+    assert len(files) == 3
+    m = meshio.read(tmp_path / files[-1])
+    assert m.points.shape == (10000, 3)
+    for name in ("id", "radius", "velocity", "angular_velocity", "species"):
+        assert name in m.point_data
+    assert "line" in m.cells_dict and "force" in m.cell_data
+
+
+def test_readme_python_example(tmp_path, monkeypatch):
+    text = (ROOT / "README.md").read_text()
+    code = re.search(r"```python\n(.*?)```", text, re.S).group(1)
+    monkeypatch.chdir(tmp_path)
+    ns = {}
+    exec(compile(code.replace("demos/scenes/", str(ROOT / "demos" / "scenes") + "/"), "README", "exec"), ns)
+    assert ns["sim"].step_count > 0
