@@ -41,11 +41,14 @@ deps:
 $(VENV)/bin/python: | deps
 	$(PY_SYS) -m venv --system-site-packages $(VENV)
 
-# Editable install against Debian's numpy/numba (constraints.txt pins Debian's versions; no build isolation,
-# so nothing is downloaded when the stack is present).
+# Editable install against Debian's stack, without dependency resolution (--no-deps): the Debian
+# packages above provide every dependency, and pip must never replace them (Debian's h5py carries no
+# pip metadata, so resolving would try to build h5py from PyPI). constraints.txt pins Debian's
+# versions for anyone who installs the dependencies with pip instead: pip install -c constraints.txt -e .
 $(STAMP): pyproject.toml constraints.txt | $(VENV)/bin/python
 	$(PY) -m pip install -q --no-build-isolation --no-deps -e .
-	$(PY) -m pip check >/dev/null || { $(PY) -m pip install -q -c constraints.txt -e . ; }
+	@$(PY) -c "import numpy, numba, scipy, h5py, matplotlib, tomli_w, tqdm, pytest" || \
+	  { echo "a Debian package of the stack is missing (see DEB_PACKAGES)"; exit 1; }
 	@touch $(STAMP)
 
 venv: deps $(STAMP)
