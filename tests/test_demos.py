@@ -1,0 +1,34 @@
+"""Every demo runs (small) and says where its pictures are."""
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from coupling.cli import main
+from coupling.compare import fit_haff_tau
+from dem.io import read_series_csv
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_demo_cooling_quick(tmp_path, capsys):
+    assert main(["demo", "cooling", "--quick", "--out", str(tmp_path), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert str(tmp_path / "cooling.png") in out and str(tmp_path / "cooling.csv") in out
+    png = (tmp_path / "cooling.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    s = read_series_csv(tmp_path / "cooling.csv")
+    assert list(s) == ["t", "E_haff", "E_soft"]
+    assert s["E_soft"][0] == 1.0 and s["E_haff"][0] == 1.0
+    # the curve is Haff's law with a τ within 5 % of Enskog's (the soft-sphere offset is ~4 %)
+    tau_enskog = 7.790363
+    assert abs(fit_haff_tau(s["t"], s["E_soft"]) / tau_enskog - 1) < 0.05
+    assert np.allclose(s["E_haff"], (1 + s["t"] / tau_enskog) ** -2, rtol=1e-6)
+
+
+def test_demo_script_runs(tmp_path):
+    r = subprocess.run([sys.executable, str(ROOT / "demos" / "cooling.py"), "--quick", "--out", str(tmp_path)],
+                       capture_output=True, text=True, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
+    assert r.returncode == 0, r.stderr
+    assert "picture:" in r.stdout and (tmp_path / "cooling.png").exists()
