@@ -187,11 +187,17 @@ class Simulation:
             self.series[c].append(row[c])
         return row
 
-    def contacts(self):
-        """Touching particle pairs (indices (M, 2)) and the normal force on the first (M, 3)."""
+    def contacts(self) -> dict:
+        """Every touching contact now: ``ij`` (M, 2) particle indices, ``force`` on the first from
+        the second (normal + tangential), ``branch`` = x_i − x_j (minimum image) and ``kind``
+        (0: pair; 1 + w: particle i on wall w, then ij = (i, i), branch = x_i − contact point)."""
         p = self.state
-        return ksoft.contact_list(p.x, p.radius, self._ptr, self._nbr, self._shift, self.tables.pair,
-                                  p.species, p.mass, p.v)
+        t = self.tables
+        ij, f, b, kind = ksoft.contact_list(p.x, p.v, p.omega, p.radius, p.mass, p.species, t.pair,
+                                            self._ptr, self._nbr, self._shift, self._tang, self._hist,
+                                            self.wall_points(), self._wnrm, self._wvel, t.wall,
+                                            self._whist)
+        return dict(ij=ij, force=f, branch=b, kind=kind)
 
     def momentum(self) -> np.ndarray:
         return (self.state.mass[:, None] * self.state.v).sum(axis=0)
@@ -381,12 +387,13 @@ class _RunWriter:
         sc = sim.scene
         (self.dir / "snapshots").mkdir(exist_ok=True)
         name = f"snapshots/particles_{sim.step_count:09d}.vtu"
-        ij, fc = sim.contacts()
+        c = sim.contacts()
         xw = wrapped_positions(p.x, _pad3(sc.lower), _pad3(sc.upper), list(sc.periodic) + [False] * (3 - sc.dimension))
         dio.write_vtu(self.dir / name, xw,
                       dict(id=p.ids, radius=p.radius, velocity=p.v, angular_velocity=p.omega,
                            species=p.species, mass=p.mass),
-                      lines=ij, cell_data=dict(force=fc))
+                      lines=c["ij"], cell_data=dict(force=c["force"], branch=c["branch"],
+                                                    contact_kind=c["kind"]))
         self._snapshots = [e for e in self._snapshots if e[2] != sim.step_count]
         self._snapshots.append((sim.time, name, sim.step_count))
         dio.write_pvd(self._pvd, [(t, nm) for t, nm, _ in self._snapshots])

@@ -200,9 +200,11 @@ def _kick_drift(i, v, w, a, alpha, pk, wp, dt, tang):
 
 @njit(**INLINE)
 def _walls_and_kick(i, f, tq, v, w, a, alpha, pk, wp, inertia, species, gravity,
-                    wpt, wnrm, wvel, wtab, tang, whist, dt, buf):
-    """Add wall contacts of particle i, then a = f/m + g, α = τ/I, the second half-kick (v is the
-    full-step velocity again), and clear f, τ for the next step."""
+                    wpt, wnrm, wvel, wtab, tang, whist, dt, buf, last):
+    """Add wall contacts of particle i, then a = f/m + g, α = τ/I and the second half-kick; clear
+    f, τ. Unless this is the chunk's last step, go on with the next step's first half-kick, drift
+    and prediction (the same operations as :func:`_kick_drift`, without storing a and α, which
+    only the chunk's end needs). Returns |v_half|² of the next step (0 on the last step)."""
     for wl in range(wpt.shape[0]):
         if _wall_force(i, wl, pk, wp, species, wpt, wnrm, wvel, wtab, tang, whist, dt, buf):
             for c in range(3):
@@ -211,16 +213,34 @@ def _walls_and_kick(i, f, tq, v, w, a, alpha, pk, wp, inertia, species, gravity,
                     tq[i, c] += pk[i, 6] * buf[3 + c]
     h = 0.5 * dt
     minv = 1.0 / pk[i, 7]
+    s2 = 0.0
     for c in range(3):
-        a[i, c] = f[i, c] * minv + gravity[c]
-        v[i, c] += h * a[i, c]
+        ac = f[i, c] * minv + gravity[c]
         f[i, c] = 0.0
+        vc = v[i, c] + h * ac
+        if last:
+            a[i, c] = ac
+            v[i, c] = vc
+        else:
+            vh = vc + h * ac
+            v[i, c] = vh
+            pk[i, c] += dt * vh
+            pk[i, 3 + c] = vh + h * ac
+            s2 += vh * vh
     if tang is not None:
         iinv = 1.0 / inertia[i]
         for c in range(3):
-            alpha[i, c] = tq[i, c] * iinv
-            w[i, c] += h * alpha[i, c]
+            al = tq[i, c] * iinv
             tq[i, c] = 0.0
+            wc = w[i, c] + h * al
+            if last:
+                alpha[i, c] = al
+                w[i, c] = wc
+            else:
+                wh = wc + h * al
+                w[i, c] = wh
+                wp[i, c] = wh + h * al
+    return s2
 
 
 @njit(**JIT)
@@ -299,12 +319,10 @@ def run_steps(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia, species,
         last = s == nsteps - 1
         vmax2 = 0.0
         for i in range(n):
-            _walls_and_kick(i, f, tq, v, w, a, alpha, pk, wp, inertia, species, gravity,
-                            wpt, wnrm, wvel, wtab, tang, whist, dt, buf)
-            if not last:
-                s2 = _kick_drift(i, v, w, a, alpha, pk, wp, dt, tang)
-                if s2 > vmax2:
-                    vmax2 = s2
+            s2 = _walls_and_kick(i, f, tq, v, w, a, alpha, pk, wp, inertia, species, gravity,
+                                 wpt, wnrm, wvel, wtab, tang, whist, dt, buf, last)
+            if s2 > vmax2:
+                vmax2 = s2
     unpack(pk, x)
     return ptr, nbr, shift, hist, rebuilds
 
@@ -360,12 +378,10 @@ def _par_gather_kick(n, inc_ptr, inc, pf, touch, f, tq, v, w, a, alpha, pk, wp, 
                     if tang is not None:
                         for c in range(3):
                             tq[i, c] += pk[i, 6] * pf[p, 3 + c]
-            _walls_and_kick(i, f, tq, v, w, a, alpha, pk, wp, inertia, species, gravity,
-                            wpt, wnrm, wvel, wtab, tang, whist, dt, buf)
-            if not last:
-                s2 = _kick_drift(i, v, w, a, alpha, pk, wp, dt, tang)
-                if s2 > m:
-                    m = s2
+            s2 = _walls_and_kick(i, f, tq, v, w, a, alpha, pk, wp, inertia, species, gravity,
+                                 wpt, wnrm, wvel, wtab, tang, whist, dt, buf, last)
+            if s2 > m:
+                m = s2
         cmax[ch] = m
 
 
@@ -496,43 +512,61 @@ def contact_diagnostics(x, radius, species, pp, wpt, wnrm, wtab, ptr, nbr, shift
 
 
 @njit(**JIT)
-def contact_list(x, radius, ptr, nbr, shift, pp, species, mass, v):
-    """Touching pairs (i, j) and the normal force on i (for snapshots)."""
+def contact_list(x, v, w, radius, mass, species, pp, ptr, nbr, shift, tang, hist,
+                 wpt, wnrm, wvel, wtab, whist):
+    """Every touching contact at the current state, for snapshots and coarse-graining:
+    (ij (M, 2), force (M, 3), branch (M, 3), kind (M,)). Pair contacts (kind 0): ij = (i, j), the
+    full contact force on i from j (normal + tangential, dashpots with the current velocities)
+    and the branch vector x_i − x_j (minimum image). Wall contacts (kind 1 + wall index): ij =
+    (i, i), the force on i from the wall and the branch vector x_i − c from the contact point c
+    to the centre. The contact history is read, not changed."""
     n = x.shape[0]
+    pk = np.empty((n, 8))
+    pack(x, radius, mass, pk)
+    for i in range(n):
+        for c in range(3):
+            pk[i, 3 + c] = v[i, c]
+    h = hist.copy()
+    wh = whist.copy()
+    buf = np.empty(6)
     out_i = []
     out_j = []
-    out_f = []
+    out_k = []
+    out_v = []
     for i in range(n):
         for p in range(ptr[i], ptr[i + 1]):
             j = nbr[p]
-            d0 = x[i, 0] - x[j, 0] + shift[p, 0]
-            d1 = x[i, 1] - x[j, 1] + shift[p, 1]
-            d2 = x[i, 2] - x[j, 2] + shift[p, 2]
-            R = radius[i] + radius[j]
-            r2 = d0 * d0 + d1 * d1 + d2 * d2
-            if r2 < R * R:
-                r = np.sqrt(r2)
-                n0 = d0 / r
-                n1 = d1 / r
-                n2 = d2 / r
-                vn = (v[i, 0] - v[j, 0]) * n0 + (v[i, 1] - v[j, 1]) * n1 + (v[i, 2] - v[j, 2]) * n2
-                meff = mass[i] * mass[j] / (mass[i] + mass[j])
-                prm = pp[species[i], species[j]]
-                k = prm[K_ABS] + prm[K_PER] * meff
-                g = prm[G_ABS] + prm[G_PER] * meff
-                fn = k * (R - r) - g * vn
+            if _pair_force(i, j, shift[p, 0], shift[p, 1], shift[p, 2], pk, w, species, pp, tang, h,
+                           p, 0.0, buf):
                 out_i.append(i)
                 out_j.append(j)
-                out_f.append(fn * n0)
-                out_f.append(fn * n1)
-                out_f.append(fn * n2)
+                out_k.append(0)
+                for c in range(3):
+                    out_v.append(buf[c])
+                for c in range(3):
+                    out_v.append(x[i, c] - x[j, c] + shift[p, c])
+    for i in range(n):
+        for wl in range(wpt.shape[0]):
+            if _wall_force(i, wl, pk, w, species, wpt, wnrm, wvel, wtab, tang, wh, 0.0, buf):
+                dist = ((x[i, 0] - wpt[wl, 0]) * wnrm[wl, 0] + (x[i, 1] - wpt[wl, 1]) * wnrm[wl, 1]
+                        + (x[i, 2] - wpt[wl, 2]) * wnrm[wl, 2])
+                out_i.append(i)
+                out_j.append(i)
+                out_k.append(1 + wl)
+                for c in range(3):
+                    out_v.append(buf[c])
+                for c in range(3):
+                    out_v.append(dist * wnrm[wl, c])
     m = len(out_i)
     ij = np.empty((m, 2), dtype=np.int64)
     fo = np.empty((m, 3))
+    br = np.empty((m, 3))
+    kind = np.empty(m, dtype=np.int64)
     for k in range(m):
         ij[k, 0] = out_i[k]
         ij[k, 1] = out_j[k]
-        fo[k, 0] = out_f[3 * k]
-        fo[k, 1] = out_f[3 * k + 1]
-        fo[k, 2] = out_f[3 * k + 2]
-    return ij, fo
+        kind[k] = out_k[k]
+        for c in range(3):
+            fo[k, c] = out_v[6 * k + c]
+            br[k, c] = out_v[6 * k + 3 + c]
+    return ij, fo, br, kind
