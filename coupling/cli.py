@@ -49,11 +49,11 @@ class Progress:
 
 
 def _cmd_run(a) -> int:
-    from dem import Simulation, load_scene
+    from dem import load_scene, resume_run, simulation_for
     if a.resume:
         if a.scene:
             raise SystemExit("error: give either SCENE or --resume DIR, not both")
-        sim = Simulation.resume(a.resume, threads=a.threads)
+        sim = resume_run(a.resume, threads=a.threads)
         out = Path(a.resume)
         total = a.steps if a.steps is not None else sim.scene.run.steps
         print(f"resuming {out} at step {sim.step_count} of {total}")
@@ -65,7 +65,7 @@ def _cmd_run(a) -> int:
             scene = scene.with_steps(a.steps)
         out = Path(a.out)
         total = scene.run.steps
-        sim = Simulation(scene, threads=a.threads)
+        sim = simulation_for(scene, threads=a.threads)
     bar = Progress(enabled=not a.quiet)
     t0 = time.perf_counter()
     try:
