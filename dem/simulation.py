@@ -103,8 +103,6 @@ class Simulation:
         self._alpha = np.zeros((n, 3))
         self._pk = np.zeros((n, 8))
         self._wp = np.zeros((n, 3))
-        self._f = np.zeros((n, 3))
-        self._tq = np.zeros((n, 3))
         self.step_count = 0
         self.rebuilds = 0
         self.series: dict[str, list] = {c: [] for c in SERIES_COLUMNS}
@@ -154,7 +152,7 @@ class Simulation:
             p.inertia, p.species, self._gravity, self._lo, self._L, self._periodic, self._skin,
             self._cutoff, self.scene.dimension, t.pair, self._wpt0, self._wnrm, self._wvel, t.wall,
             self._tang, self._whist, self._nlist, self._ptr, self._nbr, self._shift, self._hist,
-            self._pk, self._wp, self._f, self._tq)
+            self._pk, self._wp)
         self.rebuilds += nreb
         self.step_count += nsteps
 

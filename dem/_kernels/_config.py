@@ -21,6 +21,9 @@ JIT = dict(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy", bound
 JIT_PARALLEL = dict(JIT, parallel=True)
 #: small helpers called from kernels (LLVM inlines them; Numba-IR inlining compiled far slower)
 INLINE = dict(fastmath=FASTMATH, error_model="numpy", boundscheck=False)
+#: the contact-force functions, inlined at the Numba IR level: with friction they are too large
+#: for LLVM to inline, and a call per pair passing a dozen arrays cost 10× the force itself
+FORCE_INLINE = dict(INLINE, inline="always")
 
 njit = numba.njit
 prange = numba.prange

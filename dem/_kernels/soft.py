@@ -13,6 +13,12 @@ One step, in the order it runs (``run_steps`` / ``run_steps_parallel``)::
 The dashpots use the velocity predicted at the full step instead of the half-step velocity (LAMMPS
 ``gran/hooke``): for strong damping (r = 0.1) that removes most of the O(dt) restitution error.
 
+Forces are computed per pair into a buffer (``pair_forces``) and then gathered by every particle
+over its pairs in increasing pair order (``gather_walls_kick``, which also adds the walls and does
+the kicks and the next drift). The serial and the threaded loop run the same two functions on
+the whole range or on chunks of it: the same additions in the same order, hence the same bits for
+any number of threads, with no atomics.
+
 Contact parameters come as tables indexed by species: ``pp[s_i, s_j]`` for pairs and
 ``wp[w, s_i]`` for walls, each a row PARAM_* below; the normal law is f = k δ + γ δ̇ with
 k = k_abs + k_per·m_eff and γ = γ_abs + γ_per·m_eff (constants, or (r, t_c) resolved per m_eff).
@@ -24,7 +30,7 @@ rotational branch at compile time: a frictionless scene compiles and computes no
 """
 import numpy as np
 
-from ._config import JIT, JIT_PARALLEL, INLINE, njit, prange
+from ._config import FORCE_INLINE, INLINE, JIT, JIT_PARALLEL, njit, prange
 from .cells import build_list, build_list_parallel, incidence, transfer_history
 
 # rows of the parameter tables
@@ -32,11 +38,12 @@ K_ABS, K_PER, G_ABS, G_PER, KT, GT, MU = 0, 1, 2, 3, 4, 5, 6
 NPARAM = 7
 
 
-@njit(**INLINE)
-def _pair_force(i, j, s0, s1, s2, pk, wp, species, pp, tang, hist, p, dt, out):
-    """Force on i from j (out[0:3]) and the torque factor q = −n × f_t (out[3:6]); torque on i is
-    a_i q and on j a_j q. Returns True when the pair touches. Updates hist[p] when tang.
-    pk rows are (x, y, z, v_pred x, y, z, radius, mass): one cache line per particle."""
+@njit(**FORCE_INLINE)
+def _pair_force(i, j, s0, s1, s2, pk, wp, species, pp, tang, hist, p, dt, out, op):
+    """Force on i from j into out[op, 0:3] and the torque factor q = −n × f_t into out[op, 3:6]
+    (torque on i: a_i q, on j: a_j q). Returns True when the pair touches; a pair that does not
+    touch leaves out alone and clears its history. pk rows are (x, y, z, v_pred x, y, z, radius,
+    mass): one cache line per particle."""
     d0 = pk[i, 0] - pk[j, 0] + s0
     d1 = pk[i, 1] - pk[j, 1] + s1
     d2 = pk[i, 2] - pk[j, 2] + s2
@@ -70,16 +77,13 @@ def _pair_force(i, j, s0, s1, s2, pk, wp, species, pp, tang, hist, p, dt, out):
     k = prm[K_ABS] + prm[K_PER] * meff
     g = prm[G_ABS] + prm[G_PER] * meff
     fn = k * delta - g * vn
-    out[0] = fn * n0
-    out[1] = fn * n1
-    out[2] = fn * n2
-    out[3] = 0.0
-    out[4] = 0.0
-    out[5] = 0.0
+    out[op, 0] = fn * n0
+    out[op, 1] = fn * n1
+    out[op, 2] = fn * n2
+    out[op, 3] = 0.0
+    out[op, 4] = 0.0
+    out[op, 5] = 0.0
     if tang is not None:
-        kt = prm[KT]
-        gt = prm[GT]
-        mu = prm[MU]
         # relative velocity of the contact points: v_i − v_j − (a_i ω_i + a_j ω_j) × n
         w0 = ai * wp[i, 0] + aj * wp[j, 0]
         w1 = ai * wp[i, 1] + aj * wp[j, 1]
@@ -87,16 +91,18 @@ def _pair_force(i, j, s0, s1, s2, pk, wp, species, pp, tang, hist, p, dt, out):
         vt0 = vr0 - vn * n0 - (w1 * n2 - w2 * n1)
         vt1 = vr1 - vn * n1 - (w2 * n0 - w0 * n2)
         vt2 = vr2 - vn * n2 - (w0 * n1 - w1 * n0)
-        _tangential(hist, p, n0, n1, n2, vt0, vt1, vt2, kt, gt, mu, fn, dt, out)
+        _tangential(hist, p, n0, n1, n2, vt0, vt1, vt2, prm[KT], prm[GT], prm[MU], fn, dt, out, op)
     return True
 
 
-@njit(**INLINE)
-def _tangential(hist, p, n0, n1, n2, vt0, vt1, vt2, kt, gt, mu, fn, dt, out):
-    """Rotate ξ into the tangent plane (keep |ξ|), integrate ξ += v_t dt, f_t with Coulomb cap."""
-    x0 = hist[p, 0]
-    x1 = hist[p, 1]
-    x2 = hist[p, 2]
+@njit(**FORCE_INLINE)
+def _tangential(hist, hp, n0, n1, n2, vt0, vt1, vt2, kt, gt, mu, fn, dt, out, op):
+    """Rotate ξ = hist[hp] into the tangent plane (keeping |ξ|), integrate ξ += v_t dt, then
+    f_t = −k_t ξ − γ_t v_t with the Coulomb cap |f_t| ≤ μ|f_n| (ξ reset on sliding); adds f_t to
+    out[op, 0:3] and writes q = −n × f_t to out[op, 3:6]."""
+    x0 = hist[hp, 0]
+    x1 = hist[hp, 1]
+    x2 = hist[hp, 2]
     xn = x0 * n0 + x1 * n1 + x2 * n2
     old2 = x0 * x0 + x1 * x1 + x2 * x2
     x0 -= xn * n0
@@ -117,8 +123,7 @@ def _tangential(hist, p, n0, n1, n2, vt0, vt1, vt2, kt, gt, mu, fn, dt, out):
     ft2m = ft0 * ft0 + ft1 * ft1 + ft2 * ft2
     fmax = mu * abs(fn)
     if ft2m > fmax * fmax:
-        ftm = np.sqrt(ft2m)
-        sc = fmax / ftm
+        sc = fmax / np.sqrt(ft2m)
         ft0 *= sc
         ft1 *= sc
         ft2 *= sc
@@ -126,21 +131,21 @@ def _tangential(hist, p, n0, n1, n2, vt0, vt1, vt2, kt, gt, mu, fn, dt, out):
             x0 = -(ft0 + gt * vt0) / kt
             x1 = -(ft1 + gt * vt1) / kt
             x2 = -(ft2 + gt * vt2) / kt
-    hist[p, 0] = x0
-    hist[p, 1] = x1
-    hist[p, 2] = x2
-    out[0] += ft0
-    out[1] += ft1
-    out[2] += ft2
-    # q = −n × f_t
-    out[3] = -(n1 * ft2 - n2 * ft1)
-    out[4] = -(n2 * ft0 - n0 * ft2)
-    out[5] = -(n0 * ft1 - n1 * ft0)
+    hist[hp, 0] = x0
+    hist[hp, 1] = x1
+    hist[hp, 2] = x2
+    out[op, 0] += ft0
+    out[op, 1] += ft1
+    out[op, 2] += ft2
+    out[op, 3] = -(n1 * ft2 - n2 * ft1)
+    out[op, 4] = -(n2 * ft0 - n0 * ft2)
+    out[op, 5] = -(n0 * ft1 - n1 * ft0)
 
 
-@njit(**INLINE)
+@njit(**FORCE_INLINE)
 def _wall_force(i, w, pk, wp, species, wpt, wnrm, wvel, wtab, tang, whist, dt, out):
-    """Force and torque factor on particle i from plane w (normal pointing into the particle side)."""
+    """Force and torque factor on particle i from plane w (normal pointing into the particle side)
+    into out[0, 0:6]; returns True when they touch."""
     nx = wnrm[w, 0]
     ny = wnrm[w, 1]
     nz = wnrm[w, 2]
@@ -162,12 +167,12 @@ def _wall_force(i, w, pk, wp, species, wpt, wnrm, wvel, wtab, tang, whist, dt, o
     k = prm[K_ABS] + prm[K_PER] * meff
     g = prm[G_ABS] + prm[G_PER] * meff
     fn = k * delta - g * vn
-    out[0] = fn * nx
-    out[1] = fn * ny
-    out[2] = fn * nz
-    out[3] = 0.0
-    out[4] = 0.0
-    out[5] = 0.0
+    out[0, 0] = fn * nx
+    out[0, 1] = fn * ny
+    out[0, 2] = fn * nz
+    out[0, 3] = 0.0
+    out[0, 4] = 0.0
+    out[0, 5] = 0.0
     if tang is not None:
         w0 = ai * wp[i, 0]
         w1 = ai * wp[i, 1]
@@ -175,72 +180,152 @@ def _wall_force(i, w, pk, wp, species, wpt, wnrm, wvel, wtab, tang, whist, dt, o
         vt0 = vr0 - vn * nx - (w1 * nz - w2 * ny)
         vt1 = vr1 - vn * ny - (w2 * nx - w0 * nz)
         vt2 = vr2 - vn * nz - (w0 * ny - w1 * nx)
-        _tangential(whist[w], i, nx, ny, nz, vt0, vt1, vt2, prm[KT], prm[GT], prm[MU], fn, dt, out)
+        _tangential(whist[w], i, nx, ny, nz, vt0, vt1, vt2, prm[KT], prm[GT], prm[MU], fn, dt, out, 0)
     return True
 
 
 @njit(**INLINE)
-def _kick_drift(i, v, w, a, alpha, pk, wp, dt, tang):
-    """First half-kick (v ← v + dt/2 a: v then holds v_half), drift of pk's position, prediction
-    v_pred = v_half + dt/2 a into pk; returns |v_half|² (for the displacement bound)."""
-    h = 0.5 * dt
-    s2 = 0.0
-    for c in range(3):
-        vh = v[i, c] + h * a[i, c]
-        v[i, c] = vh
-        pk[i, c] += dt * vh
-        pk[i, 3 + c] = vh + h * a[i, c]
-        s2 += vh * vh
-        if tang is not None:
-            wh = w[i, c] + h * alpha[i, c]
-            w[i, c] = wh
-            wp[i, c] = wh + h * alpha[i, c]
-    return s2
+def pair_forces(lo, hi, ptr, nbr, shift, pk, wp, species, pp, tang, hist, dt, pf, touch):
+    """Pair forces of the rows lo ≤ i < hi into pf[p] (and touch[p])."""
+    for i in range(lo, hi):
+        for p in range(ptr[i], ptr[i + 1]):
+            touch[p] = _pair_force(i, nbr[p], shift[p, 0], shift[p, 1], shift[p, 2], pk, wp, species,
+                                   pp, tang, hist, p, dt, pf, p)
 
 
 @njit(**INLINE)
-def _walls_and_kick(i, f, tq, v, w, a, alpha, pk, wp, inertia, species, gravity,
-                    wpt, wnrm, wvel, wtab, tang, whist, dt, buf, last):
-    """Add wall contacts of particle i, then a = f/m + g, α = τ/I and the second half-kick; clear
-    f, τ. Unless this is the chunk's last step, go on with the next step's first half-kick, drift
-    and prediction (the same operations as :func:`_kick_drift`, without storing a and α, which
-    only the chunk's end needs). Returns |v_half|² of the next step (0 on the last step)."""
-    for wl in range(wpt.shape[0]):
-        if _wall_force(i, wl, pk, wp, species, wpt, wnrm, wvel, wtab, tang, whist, dt, buf):
-            for c in range(3):
-                f[i, c] += buf[c]
+def pair_forces_scatter(n, ptr, nbr, shift, pk, wp, species, pp, tang, hist, dt, f, tq, buf):
+    """Serial pair loop adding each pair's force to f[i] and −f to f[j] at once (no buffer): the
+    contributions reach every particle in increasing pair order, as in the gather."""
+    for i in range(n):
+        for p in range(ptr[i], ptr[i + 1]):
+            j = nbr[p]
+            if _pair_force(i, j, shift[p, 0], shift[p, 1], shift[p, 2], pk, wp, species, pp, tang, hist,
+                           p, dt, buf, 0):
+                f[i, 0] += buf[0, 0]
+                f[i, 1] += buf[0, 1]
+                f[i, 2] += buf[0, 2]
+                f[j, 0] -= buf[0, 0]
+                f[j, 1] -= buf[0, 1]
+                f[j, 2] -= buf[0, 2]
                 if tang is not None:
-                    tq[i, c] += pk[i, 6] * buf[3 + c]
+                    for c in range(3):
+                        tq[i, c] += pk[i, 6] * buf[0, 3 + c]
+                        tq[j, c] += pk[j, 6] * buf[0, 3 + c]
+
+
+@njit(**INLINE)
+def gather_walls_kick(lo, hi, inc_ptr, inc, pf, touch, v, w, a, alpha, pk, wp, inertia, species,
+                      gravity, wpt, wnrm, wvel, wtab, tang, whist, dt, last, wbuf, scattered, f, tq):
+    """For lo ≤ i < hi: f = Σ pair forces (increasing pair order; from f, tq when scattered, which
+    are then cleared) + wall forces; a = f/m + g,
+    α = τ/I and the second half-kick; unless this is the chunk's last step, the next step's first
+    half-kick, drift and prediction too (a, α are stored only on the last step, the only time
+    they are needed). Returns max |v_half|² of the next step (0 on the last step)."""
     h = 0.5 * dt
-    minv = 1.0 / pk[i, 7]
-    s2 = 0.0
-    for c in range(3):
-        ac = f[i, c] * minv + gravity[c]
-        f[i, c] = 0.0
-        vc = v[i, c] + h * ac
-        if last:
-            a[i, c] = ac
-            v[i, c] = vc
-        else:
-            vh = vc + h * ac
+    vmax2 = 0.0
+    for i in range(lo, hi):
+        f0 = 0.0
+        f1 = 0.0
+        f2 = 0.0
+        t0 = 0.0
+        t1 = 0.0
+        t2 = 0.0
+        if scattered:
+            f0 = f[i, 0]
+            f1 = f[i, 1]
+            f2 = f[i, 2]
+            f[i, 0] = 0.0
+            f[i, 1] = 0.0
+            f[i, 2] = 0.0
+            if tang is not None:
+                t0 = tq[i, 0]
+                t1 = tq[i, 1]
+                t2 = tq[i, 2]
+                tq[i, 0] = 0.0
+                tq[i, 1] = 0.0
+                tq[i, 2] = 0.0
+        for q in range(inc_ptr[i], inc_ptr[i + 1]):
+            p = inc[q]
+            first = p >= 0
+            if not first:
+                p = ~p
+            if touch[p]:
+                if first:
+                    f0 += pf[p, 0]
+                    f1 += pf[p, 1]
+                    f2 += pf[p, 2]
+                else:
+                    f0 -= pf[p, 0]
+                    f1 -= pf[p, 1]
+                    f2 -= pf[p, 2]
+                if tang is not None:
+                    t0 += pk[i, 6] * pf[p, 3]
+                    t1 += pk[i, 6] * pf[p, 4]
+                    t2 += pk[i, 6] * pf[p, 5]
+        for wl in range(wpt.shape[0]):
+            if _wall_force(i, wl, pk, wp, species, wpt, wnrm, wvel, wtab, tang, whist, dt, wbuf):
+                f0 += wbuf[0, 0]
+                f1 += wbuf[0, 1]
+                f2 += wbuf[0, 2]
+                if tang is not None:
+                    t0 += pk[i, 6] * wbuf[0, 3]
+                    t1 += pk[i, 6] * wbuf[0, 4]
+                    t2 += pk[i, 6] * wbuf[0, 5]
+        minv = 1.0 / pk[i, 7]
+        s2 = 0.0
+        for c in range(3):
+            fc = f0 if c == 0 else (f1 if c == 1 else f2)
+            ac = fc * minv + gravity[c]
+            vc = v[i, c] + h * ac
+            if last:
+                a[i, c] = ac
+                v[i, c] = vc
+            else:
+                vh = vc + h * ac
+                v[i, c] = vh
+                pk[i, c] += dt * vh
+                pk[i, 3 + c] = vh + h * ac
+                s2 += vh * vh
+        if s2 > vmax2:
+            vmax2 = s2
+        if tang is not None:
+            iinv = 1.0 / inertia[i]
+            for c in range(3):
+                tc = t0 if c == 0 else (t1 if c == 1 else t2)
+                al = tc * iinv
+                wc = w[i, c] + h * al
+                if last:
+                    alpha[i, c] = al
+                    w[i, c] = wc
+                else:
+                    wh = wc + h * al
+                    w[i, c] = wh
+                    wp[i, c] = wh + h * al
+    return vmax2
+
+
+@njit(**INLINE)
+def kick_drift(lo, hi, v, w, a, alpha, pk, wp, dt, tang):
+    """First half-kick (v then holds v_half), drift of pk's positions, prediction of v and ω;
+    returns max |v_half|² (for the displacement bound)."""
+    h = 0.5 * dt
+    vmax2 = 0.0
+    for i in range(lo, hi):
+        s2 = 0.0
+        for c in range(3):
+            vh = v[i, c] + h * a[i, c]
             v[i, c] = vh
             pk[i, c] += dt * vh
-            pk[i, 3 + c] = vh + h * ac
+            pk[i, 3 + c] = vh + h * a[i, c]
             s2 += vh * vh
-    if tang is not None:
-        iinv = 1.0 / inertia[i]
-        for c in range(3):
-            al = tq[i, c] * iinv
-            tq[i, c] = 0.0
-            wc = w[i, c] + h * al
-            if last:
-                alpha[i, c] = al
-                w[i, c] = wc
-            else:
-                wh = wc + h * al
+            if tang is not None:
+                wh = w[i, c] + h * alpha[i, c]
                 w[i, c] = wh
-                wp[i, c] = wh + h * al
-    return s2
+                wp[i, c] = wh + h * alpha[i, c]
+        if s2 > vmax2:
+            vmax2 = s2
+    return vmax2
 
 
 @njit(**JIT)
@@ -271,24 +356,24 @@ def _move_walls(wpt, wpt0, wvel, tnow):
 def run_steps(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia, species, gravity,
               lo, L, periodic, skin, cutoff, dimension, pp,
               wpt0, wnrm, wvel, wtab, tang, whist,
-              nlist, ptr, nbr, shift, hist, pk, wp, f, tq):
-    """Advance nsteps (serial, forces scattered pair by pair). Returns the (possibly rebuilt)
-    list (ptr, nbr, shift, hist) and the number of rebuilds. t0 is the time at the start.
+              nlist, ptr, nbr, shift, hist, pk, wp):
+    """Advance nsteps on one thread. Returns the (possibly rebuilt) list (ptr, nbr, shift, hist)
+    and the number of rebuilds; t0 is the time at the start.
 
     nlist[0] bounds the displacement of any particle since the last rebuild (Σ dt·max|v_half|);
-    the list is rebuilt when it exceeds skin/2. f and tq are zero on entry and on return.
-    The second half-kick of a step and the first of the next run in one loop (same arithmetic
-    as two loops, so a run split into chunks gives the same bits)."""
+    the list is rebuilt when it exceeds skin/2. The second half-kick of a step and the first of
+    the next run in one loop with the same arithmetic as two, so chunking changes no bit."""
     n = x.shape[0]
     rebuilds = 0
-    buf = np.empty(6)
     wpt = wpt0.copy()
+    wbuf = np.empty((1, 6))
+    f = np.zeros((n, 3))
+    tq = np.zeros((n, 3))
+    no_inc = np.zeros(n + 1, dtype=np.int64)
+    no_pf = np.empty((0, 6))
+    no_touch = np.zeros(0, dtype=np.bool_)
     pack(x, radius, mass, pk)
-    vmax2 = 0.0
-    for i in range(n):
-        s2 = _kick_drift(i, v, w, a, alpha, pk, wp, dt, tang)
-        if s2 > vmax2:
-            vmax2 = s2
+    vmax2 = kick_drift(0, n, v, w, a, alpha, pk, wp, dt, tang)
     for s in range(nsteps):
         nlist[0] += dt * np.sqrt(vmax2)
         _move_walls(wpt, wpt0, wvel, t0 + (s + 1) * dt)
@@ -301,28 +386,10 @@ def run_steps(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia, species,
             shift = nshift
             nlist[0] = 0.0
             rebuilds += 1
-        for i in range(n):
-            for p in range(ptr[i], ptr[i + 1]):
-                j = nbr[p]
-                if _pair_force(i, j, shift[p, 0], shift[p, 1], shift[p, 2], pk, wp, species, pp,
-                               tang, hist, p, dt, buf):
-                    f[i, 0] += buf[0]
-                    f[i, 1] += buf[1]
-                    f[i, 2] += buf[2]
-                    f[j, 0] -= buf[0]
-                    f[j, 1] -= buf[1]
-                    f[j, 2] -= buf[2]
-                    if tang is not None:
-                        for c in range(3):
-                            tq[i, c] += pk[i, 6] * buf[3 + c]
-                            tq[j, c] += pk[j, 6] * buf[3 + c]
-        last = s == nsteps - 1
-        vmax2 = 0.0
-        for i in range(n):
-            s2 = _walls_and_kick(i, f, tq, v, w, a, alpha, pk, wp, inertia, species, gravity,
-                                 wpt, wnrm, wvel, wtab, tang, whist, dt, buf, last)
-            if s2 > vmax2:
-                vmax2 = s2
+        pair_forces_scatter(n, ptr, nbr, shift, pk, wp, species, pp, tang, hist, dt, f, tq, wbuf)
+        vmax2 = gather_walls_kick(0, n, no_inc, no_inc, no_pf, no_touch, v, w, a, alpha, pk, wp,
+                                  inertia, species, gravity, wpt, wnrm, wvel, wtab, tang, whist, dt,
+                                  s == nsteps - 1, wbuf, True, f, tq)
     unpack(pk, x)
     return ptr, nbr, shift, hist, rebuilds
 
@@ -331,69 +398,36 @@ def run_steps(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia, species,
 def _par_kick_drift(n, v, w, a, alpha, pk, wp, dt, tang, cmax):
     nchunk = cmax.shape[0]
     for ch in prange(nchunk):
-        m = 0.0
-        for i in range(ch * n // nchunk, (ch + 1) * n // nchunk):
-            s2 = _kick_drift(i, v, w, a, alpha, pk, wp, dt, tang)
-            if s2 > m:
-                m = s2
-        cmax[ch] = m
+        cmax[ch] = kick_drift(ch * n // nchunk, (ch + 1) * n // nchunk, v, w, a, alpha, pk, wp, dt, tang)
 
 
 @njit(**JIT_PARALLEL)
 def _par_pairs(n, ptr, nbr, shift, pk, wp, species, pp, tang, hist, dt, pf, touch, nchunk):
     for ch in prange(nchunk):
-        buf = np.empty(6)
-        for i in range(ch * n // nchunk, (ch + 1) * n // nchunk):
-            for p in range(ptr[i], ptr[i + 1]):
-                t = _pair_force(i, nbr[p], shift[p, 0], shift[p, 1], shift[p, 2], pk, wp, species,
-                                pp, tang, hist, p, dt, buf)
-                touch[p] = t
-                if t:
-                    for c in range(6):
-                        pf[p, c] = buf[c]
+        pair_forces(ch * n // nchunk, (ch + 1) * n // nchunk, ptr, nbr, shift, pk, wp, species, pp,
+                    tang, hist, dt, pf, touch)
 
 
 @njit(**JIT_PARALLEL)
-def _par_gather_kick(n, inc_ptr, inc, pf, touch, f, tq, v, w, a, alpha, pk, wp, inertia, species,
+def _par_gather_kick(n, inc_ptr, inc, pf, touch, v, w, a, alpha, pk, wp, inertia, species,
                      gravity, wpt, wnrm, wvel, wtab, tang, whist, dt, last, cmax):
     nchunk = cmax.shape[0]
+    nof = np.empty((0, 3))
     for ch in prange(nchunk):
-        buf = np.empty(6)
-        m = 0.0
-        for i in range(ch * n // nchunk, (ch + 1) * n // nchunk):
-            for q in range(inc_ptr[i], inc_ptr[i + 1]):
-                p = inc[q]
-                first = p >= 0
-                if not first:
-                    p = ~p
-                if touch[p]:
-                    if first:
-                        f[i, 0] += pf[p, 0]
-                        f[i, 1] += pf[p, 1]
-                        f[i, 2] += pf[p, 2]
-                    else:
-                        f[i, 0] -= pf[p, 0]
-                        f[i, 1] -= pf[p, 1]
-                        f[i, 2] -= pf[p, 2]
-                    if tang is not None:
-                        for c in range(3):
-                            tq[i, c] += pk[i, 6] * pf[p, 3 + c]
-            s2 = _walls_and_kick(i, f, tq, v, w, a, alpha, pk, wp, inertia, species, gravity,
-                                 wpt, wnrm, wvel, wtab, tang, whist, dt, buf, last)
-            if s2 > m:
-                m = s2
-        cmax[ch] = m
+        wbuf = np.empty((1, 6))
+        cmax[ch] = gather_walls_kick(ch * n // nchunk, (ch + 1) * n // nchunk, inc_ptr, inc, pf, touch,
+                                     v, w, a, alpha, pk, wp, inertia, species, gravity, wpt, wnrm,
+                                     wvel, wtab, tang, whist, dt, last, wbuf, False, nof, nof)
 
 
 @njit(**JIT)
 def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia, species, gravity,
                        lo, L, periodic, skin, cutoff, dimension, pp,
                        wpt0, wnrm, wvel, wtab, tang, whist,
-                       nlist, ptr, nbr, shift, hist, pk, wp, f, tq):
-    """:func:`run_steps` on several threads. Pair forces go to a per-pair buffer, then each
-    particle gathers its pairs in increasing pair order — the same sums in the same order as the
-    serial scatter, so no races and no dependence on the number of threads. (Each parallel
-    region is its own function: arrays rebuilt inside the step loop are passed explicitly.)"""
+                       nlist, ptr, nbr, shift, hist, pk, wp):
+    """:func:`run_steps` on several threads: the same functions on chunks of particles (each
+    parallel region is its own function, so arrays rebuilt inside the step loop are passed
+    explicitly)."""
     n = x.shape[0]
     rebuilds = 0
     wpt = wpt0.copy()
@@ -401,7 +435,7 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
     inc_ptr, inc = incidence(ptr, nbr, n)
     pf = np.empty((nbr.shape[0], 6))
     touch = np.zeros(nbr.shape[0], dtype=np.bool_)
-    nchunk = 64
+    nchunk = 32
     cmax = np.zeros(nchunk)
     _par_kick_drift(n, v, w, a, alpha, pk, wp, dt, tang, cmax)
     for s in range(nsteps):
@@ -420,10 +454,22 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
             pf = np.empty((nbr.shape[0], 6))
             touch = np.zeros(nbr.shape[0], dtype=np.bool_)
         _par_pairs(n, ptr, nbr, shift, pk, wp, species, pp, tang, hist, dt, pf, touch, nchunk)
-        _par_gather_kick(n, inc_ptr, inc, pf, touch, f, tq, v, w, a, alpha, pk, wp, inertia, species,
+        _par_gather_kick(n, inc_ptr, inc, pf, touch, v, w, a, alpha, pk, wp, inertia, species,
                          gravity, wpt, wnrm, wvel, wtab, tang, whist, dt, s == nsteps - 1, cmax)
     unpack(pk, x)
     return ptr, nbr, shift, hist, rebuilds
+
+
+@njit(**JIT)
+def _state_pack(x, v, radius, mass):
+    """pk rows with the current velocity as the dashpot velocity (diagnostics, start-up)."""
+    n = x.shape[0]
+    pk = np.empty((n, 8))
+    pack(x, radius, mass, pk)
+    for i in range(n):
+        for c in range(3):
+            pk[i, 3 + c] = v[i, c]
+    return pk
 
 
 @njit(**JIT)
@@ -432,37 +478,17 @@ def compute_forces(x, v, w, a, alpha, radius, mass, inertia, species, gravity, p
     """a = f/m + g and α = τ/I at the current state (v itself as the dashpot velocity), for the
     start of a run; the contact history is read, not changed."""
     n = x.shape[0]
-    f = np.zeros((n, 3))
-    tq = np.zeros((n, 3))
-    buf = np.empty(6)
-    pk = np.empty((n, 8))
-    pack(x, radius, mass, pk)
-    for i in range(n):
-        for c in range(3):
-            pk[i, 3 + c] = v[i, c]
-    h = hist.copy()
-    wh = whist.copy()
-    for i in range(n):
-        for p in range(ptr[i], ptr[i + 1]):
-            j = nbr[p]
-            if _pair_force(i, j, shift[p, 0], shift[p, 1], shift[p, 2], pk, w, species, pp, tang, h,
-                           p, 0.0, buf):
-                for c in range(3):
-                    f[i, c] += buf[c]
-                    f[j, c] -= buf[c]
-                    tq[i, c] += radius[i] * buf[3 + c]
-                    tq[j, c] += radius[j] * buf[3 + c]
-    for i in range(n):
-        for wl in range(wpt.shape[0]):
-            if _wall_force(i, wl, pk, w, species, wpt, wnrm, wvel, wtab, tang, wh, 0.0, buf):
-                for c in range(3):
-                    f[i, c] += buf[c]
-                    tq[i, c] += radius[i] * buf[3 + c]
-        for c in range(3):
-            a[i, c] = f[i, c] / mass[i] + gravity[c]
-            if tang is not None:
-                alpha[i, c] = tq[i, c] / inertia[i]
-    return f, tq
+    pk = _state_pack(x, v, radius, mass)
+    pf = np.empty((nbr.shape[0], 6))
+    touch = np.zeros(nbr.shape[0], dtype=np.bool_)
+    pair_forces(0, n, ptr, nbr, shift, pk, w, species, pp, tang, hist.copy(), 0.0, pf, touch)
+    inc_ptr, inc = incidence(ptr, nbr, n)
+    # the gather with dt = 0 leaves v, w and positions unchanged and stores a, α
+    wv = v.copy()
+    ww = w.copy()
+    gather_walls_kick(0, n, inc_ptr, inc, pf, touch, wv, ww, a, alpha, pk, w.copy(), inertia, species,
+                      gravity, wpt, wnrm, wvel, wtab, tang, whist.copy(), 0.0, True, np.empty((1, 6)),
+                      False, np.empty((0, 3)), np.empty((0, 3)))
 
 
 @njit(**JIT)
@@ -511,6 +537,9 @@ def contact_diagnostics(x, radius, species, pp, wpt, wnrm, wtab, ptr, nbr, shift
     return count, omax, eel
 
 
+_wall_force_call = njit(**INLINE)(_wall_force.py_func)
+
+
 @njit(**JIT)
 def contact_list(x, v, w, radius, mass, species, pp, ptr, nbr, shift, tang, hist,
                  wpt, wnrm, wvel, wtab, whist):
@@ -521,52 +550,48 @@ def contact_list(x, v, w, radius, mass, species, pp, ptr, nbr, shift, tang, hist
     (i, i), the force on i from the wall and the branch vector x_i − c from the contact point c
     to the centre. The contact history is read, not changed."""
     n = x.shape[0]
-    pk = np.empty((n, 8))
-    pack(x, radius, mass, pk)
-    for i in range(n):
-        for c in range(3):
-            pk[i, 3 + c] = v[i, c]
-    h = hist.copy()
+    pk = _state_pack(x, v, radius, mass)
+    pf = np.empty((nbr.shape[0], 6))
+    touch = np.zeros(nbr.shape[0], dtype=np.bool_)
+    pair_forces(0, n, ptr, nbr, shift, pk, w, species, pp, tang, hist.copy(), 0.0, pf, touch)
     wh = whist.copy()
-    buf = np.empty(6)
-    out_i = []
-    out_j = []
-    out_k = []
-    out_v = []
+    wbuf = np.empty((1, 6))
+    nw = wpt.shape[0]
+    wtouch = np.zeros((n, nw), dtype=np.bool_)
+    wforce = np.zeros((n, nw, 3))
     for i in range(n):
-        for p in range(ptr[i], ptr[i + 1]):
-            j = nbr[p]
-            if _pair_force(i, j, shift[p, 0], shift[p, 1], shift[p, 2], pk, w, species, pp, tang, h,
-                           p, 0.0, buf):
-                out_i.append(i)
-                out_j.append(j)
-                out_k.append(0)
+        for wl in range(nw):
+            if _wall_force_call(i, wl, pk, w, species, wpt, wnrm, wvel, wtab, tang, wh, 0.0, wbuf):
+                wtouch[i, wl] = True
                 for c in range(3):
-                    out_v.append(buf[c])
-                for c in range(3):
-                    out_v.append(x[i, c] - x[j, c] + shift[p, c])
-    for i in range(n):
-        for wl in range(wpt.shape[0]):
-            if _wall_force(i, wl, pk, w, species, wpt, wnrm, wvel, wtab, tang, wh, 0.0, buf):
-                dist = ((x[i, 0] - wpt[wl, 0]) * wnrm[wl, 0] + (x[i, 1] - wpt[wl, 1]) * wnrm[wl, 1]
-                        + (x[i, 2] - wpt[wl, 2]) * wnrm[wl, 2])
-                out_i.append(i)
-                out_j.append(i)
-                out_k.append(1 + wl)
-                for c in range(3):
-                    out_v.append(buf[c])
-                for c in range(3):
-                    out_v.append(dist * wnrm[wl, c])
-    m = len(out_i)
+                    wforce[i, wl, c] = wbuf[0, c]
+    m = int(touch.sum()) + int(wtouch.sum())
     ij = np.empty((m, 2), dtype=np.int64)
     fo = np.empty((m, 3))
     br = np.empty((m, 3))
     kind = np.empty(m, dtype=np.int64)
-    for k in range(m):
-        ij[k, 0] = out_i[k]
-        ij[k, 1] = out_j[k]
-        kind[k] = out_k[k]
-        for c in range(3):
-            fo[k, c] = out_v[6 * k + c]
-            br[k, c] = out_v[6 * k + 3 + c]
+    k = 0
+    for i in range(n):
+        for p in range(ptr[i], ptr[i + 1]):
+            if touch[p]:
+                j = nbr[p]
+                ij[k, 0] = i
+                ij[k, 1] = j
+                kind[k] = 0
+                for c in range(3):
+                    fo[k, c] = pf[p, c]
+                    br[k, c] = x[i, c] - x[j, c] + shift[p, c]
+                k += 1
+    for i in range(n):
+        for wl in range(nw):
+            if wtouch[i, wl]:
+                dist = ((x[i, 0] - wpt[wl, 0]) * wnrm[wl, 0] + (x[i, 1] - wpt[wl, 1]) * wnrm[wl, 1]
+                        + (x[i, 2] - wpt[wl, 2]) * wnrm[wl, 2])
+                ij[k, 0] = i
+                ij[k, 1] = i
+                kind[k] = 1 + wl
+                for c in range(3):
+                    fo[k, c] = wforce[i, wl, c]
+                    br[k, c] = dist * wnrm[wl, c]
+                k += 1
     return ij, fo, br, kind

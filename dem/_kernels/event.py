@@ -1,0 +1,801 @@
+"""Event-driven hard spheres (and disks): predictions, the event queue, collision rules.
+
+Every particle carries its own time t_i (lazy update): its row of ``P`` holds the position and
+velocity *at t_i*, and between events it flies freely,
+
+    x_i(t) = x_i + v_i (t − t_i) + g (t − t_i)²/2,     v_i(t) = v_i + g (t − t_i),
+
+so a particle's row changes only when it takes part in an event. The events are pair collisions,
+wall collisions and cell crossings. Each particle has exactly one entry in a binary heap: its
+earliest predicted event, kept as a collision candidate (time ``colt``, partner ``colp``, the
+partner's event counter ``colc`` at prediction) and its next cell crossing (``crt``). The heap key
+is min(colt, crt); ties are broken by the particle index, so the order of events is a total order
+and does not depend on the heap's layout.
+
+The event loop (``run_events``), in the order it runs::
+
+    loop:
+        i, t = top of the heap
+        if t > t_stop or events == max_events: stop
+        if colt[i] <= crt[i]:                               # a collision is i's next event
+            j = colp[i]
+            if j is a particle and cnt[j] != colc[i]:        # j changed course since: stale
+                predict(i, t) from scratch; continue         # (lazy invalidation)
+            bring i (and j) to time t;  apply the collision rule (r, β; TC model)
+            cnt[i] += 1 (cnt[j] += 1)
+            predict(i, t) (predict(j, t)) from scratch        # 3^D cells + walls + crossing
+        else:                                                # i leaves its cell
+            move i to the neighbour cell (wrap x by L on a periodic axis)
+            if its collision candidate is stale: predict(i, t) from scratch
+            else: scan only the newly adjacent layer of 3^(D−1) cells; new crossing time
+        collapse check (many consecutive collisions of one particle within t_rapid)
+
+Cells have edges ≥ the largest contact distance σ_max = 2 a_max, so a particle can only collide
+with particles of its own and the 3^D − 1 adjacent cells before one of the two leaves its cell: no
+neighbour list is ever built. Positions are kept wrapped into the box on periodic axes, with
+image counters ``img`` for the unwrapped positions of the public state.
+
+Collision time of a pair (validation case 14; the stable form of Bannerman, Strobl, Formella &
+Pöschel, arXiv:1211.6718): with Δr = r_i − r_j, Δv = v_i − v_j at the same time t (gravity drops
+out of the relative motion), b = Δr·Δv, c = Δr² − σ², D = b² − Δv² c:
+
+    no event if b ≥ 0 (receding) or D < 0 (missing);  dt = 0 if c ≤ 0 (touching, approaching);
+    else dt = c / (−b + √D)        ( = (−b − √D)/Δv², without the cancellation )
+
+Collision rule (validation case 15; Luding, Huthmann, McNamara & Zippelius, PRE 58 (1998) 3416):
+see :func:`collision_impulse`.
+
+JIT flags come from :mod:`dem._kernels._config`. Every kernel takes arrays and scalars only (no
+optional arguments), so one compiled variant serves 2D and 3D, with and without gravity and walls.
+"""
+import numpy as np
+
+from ._config import JIT, INLINE, njit
+
+#: "never": a finite sentinel time (the JIT flags let the compiler assume no infinities)
+INF = 1.0e300
+
+#: collision-candidate partner when there is none
+NONE = -(1 << 40)
+
+# rows of the per-particle float event data EF and int event data EI
+COLT, CRT, TLAST = 0, 1, 2
+COLP, COLC, CRC, CNT, NRAPID, GX, GY, GZ = 0, 1, 2, 3, 4, 5, 6, 7
+# rows of the collision tables: mode (0: constant r; 1: r of the linear law (k, γ) per m_eff),
+# r, β, k, γ
+T_MODE, T_R, T_BETA, T_K, T_GAMMA = 0, 1, 2, 3, 4
+NTAB = 5
+
+# counters (int64 array CN) and accumulators (float64 array AC)
+N_EVENTS, N_COLL, N_WALL, N_CROSS, N_STALE, N_TC, STATUS, COLLAPSE_I = 0, 1, 2, 3, 4, 5, 6, 7
+NCOUNT = 8
+A_CLOCK, A_VIRIAL, A_MAXOVERLAP, A_COLLAPSE_T, A_DISSIPATED = 0, 1, 2, 3, 4
+NACC = 5
+
+# status of run_events
+ST_TIME, ST_COUNT, ST_COLLAPSE, ST_EMPTY = 0, 1, 2, 3
+
+
+# ----------------------------------------------------------------------------------------- heap
+@njit(**INLINE)
+def _less(ka, ia, kb, ib):
+    return ka < kb or (ka == kb and ia < ib)
+
+
+@njit(**INLINE)
+def _sift_up(hkey, hidx, hpos, k):
+    key = hkey[k]
+    idx = hidx[k]
+    while k > 0:
+        parent = (k - 1) >> 1
+        if _less(key, idx, hkey[parent], hidx[parent]):
+            hkey[k] = hkey[parent]
+            hidx[k] = hidx[parent]
+            hpos[hidx[k]] = k
+            k = parent
+        else:
+            break
+    hkey[k] = key
+    hidx[k] = idx
+    hpos[idx] = k
+
+
+@njit(**INLINE)
+def _sift_down(hkey, hidx, hpos, k):
+    n = hkey.shape[0]
+    key = hkey[k]
+    idx = hidx[k]
+    while True:
+        c = 2 * k + 1
+        if c >= n:
+            break
+        if c + 1 < n and _less(hkey[c + 1], hidx[c + 1], hkey[c], hidx[c]):
+            c += 1
+        if _less(hkey[c], hidx[c], key, idx):
+            hkey[k] = hkey[c]
+            hidx[k] = hidx[c]
+            hpos[hidx[k]] = k
+            k = c
+        else:
+            break
+    hkey[k] = key
+    hidx[k] = idx
+    hpos[idx] = k
+
+
+@njit(**INLINE)
+def _heap_set(hkey, hidx, hpos, i, key):
+    """Change particle i's key and restore the heap order."""
+    k = hpos[i]
+    old = hkey[k]
+    hkey[k] = key
+    if _less(key, i, old, i):
+        _sift_up(hkey, hidx, hpos, k)
+    else:
+        _sift_down(hkey, hidx, hpos, k)
+
+
+
+
+# ----------------------------------------------------------------------------------- predictions
+@njit(**INLINE)
+def _exit_time(C, v, A):
+    """Time until a coordinate y(τ) = y0 + v τ + A τ² first reaches a boundary ahead of it while
+    moving forward (velocity > 0 at the crossing); C = y0 − boundary (≤ 0 when behind it).
+
+    Roots of A τ² + v τ + C = 0; the forward crossing is the root where 2Aτ + v = +√D,
+    τ = (−v + √D)/(2A) = −2C/(v + √D), each form used where it has no cancellation. A particle
+    already beyond the boundary (C ≥ 0, round-off) and moving forward crosses now (τ = 0).
+    Returns INF (never) when the boundary is never crossed forward.
+    """
+    if A == 0.0:
+        if v > 0.0:
+            tau = -C / v
+            return tau if tau > 0.0 else 0.0
+        return INF
+    D = v * v - 4.0 * A * C
+    if D < 0.0:
+        if A > 0.0:
+            D = 0.0        # accelerating forward: it gets there (C > 0 by round-off)
+        else:
+            return INF     # decelerating: turns back before the boundary
+    sq = np.sqrt(D)
+    if v >= 0.0:
+        den = v + sq
+        if den == 0.0:
+            return 0.0
+        tau = -2.0 * C / den
+    elif A > 0.0:
+        tau = (sq - v) / (2.0 * A)
+    else:
+        return INF
+    return tau if tau > 0.0 else 0.0
+
+
+@njit(**INLINE)
+def _crossing(P, EI, i, t, lo, cs, nc, per, g, dim):
+    """(time, code) of particle i's next cell crossing; code = 2·axis + (1 upward, 0 downward)."""
+    tau = t - P[i, 6]
+    best = INF
+    code = -1
+    for a in range(dim):
+        n = nc[a]
+        if n == 1:
+            continue
+        c = EI[i, GX + a]
+        xa = P[i, a] + P[i, 3 + a] * tau + 0.5 * g[a] * tau * tau
+        va = P[i, 3 + a] + g[a] * tau
+        A = 0.5 * g[a]
+        if per[a] or c < n - 1:
+            up = lo[a] + (c + 1) * cs[a]
+            dt = _exit_time(xa - up, va, A)
+            if dt < best:
+                best = dt
+                code = 2 * a + 1
+        if per[a] or c > 0:
+            down = lo[a] + c * cs[a]
+            dt = _exit_time(down - xa, -va, -A)
+            if dt < best:
+                best = dt
+                code = 2 * a
+    return t + best, code
+
+
+@njit(**INLINE)
+def _pair_dt(d0, d1, d2, w0, w1, w2, sigma):
+    """Collision time of a pair from Δr = (d0, d1, d2), Δv = (w0, w1, w2) (case 14, stable form)."""
+    b = d0 * w0 + d1 * w1 + d2 * w2
+    if b >= 0.0:
+        return INF
+    c = d0 * d0 + d1 * d1 + d2 * d2 - sigma * sigma
+    if c <= 0.0:
+        return 0.0
+    v2 = w0 * w0 + w1 * w1 + w2 * w2
+    D = b * b - v2 * c
+    if D < 0.0:
+        return INF
+    return c / (np.sqrt(D) - b)
+
+
+@njit(**INLINE)
+def _wall_dt(h, B, A):
+    """Time until the gap h(τ) = h + B τ + A τ² (A = g·n/2) closes while approaching (h' < 0).
+
+    The approaching root is τ = (−B − √D)/(2A) = 2h/(−B + √D), D = B² − 4 A h, each form used
+    where it has no cancellation; h ≤ 0 with B < 0 (touching, approaching) gives 0.
+    """
+    if h <= 0.0 and B < 0.0:
+        return 0.0
+    if A < 0.0:
+        D = B * B - 4.0 * A * h
+        if D < 0.0:
+            D = 0.0
+        sq = np.sqrt(D)
+        if B < 0.0:
+            return 2.0 * h / (sq - B)
+        return (B + sq) / (-2.0 * A)
+    if A == 0.0:
+        if B < 0.0:
+            return h / (-B)
+        return INF
+    if B >= 0.0:
+        return INF
+    D = B * B - 4.0 * A * h
+    if D < 0.0:
+        return INF
+    return 2.0 * h / (np.sqrt(D) - B)
+
+
+@njit(**INLINE)
+def _axis_cell(c, nc, per, L):
+    """Grid coordinate of the neighbour cell c (may be −1 or nc) and the shift of Δr = x_i − x_j
+    for the periodic image of its particles; −1 when c lies outside an open axis."""
+    if c < 0:
+        if per:
+            return c + nc, L
+        return -1, 0.0
+    if c >= nc:
+        if per:
+            return c - nc, -L
+        return -1, 0.0
+    return c, 0.0
+
+
+@njit(**INLINE)
+def _scan(P, head, link, i, t, xi0, xi1, xi2, vi0, vi1, vi2, ai, nb, ns, g, has_g):
+    """Earliest collision of i (at x_i, v_i given at time t) with the particles of the cells
+    listed in nb (linear cell indices) with the shifts ns of Δr for their periodic images;
+    returns (absolute time, partner)."""
+    best = INF
+    partner = NONE
+    g0 = g[0]
+    g1 = g[1]
+    g2 = g[2]
+    for k in range(nb.shape[0]):
+        c = nb[k]
+        if c < 0:
+            break
+        s0 = ns[k, 0]
+        s1 = ns[k, 1]
+        s2 = ns[k, 2]
+        j = head[c]
+        while j >= 0:
+            if j != i:
+                tau = t - P[j, 6]
+                if has_g:
+                    h = 0.5 * tau * tau
+                    d0 = xi0 - (P[j, 0] + P[j, 3] * tau + g0 * h) + s0
+                    d1 = xi1 - (P[j, 1] + P[j, 4] * tau + g1 * h) + s1
+                    d2 = xi2 - (P[j, 2] + P[j, 5] * tau + g2 * h) + s2
+                    w0 = vi0 - (P[j, 3] + g0 * tau)
+                    w1 = vi1 - (P[j, 4] + g1 * tau)
+                    w2 = vi2 - (P[j, 5] + g2 * tau)
+                else:
+                    w0 = vi0 - P[j, 3]
+                    w1 = vi1 - P[j, 4]
+                    w2 = vi2 - P[j, 5]
+                    d0 = xi0 - (P[j, 0] + P[j, 3] * tau) + s0
+                    d1 = xi1 - (P[j, 1] + P[j, 4] * tau) + s1
+                    d2 = xi2 - (P[j, 2] + P[j, 5] * tau) + s2
+                dt = _pair_dt(d0, d1, d2, w0, w1, w2, ai + P[j, 7])
+                if dt < INF:
+                    tc = t + dt
+                    if tc < best:
+                        best = tc
+                        partner = j
+            j = link[j, 0]
+    return best, partner
+
+
+@njit(**INLINE)
+def _neighbour_cells(EI, i, nc, per, L, dim, full, axis, direction, nb, ns):
+    """The cells to scan for particle i: the 3^D block around its cell (full) or only the layer
+    at ``direction`` along ``axis`` (after a crossing), as linear indices in nb (−1 ends the
+    list) and the shifts of Δr = x_i − x_j for their periodic images in ns."""
+    m = 0
+    lo0 = -1 if (dim > 0 and nc[0] > 1) else 0
+    lo1 = -1 if (dim > 1 and nc[1] > 1) else 0
+    lo2 = -1 if (dim > 2 and nc[2] > 1) else 0
+    hi0 = -lo0
+    hi1 = -lo1
+    hi2 = -lo2
+    if not full:
+        if axis == 0:
+            lo0 = direction
+            hi0 = direction
+        elif axis == 1:
+            lo1 = direction
+            hi1 = direction
+        else:
+            lo2 = direction
+            hi2 = direction
+    n1 = nc[1]
+    n2 = nc[2]
+    for o0 in range(lo0, hi0 + 1):
+        c0, s0 = _axis_cell(EI[i, GX] + o0, nc[0], per[0], L[0])
+        if c0 < 0:
+            continue
+        for o1 in range(lo1, hi1 + 1):
+            c1, s1 = _axis_cell(EI[i, GY] + o1, n1, per[1], L[1])
+            if c1 < 0:
+                continue
+            for o2 in range(lo2, hi2 + 1):
+                c2, s2 = _axis_cell(EI[i, GZ] + o2, n2, per[2], L[2])
+                if c2 < 0:
+                    continue
+                nb[m] = (c0 * n1 + c1) * n2 + c2
+                ns[m, 0] = s0
+                ns[m, 1] = s1
+                ns[m, 2] = s2
+                m += 1
+    if m < nb.shape[0]:
+        nb[m] = -1
+
+
+@njit(**INLINE)
+def _at(P, i, t, g):
+    """Position and velocity of particle i at time t (free flight from its own time)."""
+    tau = t - P[i, 6]
+    h = 0.5 * tau * tau
+    return (P[i, 0] + P[i, 3] * tau + g[0] * h, P[i, 1] + P[i, 4] * tau + g[1] * h,
+            P[i, 2] + P[i, 5] * tau + g[2] * h,
+            P[i, 3] + g[0] * tau, P[i, 4] + g[1] * tau, P[i, 5] + g[2] * tau)
+
+
+@njit(**INLINE)
+def _walls_first(P, i, t, wpt, wnrm, wvel, g):
+    """Earliest wall collision of particle i after t: (absolute time, −1 − wall index)."""
+    best = INF
+    partner = NONE
+    if wpt.shape[0] == 0:
+        return best, partner
+    x0, x1, x2, v0, v1, v2 = _at(P, i, t, g)
+    for w in range(wpt.shape[0]):
+        n0 = wnrm[w, 0]
+        n1 = wnrm[w, 1]
+        n2 = wnrm[w, 2]
+        h = ((x0 - wpt[w, 0] - wvel[w, 0] * t) * n0 + (x1 - wpt[w, 1] - wvel[w, 1] * t) * n1
+             + (x2 - wpt[w, 2] - wvel[w, 2] * t) * n2 - P[i, 7])
+        B = (v0 - wvel[w, 0]) * n0 + (v1 - wvel[w, 1]) * n1 + (v2 - wvel[w, 2]) * n2
+        A = 0.5 * (g[0] * n0 + g[1] * n1 + g[2] * n2)
+        dt = _wall_dt(h, B, A)
+        if t + dt < best:
+            best = t + dt
+            partner = -1 - w
+    return best, partner
+
+
+@njit(**INLINE)
+def _predict(P, EF, EI, head, link, hkey, hidx, hpos, i, t, lo, cs, nc, per, L, g, has_g, dim,
+             wpt, wnrm, wvel, full, axis, direction, nb, ns):
+    """Particle i's next event after t, and its heap entry.
+
+    full: scan the 3^D block of cells around i and the walls. Otherwise (after i crossed into a
+    new cell along ``axis`` in ``direction``) only the new layer of the block, keeping the
+    collision candidate found before (i's flight has not changed, so it is still valid unless
+    its partner changed course, in which case the scan is full).
+    """
+    if not full:
+        j = EI[i, COLP]
+        if j >= 0 and EI[j, CNT] != EI[i, COLC]:
+            full = True
+    _neighbour_cells(EI, i, nc, per, L, dim, full, axis, direction, nb, ns)
+    x0, x1, x2, v0, v1, v2 = _at(P, i, t, g)
+    tb, pb = _scan(P, head, link, i, t, x0, x1, x2, v0, v1, v2, P[i, 7], nb, ns, g, has_g)
+    if full:
+        tw, pw = _walls_first(P, i, t, wpt, wnrm, wvel, g)
+        if tw < tb:
+            tb = tw
+            pb = pw
+        EF[i, COLT] = tb
+        EI[i, COLP] = pb
+        if pb >= 0:
+            EI[i, COLC] = EI[pb, CNT]
+    elif tb < EF[i, COLT]:
+        EF[i, COLT] = tb
+        EI[i, COLP] = pb
+        EI[i, COLC] = EI[pb, CNT]
+    tcr, code = _crossing(P, EI, i, t, lo, cs, nc, per, g, dim)
+    EF[i, CRT] = tcr
+    EI[i, CRC] = code
+    key = EF[i, COLT] if EF[i, COLT] <= tcr else tcr
+    _heap_set(hkey, hidx, hpos, i, key)
+
+
+# ----------------------------------------------------------------------------------- collisions
+@njit(**INLINE)
+def _advance(P, i, t, g):
+    """Bring particle i's row to time t (free flight)."""
+    tau = t - P[i, 6]
+    if tau != 0.0:
+        h = 0.5 * tau * tau
+        for a in range(3):
+            P[i, a] = P[i, a] + P[i, 3 + a] * tau + g[a] * h
+            P[i, 3 + a] = P[i, 3 + a] + g[a] * tau
+        P[i, 6] = t
+
+
+@njit(**INLINE)
+def _restitution(tab, m_eff):
+    """Normal restitution of a collision: constant, or r = exp(−η π/ω) of the linear law
+    f = kδ + γδ̇ at this reduced mass (η = γ/(2 m_eff), ω = √(k/m_eff − η²); case 1)."""
+    if tab[T_MODE] == 0.0:
+        return tab[T_R]
+    eta = tab[T_GAMMA] / (2.0 * m_eff)
+    w2 = tab[T_K] / m_eff - eta * eta
+    if w2 <= 0.0:
+        return 0.0
+    return np.exp(-eta * np.pi / np.sqrt(w2))
+
+
+@njit(**JIT)
+def collision_impulse(n, vc, m_eff, m_t, r, beta, out):
+    """Impulse Δp on particle i of a collision (validation case 15), into out[0:3].
+
+    n [-]: unit normal from j to i; vc [velocity]: contact velocity
+    v_c = v_i − v_j − (a_i ω_i + a_j ω_j) × n; m_eff = m_i m_j/(m_i + m_j) [mass] (a wall:
+    m_i); m_t [mass]: tangential effective mass, 1/m_t = 1/m_i + 1/m_j + a_i²/I_i + a_j²/I_j
+    (equal spheres: m_eff q/(1 + q), q = I/(m a²)); r: normal restitution, beta: tangential
+    restitution β ∈ [−1, 1] (−1 smooth, +1 perfectly rough).
+
+        Δp = −m_eff (1 + r) (v_c·n) n − m_t (1 + β) v_c^t,    v_c^t = v_c − (v_c·n) n
+
+    so that v_c'·n = −r v_c·n and v_c'^t = −β v_c^t, with
+    v_i' = v_i + Δp/m_i, v_j' = v_j − Δp/m_j, ω_i' = ω_i − (a_i/I_i) n × Δp, ω_j' = ω_j − (a_j/I_j) n × Δp.
+    Energy change ΔE = −(m_eff/2)(1 − r²)(v_c·n)² − (m_t/2)(1 − β²)|v_c^t|².
+    Returns v_c·n.
+    """
+    vn = vc[0] * n[0] + vc[1] * n[1] + vc[2] * n[2]
+    fn = -m_eff * (1.0 + r) * vn
+    ft = -m_t * (1.0 + beta)
+    for a in range(3):
+        out[a] = fn * n[a] + ft * (vc[a] - vn * n[a])
+    return vn
+
+
+@njit(**INLINE)
+def _collide_pair(P, W, mass, inertia, species, ptab, i, j, t, L, per, tc, EF, AC, CN, nv, vc, dp):
+    """Collision of i and j at time t (both rows already at t). Returns True when it was applied
+    (the pair approaches at contact), False for a round-off non-event."""
+    d = 0.0
+    for a in range(3):
+        da = P[i, a] - P[j, a]
+        if per[a]:
+            da -= L[a] * np.floor(da / L[a] + 0.5)
+        nv[a] = da
+        d += da * da
+    d = np.sqrt(d)
+    ai = P[i, 7]
+    aj = P[j, 7]
+    sigma = ai + aj
+    ov = (sigma - d) / sigma
+    if ov > AC[A_MAXOVERLAP]:
+        AC[A_MAXOVERLAP] = ov
+    for a in range(3):
+        nv[a] = nv[a] / d
+    tab = ptab[species[i], species[j]]
+    beta = tab[T_BETA]
+    rough = beta > -1.0
+    # contact velocity v_c = v_i − v_j − (a_i ω_i + a_j ω_j) × n
+    if rough:
+        s0 = ai * W[i, 0] + aj * W[j, 0]
+        s1 = ai * W[i, 1] + aj * W[j, 1]
+        s2 = ai * W[i, 2] + aj * W[j, 2]
+        vc[0] = P[i, 3] - P[j, 3] - (s1 * nv[2] - s2 * nv[1])
+        vc[1] = P[i, 4] - P[j, 4] - (s2 * nv[0] - s0 * nv[2])
+        vc[2] = P[i, 5] - P[j, 5] - (s0 * nv[1] - s1 * nv[0])
+    else:
+        for a in range(3):
+            vc[a] = P[i, 3 + a] - P[j, 3 + a]
+    vn = vc[0] * nv[0] + vc[1] * nv[1] + vc[2] * nv[2]
+    if vn >= 0.0:
+        return False
+    mi = mass[i]
+    mj = mass[j]
+    m_eff = mi * mj / (mi + mj)
+    r = _restitution(tab, m_eff)
+    if tc > 0.0 and (t - EF[i, TLAST] < tc or t - EF[j, TLAST] < tc):
+        r = 1.0
+        beta = -1.0
+        CN[N_TC] += 1
+    m_t = 0.0
+    if beta > -1.0:
+        m_t = 1.0 / (1.0 / m_eff + ai * ai / inertia[i] + aj * aj / inertia[j])
+    collision_impulse(nv, vc, m_eff, m_t, r, beta, dp)
+    e0 = 0.5 * mi * (P[i, 3] ** 2 + P[i, 4] ** 2 + P[i, 5] ** 2) + 0.5 * mj * (
+        P[j, 3] ** 2 + P[j, 4] ** 2 + P[j, 5] ** 2)
+    for a in range(3):
+        P[i, 3 + a] += dp[a] / mi
+        P[j, 3 + a] -= dp[a] / mj
+    e1 = 0.5 * mi * (P[i, 3] ** 2 + P[i, 4] ** 2 + P[i, 5] ** 2) + 0.5 * mj * (
+        P[j, 3] ** 2 + P[j, 4] ** 2 + P[j, 5] ** 2)
+    if rough:
+        # ω' = ω − (a/I) n × Δp for both
+        q0 = nv[1] * dp[2] - nv[2] * dp[1]
+        q1 = nv[2] * dp[0] - nv[0] * dp[2]
+        q2 = nv[0] * dp[1] - nv[1] * dp[0]
+        ci = ai / inertia[i]
+        cj = aj / inertia[j]
+        e0 += 0.5 * (inertia[i] * (W[i, 0] ** 2 + W[i, 1] ** 2 + W[i, 2] ** 2)
+                     + inertia[j] * (W[j, 0] ** 2 + W[j, 1] ** 2 + W[j, 2] ** 2))
+        W[i, 0] -= ci * q0
+        W[i, 1] -= ci * q1
+        W[i, 2] -= ci * q2
+        W[j, 0] -= cj * q0
+        W[j, 1] -= cj * q1
+        W[j, 2] -= cj * q2
+        e1 += 0.5 * (inertia[i] * (W[i, 0] ** 2 + W[i, 1] ** 2 + W[i, 2] ** 2)
+                     + inertia[j] * (W[j, 0] ** 2 + W[j, 1] ** 2 + W[j, 2] ** 2))
+    AC[A_DISSIPATED] += e0 - e1
+    AC[A_VIRIAL] += (dp[0] * nv[0] + dp[1] * nv[1] + dp[2] * nv[2]) * d
+    return True
+
+
+@njit(**INLINE)
+def _collide_wall(P, W, mass, inertia, species, wtab, wnrm, wvel, i, w, t, tc, EF, AC, CN, nv, vc,
+                  dp):
+    """Collision of i (row at t) with wall w. Returns True when applied."""
+    ai = P[i, 7]
+    for a in range(3):
+        nv[a] = wnrm[w, a]
+    tab = wtab[w, species[i]]
+    beta = tab[T_BETA]
+    rough = beta > -1.0
+    if rough:
+        s0 = ai * W[i, 0]
+        s1 = ai * W[i, 1]
+        s2 = ai * W[i, 2]
+        vc[0] = P[i, 3] - wvel[w, 0] - (s1 * nv[2] - s2 * nv[1])
+        vc[1] = P[i, 4] - wvel[w, 1] - (s2 * nv[0] - s0 * nv[2])
+        vc[2] = P[i, 5] - wvel[w, 2] - (s0 * nv[1] - s1 * nv[0])
+    else:
+        for a in range(3):
+            vc[a] = P[i, 3 + a] - wvel[w, a]
+    vn = vc[0] * nv[0] + vc[1] * nv[1] + vc[2] * nv[2]
+    if vn >= 0.0:
+        return False
+    mi = mass[i]
+    r = _restitution(tab, mi)
+    if tc > 0.0 and t - EF[i, TLAST] < tc:
+        r = 1.0
+        beta = -1.0
+        CN[N_TC] += 1
+    m_t = 0.0
+    if beta > -1.0:
+        m_t = 1.0 / (1.0 / mi + ai * ai / inertia[i])
+    collision_impulse(nv, vc, mi, m_t, r, beta, dp)
+    e0 = 0.5 * mi * (P[i, 3] ** 2 + P[i, 4] ** 2 + P[i, 5] ** 2)
+    for a in range(3):
+        P[i, 3 + a] += dp[a] / mi
+    e1 = 0.5 * mi * (P[i, 3] ** 2 + P[i, 4] ** 2 + P[i, 5] ** 2)
+    if rough:
+        ci = ai / inertia[i]
+        e0 += 0.5 * inertia[i] * (W[i, 0] ** 2 + W[i, 1] ** 2 + W[i, 2] ** 2)
+        W[i, 0] -= ci * (nv[1] * dp[2] - nv[2] * dp[1])
+        W[i, 1] -= ci * (nv[2] * dp[0] - nv[0] * dp[2])
+        W[i, 2] -= ci * (nv[0] * dp[1] - nv[1] * dp[0])
+        e1 += 0.5 * inertia[i] * (W[i, 0] ** 2 + W[i, 1] ** 2 + W[i, 2] ** 2)
+    AC[A_DISSIPATED] += e0 - e1
+    return True
+
+
+@njit(**INLINE)
+def _collapse_check(EF, EI, i, t, t_rapid, k_rapid, CN, AC):
+    """Count i's consecutive collisions closer than t_rapid to the previous one; flag a collapse
+    at k_rapid of them. Then record t as i's last collision (the TC model's clock)."""
+    if t - EF[i, TLAST] < t_rapid:
+        EI[i, NRAPID] += 1
+        if EI[i, NRAPID] >= k_rapid and CN[STATUS] != ST_COLLAPSE:
+            CN[STATUS] = ST_COLLAPSE
+            CN[COLLAPSE_I] = i
+            AC[A_COLLAPSE_T] = t
+    else:
+        EI[i, NRAPID] = 0
+    EF[i, TLAST] = t
+
+
+# ----------------------------------------------------------------------------------- cells
+@njit(**INLINE)
+def _cell_index(EI, i, nc):
+    return (EI[i, GX] * nc[1] + EI[i, GY]) * nc[2] + EI[i, GZ]
+
+
+@njit(**INLINE)
+def _unlink(head, link, c, i):
+    p = link[i, 1]
+    q = link[i, 0]
+    if p >= 0:
+        link[p, 0] = q
+    else:
+        head[c] = q
+    if q >= 0:
+        link[q, 1] = p
+
+
+@njit(**INLINE)
+def _link(head, link, c, i):
+    q = head[c]
+    link[i, 0] = q
+    link[i, 1] = -1
+    if q >= 0:
+        link[q, 1] = i
+    head[c] = i
+
+
+@njit(**JIT)
+def setup(P, EF, EI, img, head, link, hkey, hidx, hpos, t, lo, L, cs, nc, per, g, dim, wpt, wnrm,
+          wvel):
+    """Cells (wrapping positions into the box on periodic axes, counting images), and every
+    particle's first prediction at time t; builds the heap."""
+    n = P.shape[0]
+    for c in range(head.shape[0]):
+        head[c] = -1
+    for i in range(n):
+        for a in range(3):
+            if a >= dim or nc[a] == 1:
+                EI[i, GX + a] = 0
+                continue
+            c = int(np.floor((P[i, a] - lo[a]) / cs[a]))
+            if per[a]:
+                while c >= nc[a]:
+                    c -= nc[a]
+                    P[i, a] -= L[a]
+                    img[i, a] += 1
+                while c < 0:
+                    c += nc[a]
+                    P[i, a] += L[a]
+                    img[i, a] -= 1
+            elif c < 0:
+                c = 0
+            elif c >= nc[a]:
+                c = nc[a] - 1
+            EI[i, GX + a] = c
+    for i in range(n - 1, -1, -1):
+        _link(head, link, _cell_index(EI, i, nc), i)
+    has_g = g[0] != 0.0 or g[1] != 0.0 or g[2] != 0.0
+    nb = np.empty(27, dtype=np.int64)
+    ns = np.empty((27, 3))
+    # a heap of infinite keys is a heap; each prediction then keeps it one
+    for i in range(n):
+        hkey[i] = INF
+        hidx[i] = i
+        hpos[i] = i
+    for i in range(n):
+        _predict(P, EF, EI, head, link, hkey, hidx, hpos, i, t, lo, cs, nc, per, L, g, has_g, dim,
+                 wpt, wnrm, wvel, True, 0, 0, nb, ns)
+
+
+@njit(**JIT)
+def run_events(P, W, mass, inertia, species, EF, EI, img, head, link, hkey, hidx, hpos, lo, L, cs,
+               nc, per, g, dim, wpt, wnrm, wvel, ptab, wtab, tc, t_rapid, k_rapid, t_stop,
+               max_events, CN, AC):
+    """Process events in time order while the next one is at t ≤ t_stop, at most max_events of
+    them (stale queue entries are not events). Returns the status: ST_TIME (the next event is
+    after t_stop), ST_COUNT (max_events done), ST_COLLAPSE (a particle had k_rapid consecutive
+    collisions closer than t_rapid: inelastic collapse), ST_EMPTY (no event will ever happen).
+    The loop is the pseudocode of the module docstring."""
+    has_g = g[0] != 0.0 or g[1] != 0.0 or g[2] != 0.0
+    nb = np.empty(27, dtype=np.int64)
+    ns = np.empty((27, 3))
+    nv = np.empty(3)
+    vc = np.empty(3)
+    dp = np.empty(3)
+    done = 0
+    CN[STATUS] = ST_TIME
+    while True:
+        i = hidx[0]
+        t = hkey[0]
+        if t >= INF:
+            CN[STATUS] = ST_EMPTY
+            break
+        if t > t_stop:
+            CN[STATUS] = ST_TIME
+            break
+        if done >= max_events:
+            CN[STATUS] = ST_COUNT
+            break
+        if EF[i, COLT] <= EF[i, CRT]:
+            j = EI[i, COLP]
+            if j >= 0:
+                if EI[j, CNT] != EI[i, COLC]:
+                    CN[N_STALE] += 1
+                    _predict(P, EF, EI, head, link, hkey, hidx, hpos, i, t, lo, cs, nc, per, L, g,
+                             has_g, dim, wpt, wnrm, wvel, True, 0, 0, nb, ns)
+                    continue
+                _advance(P, i, t, g)
+                _advance(P, j, t, g)
+                if _collide_pair(P, W, mass, inertia, species, ptab, i, j, t, L, per, tc, EF, AC,
+                                 CN, nv, vc, dp):
+                    CN[N_COLL] += 1
+                    _collapse_check(EF, EI, i, t, t_rapid, k_rapid, CN, AC)
+                    _collapse_check(EF, EI, j, t, t_rapid, k_rapid, CN, AC)
+                EI[i, CNT] += 1
+                EI[j, CNT] += 1
+                _predict(P, EF, EI, head, link, hkey, hidx, hpos, i, t, lo, cs, nc, per, L, g,
+                         has_g, dim, wpt, wnrm, wvel, True, 0, 0, nb, ns)
+                _predict(P, EF, EI, head, link, hkey, hidx, hpos, j, t, lo, cs, nc, per, L, g,
+                         has_g, dim, wpt, wnrm, wvel, True, 0, 0, nb, ns)
+            else:
+                w = -1 - j
+                _advance(P, i, t, g)
+                if _collide_wall(P, W, mass, inertia, species, wtab, wnrm, wvel, i, w, t, tc, EF,
+                                 AC, CN, nv, vc, dp):
+                    CN[N_WALL] += 1
+                    _collapse_check(EF, EI, i, t, t_rapid, k_rapid, CN, AC)
+                EI[i, CNT] += 1
+                _predict(P, EF, EI, head, link, hkey, hidx, hpos, i, t, lo, cs, nc, per, L, g,
+                         has_g, dim, wpt, wnrm, wvel, True, 0, 0, nb, ns)
+        else:
+            code = EI[i, CRC]
+            a = code >> 1
+            s = 1 if (code & 1) else -1
+            c_old = _cell_index(EI, i, nc)
+            ca = EI[i, GX + a] + s
+            if ca >= nc[a]:
+                ca -= nc[a]
+                P[i, a] -= L[a]
+                img[i, a] += 1
+            elif ca < 0:
+                ca += nc[a]
+                P[i, a] += L[a]
+                img[i, a] -= 1
+            EI[i, GX + a] = ca
+            _unlink(head, link, c_old, i)
+            _link(head, link, _cell_index(EI, i, nc), i)
+            CN[N_CROSS] += 1
+            _predict(P, EF, EI, head, link, hkey, hidx, hpos, i, t, lo, cs, nc, per, L, g, has_g,
+                     dim, wpt, wnrm, wvel, False, a, s, nb, ns)
+        done += 1
+        CN[N_EVENTS] += 1
+        AC[A_CLOCK] = t
+        if CN[STATUS] == ST_COLLAPSE:
+            break
+    return CN[STATUS]
+
+
+# ----------------------------------------------------------------------------------- diagnostics
+@njit(**JIT)
+def sync_state(P, img, L, t, g, x, v):
+    """Unwrapped positions and velocities of every particle at time t (rows unchanged)."""
+    for i in range(P.shape[0]):
+        tau = t - P[i, 6]
+        h = 0.5 * tau * tau
+        for a in range(3):
+            x[i, a] = P[i, a] + P[i, 3 + a] * tau + g[a] * h + img[i, a] * L[a]
+            v[i, a] = P[i, 3 + a] + g[a] * tau
+
+
+@njit(**JIT)
+def energies_at(P, W, mass, inertia, t, g):
+    """(E_trans, E_rot) = (½ Σ m |v(t)|², ½ Σ I |ω|²) [energy]."""
+    et = 0.0
+    er = 0.0
+    for i in range(P.shape[0]):
+        tau = t - P[i, 6]
+        s = 0.0
+        for a in range(3):
+            va = P[i, 3 + a] + g[a] * tau
+            s += va * va
+        et += mass[i] * s
+        er += inertia[i] * (W[i, 0] * W[i, 0] + W[i, 1] * W[i, 1] + W[i, 2] * W[i, 2])
+    return 0.5 * et, 0.5 * er
