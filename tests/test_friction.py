@@ -69,3 +69,64 @@ def test_sphere_on_incline_rolls_or_slides(tmp_scene, ratio):
         assert acc == pytest.approx(5.0 / 7.0 * math.sin(theta), rel=0.01)
     else:
         assert acc == pytest.approx(math.sin(theta) - MU * math.cos(theta), rel=0.01)
+
+
+def test_moving_floor_drags_sphere_to_two_sevenths(tmp_scene):
+    """A sphere at rest on a floor moving at v_w: friction spins it up until it rolls on the
+    floor without slip, at v = q/(1 + q) v_w = (2/7) v_w (prescribed wall velocity)."""
+    vw = 1.0
+    d = friction_scene(3, [0.0, 0.0, -1.0], steps=15000)
+    d["walls"][0]["velocity"] = [vw, 0.0, 0.0]
+    kn = math.pi ** 2 / TC ** 2 + (math.log(0.5) / TC) ** 2
+    sim = Simulation(tmp_scene(d, x=[[0.0, 0.0, 0.5 - 1.0 / kn]]))
+    sim.run()
+    assert sim.state.v[0, 0] == pytest.approx(2.0 / 7.0 * vw, rel=0.01)
+    assert sim.wall_points()[0, 0] == pytest.approx(vw * sim.time, rel=1e-12)
+
+
+def test_tangential_spring_is_objective_under_rigid_rotation():
+    """Validation case 8: a stuck pair in rigid rotation (v_i = Ω × x_i, ω_i = Ω) has no relative
+    contact velocity (lever arms a − δ/2 to the contact point); its spring ξ turns with the
+    contact, also about the normal, and keeps |ξ| (drift < 1e-10 per step): the tangential force
+    keeps its magnitude."""
+    from dem._kernels.soft import NPARAM, KT, MU, K_ABS, _pair_force
+    dt, omega, steps = 1e-3, 2.0, 2000
+    pp = np.zeros((1, 1, NPARAM))
+    pp[0, 0, K_ABS] = 1e4
+    pp[0, 0, KT] = 3e3
+    pp[0, 0, MU] = 1e3                       # never sliding
+    hist = np.zeros((1, 3))
+    out = np.zeros((1, 7))
+    species = np.zeros(2, dtype=np.int32)
+    Om = np.array([0.3, -0.2, 1.0])
+    Om *= omega / np.linalg.norm(Om)
+    K = np.array([[0, -Om[2], Om[1]], [Om[2], 0, -Om[0]], [-Om[1], Om[0], 0]])
+    x0 = np.array([[0.4995, 0.0, 0.0], [-0.4995, 0.0, 0.0]])
+    n0 = np.array([1.0, 0.0, 0.0])
+    xi0 = np.cross(n0, [0.0, 0.3, 0.7])
+    xi0 *= 1e-3 / np.linalg.norm(xi0)
+    hist[0] = xi0
+    norms = []
+    for k in range(1, steps + 1):
+        th = omega * k * dt
+        axis = Om / omega
+        Kn = K / omega
+        Rm = np.eye(3) + np.sin(th) * Kn + (1 - np.cos(th)) * Kn @ Kn    # Rodrigues
+        x = x0 @ Rm.T
+        pk = np.zeros((2, 8))
+        pk[:, 0:3] = x
+        pk[:, 3:6] = x @ K.T                 # Ω × x
+        pk[:, 6] = 0.5
+        pk[:, 7] = 1.0
+        wp = np.tile(Om, (2, 1))
+        assert _pair_force(0, 1, 0.0, 0.0, 0.0, pk, wp, species, pp, np.zeros(1), hist, 0, dt, out, 0)
+        norms.append(np.linalg.norm(hist[0]))
+        n = (x[0] - x[1]) / np.linalg.norm(x[0] - x[1])
+        assert abs(hist[0] @ n) < 1e-12 * np.linalg.norm(hist[0])
+    norms = np.array(norms)
+    assert np.max(np.abs(np.diff(norms))) / norms[0] < 1e-10
+    assert abs(norms[-1] / np.linalg.norm(xi0) - 1) < 1e-9
+    # and it turned with the pair, ξ(t) = R ξ0, up to the O(Ω² dt) error of the per-step rotation
+    # (here Ω t = 4 rad in all, a third of it about the normal)
+    err = np.linalg.norm(hist[0] - Rm @ xi0) / norms[0]
+    assert err < 2 * omega ** 2 * dt * steps * dt

@@ -72,7 +72,8 @@ def test_two_threads_give_the_same_bits():
     assert np.array_equal(a.state.x, b.state.x) and np.array_equal(a.state.omega, b.state.omega)
 
 
-def test_sigint_writes_checkpoint_and_resume_completes(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_writes_checkpoint_and_resume_completes(tmp_path, sig):
     scene = reference_scene("cooling_n2000")
     out = tmp_path / "run"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
@@ -83,7 +84,7 @@ def test_sigint_writes_checkpoint_and_resume_completes(tmp_path):
     while not (out / "scene.toml").exists() and time.time() - t0 < 60:
         time.sleep(0.05)
     time.sleep(0.5)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "checkpoint" in err and "--resume" in err

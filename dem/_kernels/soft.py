@@ -40,8 +40,9 @@ NPARAM = 7
 
 @njit(**FORCE_INLINE)
 def _pair_force(i, j, s0, s1, s2, pk, wp, species, pp, tang, hist, p, dt, out, op):
-    """Force on i from j into out[op, 0:3] and the torque factor q = −n × f_t into out[op, 3:6]
-    (torque on i: a_i q, on j: a_j q). Returns True when the pair touches; a pair that does not
+    """Force on i from j into out[op, 0:3], the torque factor q = −n × f_t into out[op, 3:6] and
+    δ/2 into out[op, 6] (torque on i: (a_i − δ/2) q, on j: (a_j − δ/2) q: the lever arms reach
+    the contact point). Returns True when the pair touches; a pair that does not
     touch leaves out alone and clears its history. pk rows are (x, y, z, v_pred x, y, z, radius,
     mass): one cache line per particle."""
     d0 = pk[i, 0] - pk[j, 0] + s0
@@ -83,23 +84,32 @@ def _pair_force(i, j, s0, s1, s2, pk, wp, species, pp, tang, hist, p, dt, out, o
     out[op, 3] = 0.0
     out[op, 4] = 0.0
     out[op, 5] = 0.0
+    out[op, 6] = 0.5 * delta
     if tang is not None:
-        # relative velocity of the contact points: v_i − v_j − (a_i ω_i + a_j ω_j) × n
-        w0 = ai * wp[i, 0] + aj * wp[j, 0]
-        w1 = ai * wp[i, 1] + aj * wp[j, 1]
-        w2 = ai * wp[i, 2] + aj * wp[j, 2]
+        # relative velocity of the contact points, with the lever arms a − δ/2 from the centres
+        # to the contact point (their sum is |r_i − r_j|, so a rigid rotation of the pair gives
+        # exactly zero): v_i − v_j − (a'_i ω_i + a'_j ω_j) × n
+        li = ai - 0.5 * delta
+        lj = aj - 0.5 * delta
+        w0 = li * wp[i, 0] + lj * wp[j, 0]
+        w1 = li * wp[i, 1] + lj * wp[j, 1]
+        w2 = li * wp[i, 2] + lj * wp[j, 2]
         vt0 = vr0 - vn * n0 - (w1 * n2 - w2 * n1)
         vt1 = vr1 - vn * n1 - (w2 * n0 - w0 * n2)
         vt2 = vr2 - vn * n2 - (w0 * n1 - w1 * n0)
-        _tangential(hist, p, n0, n1, n2, vt0, vt1, vt2, prm[KT], prm[GT], prm[MU], fn, dt, out, op)
+        spin = 0.5 * dt * ((wp[i, 0] + wp[j, 0]) * n0 + (wp[i, 1] + wp[j, 1]) * n1
+                           + (wp[i, 2] + wp[j, 2]) * n2)
+        _tangential(hist, p, n0, n1, n2, vt0, vt1, vt2, spin, prm[KT], prm[GT], prm[MU], fn, dt, out, op)
     return True
 
 
 @njit(**FORCE_INLINE)
-def _tangential(hist, hp, n0, n1, n2, vt0, vt1, vt2, kt, gt, mu, fn, dt, out, op):
-    """Rotate ξ = hist[hp] into the tangent plane (keeping |ξ|), integrate ξ += v_t dt, then
-    f_t = −k_t ξ − γ_t v_t with the Coulomb cap |f_t| ≤ μ|f_n| (ξ reset on sliding); adds f_t to
-    out[op, 0:3] and writes q = −n × f_t to out[op, 3:6]."""
+def _tangential(hist, hp, n0, n1, n2, vt0, vt1, vt2, spin, kt, gt, mu, fn, dt, out, op):
+    """Turn ξ = hist[hp] with the contact — into the new tangent plane, and about n by the angle
+    spin = ½(ω_i + ω_j)·n dt (to second order) — keeping |ξ| (objective: a rigid rotation of the
+    pair leaves |ξ| and |f_t| unchanged); integrate ξ += v_t dt; f_t = −k_t ξ − γ_t v_t with the
+    Coulomb cap |f_t| ≤ μ|f_n| (ξ reset on sliding). Adds f_t to out[op, 0:3] and writes
+    q = −n × f_t to out[op, 3:6]."""
     x0 = hist[hp, 0]
     x1 = hist[hp, 1]
     x2 = hist[hp, 2]
@@ -108,6 +118,13 @@ def _tangential(hist, hp, n0, n1, n2, vt0, vt1, vt2, kt, gt, mu, fn, dt, out, op
     x0 -= xn * n0
     x1 -= xn * n1
     x2 -= xn * n2
+    c0 = n1 * x2 - n2 * x1
+    c1 = n2 * x0 - n0 * x2
+    c2 = n0 * x1 - n1 * x0
+    cs = 1.0 - 0.5 * spin * spin
+    x0 = cs * x0 + spin * c0
+    x1 = cs * x1 + spin * c1
+    x2 = cs * x2 + spin * c2
     new2 = x0 * x0 + x1 * x1 + x2 * x2
     if new2 > 0.0:
         sc = np.sqrt(old2 / new2)
@@ -144,8 +161,8 @@ def _tangential(hist, hp, n0, n1, n2, vt0, vt1, vt2, kt, gt, mu, fn, dt, out, op
 
 @njit(**FORCE_INLINE)
 def _wall_force(i, w, pk, wp, species, wpt, wnrm, wvel, wtab, tang, whist, dt, out):
-    """Force and torque factor on particle i from plane w (normal pointing into the particle side)
-    into out[0, 0:6]; returns True when they touch."""
+    """Force, torque factor and δ/2 on particle i from plane w (normal pointing into the particle
+    side) into out[0, 0:7] (lever arm a − δ/2, as for pairs); returns True when they touch."""
     nx = wnrm[w, 0]
     ny = wnrm[w, 1]
     nz = wnrm[w, 2]
@@ -173,14 +190,18 @@ def _wall_force(i, w, pk, wp, species, wpt, wnrm, wvel, wtab, tang, whist, dt, o
     out[0, 3] = 0.0
     out[0, 4] = 0.0
     out[0, 5] = 0.0
+    out[0, 6] = 0.5 * delta
     if tang is not None:
-        w0 = ai * wp[i, 0]
-        w1 = ai * wp[i, 1]
-        w2 = ai * wp[i, 2]
+        li = ai - 0.5 * delta
+        w0 = li * wp[i, 0]
+        w1 = li * wp[i, 1]
+        w2 = li * wp[i, 2]
         vt0 = vr0 - vn * nx - (w1 * nz - w2 * ny)
         vt1 = vr1 - vn * ny - (w2 * nx - w0 * nz)
         vt2 = vr2 - vn * nz - (w0 * ny - w1 * nx)
-        _tangential(whist[w], i, nx, ny, nz, vt0, vt1, vt2, prm[KT], prm[GT], prm[MU], fn, dt, out, 0)
+        spin = 0.5 * dt * (wp[i, 0] * nx + wp[i, 1] * ny + wp[i, 2] * nz)
+        _tangential(whist[w], i, nx, ny, nz, vt0, vt1, vt2, spin, prm[KT], prm[GT], prm[MU], fn, dt,
+                    out, 0)
     return True
 
 
@@ -210,8 +231,8 @@ def pair_forces_scatter(n, ptr, nbr, shift, pk, wp, species, pp, tang, hist, dt,
                 f[j, 2] -= buf[0, 2]
                 if tang is not None:
                     for c in range(3):
-                        tq[i, c] += pk[i, 6] * buf[0, 3 + c]
-                        tq[j, c] += pk[j, 6] * buf[0, 3 + c]
+                        tq[i, c] += (pk[i, 6] - buf[0, 6]) * buf[0, 3 + c]
+                        tq[j, c] += (pk[j, 6] - buf[0, 6]) * buf[0, 3 + c]
 
 
 @njit(**INLINE)
@@ -260,18 +281,18 @@ def gather_walls_kick(lo, hi, inc_ptr, inc, pf, touch, v, w, a, alpha, pk, wp, i
                     f1 -= pf[p, 1]
                     f2 -= pf[p, 2]
                 if tang is not None:
-                    t0 += pk[i, 6] * pf[p, 3]
-                    t1 += pk[i, 6] * pf[p, 4]
-                    t2 += pk[i, 6] * pf[p, 5]
+                    t0 += (pk[i, 6] - pf[p, 6]) * pf[p, 3]
+                    t1 += (pk[i, 6] - pf[p, 6]) * pf[p, 4]
+                    t2 += (pk[i, 6] - pf[p, 6]) * pf[p, 5]
         for wl in range(wpt.shape[0]):
             if _wall_force(i, wl, pk, wp, species, wpt, wnrm, wvel, wtab, tang, whist, dt, wbuf):
                 f0 += wbuf[0, 0]
                 f1 += wbuf[0, 1]
                 f2 += wbuf[0, 2]
                 if tang is not None:
-                    t0 += pk[i, 6] * wbuf[0, 3]
-                    t1 += pk[i, 6] * wbuf[0, 4]
-                    t2 += pk[i, 6] * wbuf[0, 5]
+                    t0 += (pk[i, 6] - wbuf[0, 6]) * wbuf[0, 3]
+                    t1 += (pk[i, 6] - wbuf[0, 6]) * wbuf[0, 4]
+                    t2 += (pk[i, 6] - wbuf[0, 6]) * wbuf[0, 5]
         minv = 1.0 / pk[i, 7]
         s2 = 0.0
         for c in range(3):
@@ -366,11 +387,11 @@ def run_steps(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia, species,
     n = x.shape[0]
     rebuilds = 0
     wpt = wpt0.copy()
-    wbuf = np.empty((1, 6))
+    wbuf = np.empty((1, 7))
     f = np.zeros((n, 3))
     tq = np.zeros((n, 3))
     no_inc = np.zeros(n + 1, dtype=np.int64)
-    no_pf = np.empty((0, 6))
+    no_pf = np.empty((0, 7))
     no_touch = np.zeros(0, dtype=np.bool_)
     pack(x, radius, mass, pk)
     vmax2 = kick_drift(0, n, v, w, a, alpha, pk, wp, dt, tang)
@@ -414,7 +435,7 @@ def _par_gather_kick(n, inc_ptr, inc, pf, touch, v, w, a, alpha, pk, wp, inertia
     nchunk = cmax.shape[0]
     nof = np.empty((0, 3))
     for ch in prange(nchunk):
-        wbuf = np.empty((1, 6))
+        wbuf = np.empty((1, 7))
         cmax[ch] = gather_walls_kick(ch * n // nchunk, (ch + 1) * n // nchunk, inc_ptr, inc, pf, touch,
                                      v, w, a, alpha, pk, wp, inertia, species, gravity, wpt, wnrm,
                                      wvel, wtab, tang, whist, dt, last, wbuf, False, nof, nof)
@@ -433,7 +454,7 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
     wpt = wpt0.copy()
     pack(x, radius, mass, pk)
     inc_ptr, inc = incidence(ptr, nbr, n)
-    pf = np.empty((nbr.shape[0], 6))
+    pf = np.empty((nbr.shape[0], 7))
     touch = np.zeros(nbr.shape[0], dtype=np.bool_)
     nchunk = 32
     cmax = np.zeros(nchunk)
@@ -451,7 +472,7 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
             nlist[0] = 0.0
             rebuilds += 1
             inc_ptr, inc = incidence(ptr, nbr, n)
-            pf = np.empty((nbr.shape[0], 6))
+            pf = np.empty((nbr.shape[0], 7))
             touch = np.zeros(nbr.shape[0], dtype=np.bool_)
         _par_pairs(n, ptr, nbr, shift, pk, wp, species, pp, tang, hist, dt, pf, touch, nchunk)
         _par_gather_kick(n, inc_ptr, inc, pf, touch, v, w, a, alpha, pk, wp, inertia, species,
@@ -479,7 +500,7 @@ def compute_forces(x, v, w, a, alpha, radius, mass, inertia, species, gravity, p
     start of a run; the contact history is read, not changed."""
     n = x.shape[0]
     pk = _state_pack(x, v, radius, mass)
-    pf = np.empty((nbr.shape[0], 6))
+    pf = np.empty((nbr.shape[0], 7))
     touch = np.zeros(nbr.shape[0], dtype=np.bool_)
     pair_forces(0, n, ptr, nbr, shift, pk, w, species, pp, tang, hist.copy(), 0.0, pf, touch)
     inc_ptr, inc = incidence(ptr, nbr, n)
@@ -487,7 +508,7 @@ def compute_forces(x, v, w, a, alpha, radius, mass, inertia, species, gravity, p
     wv = v.copy()
     ww = w.copy()
     gather_walls_kick(0, n, inc_ptr, inc, pf, touch, wv, ww, a, alpha, pk, w.copy(), inertia, species,
-                      gravity, wpt, wnrm, wvel, wtab, tang, whist.copy(), 0.0, True, np.empty((1, 6)),
+                      gravity, wpt, wnrm, wvel, wtab, tang, whist.copy(), 0.0, True, np.empty((1, 7)),
                       False, np.empty((0, 3)), np.empty((0, 3)))
 
 
@@ -551,11 +572,11 @@ def contact_list(x, v, w, radius, mass, species, pp, ptr, nbr, shift, tang, hist
     to the centre. The contact history is read, not changed."""
     n = x.shape[0]
     pk = _state_pack(x, v, radius, mass)
-    pf = np.empty((nbr.shape[0], 6))
+    pf = np.empty((nbr.shape[0], 7))
     touch = np.zeros(nbr.shape[0], dtype=np.bool_)
     pair_forces(0, n, ptr, nbr, shift, pk, w, species, pp, tang, hist.copy(), 0.0, pf, touch)
     wh = whist.copy()
-    wbuf = np.empty((1, 6))
+    wbuf = np.empty((1, 7))
     nw = wpt.shape[0]
     wtouch = np.zeros((n, nw), dtype=np.bool_)
     wforce = np.zeros((n, nw, 3))
