@@ -109,6 +109,24 @@ def _cmd_demo(a) -> int:
     return 0
 
 
+def _cmd_cg(a) -> int:
+    from .cg import coarse_grain, parse_mapping, parse_numbers, parse_times, write_result
+    origin = parse_numbers(a.origin, "--origin", 2)
+    opts = dict(dimension=a.dimension, dt=a.dt, contacts=a.contacts,
+                contact_columns=parse_mapping(a.contact_columns, "--contact-columns"))
+    if a.density is not None:
+        opts["density"] = a.density
+    res = coarse_grain(a.inputs, fields=a.fields, kernel=a.kernel, width=a.width, grid=a.grid,
+                       origin=origin, time_width=a.time_width, times=parse_times(a.times), **opts)
+    paths = write_result(a.out, res)
+    print(f"cg: {res.nframes} snapshot(s), grid {res.grid} ({res.grid.system}), {res.kernel} "
+          f"w = {res.width:g} (cutoff {res.cutoff:g}), fields {', '.join(res.fields)}; "
+          f"stress {res.sign_convention}")
+    for p in paths:
+        print(f"wrote {p}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="grainbridge", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -135,6 +153,27 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--threads", type=int, default=1)
     d.add_argument("--quiet", action="store_true")
     d.set_defaults(func=_cmd_demo)
+
+    c = sub.add_parser("cg", help="coarse-grain snapshots or LAMMPS dumps into continuum fields")
+    c.add_argument("inputs", nargs="+", metavar="INPUT",
+                   help="run folders (all snapshots, time-averaged), .pvd/.vtu snapshots or LAMMPS dump files")
+    c.add_argument("--fields", default="density,velocity,stress",
+                   help="comma-separated fields (see docs/cg.md; 'all'); default density,velocity,stress")
+    c.add_argument("--kernel", default="gaussian", help="gaussian (cut at 3w), lucy or heaviside")
+    c.add_argument("--width", type=float, required=True,
+                   help="kernel width w [length]: Gaussian std, Lucy/Heaviside cutoff; >= half the grid spacing")
+    c.add_argument("--grid", default="", help='resolved axes, e.g. "z=0:12:49" or "x=0:20:41,z=0:12:49" '
+                   'or "r=5:20:31,z=0:10:21"; the other axes are averaged (empty: box averages)')
+    c.add_argument("--out", required=True, help="FILE.csv for 1D profiles (+ FILE.png), FILE.h5 for 2D/3D (+ .xdmf)")
+    c.add_argument("--origin", default="0,0", help="x0,y0 of the axis of cylindrical grids (default 0,0)")
+    c.add_argument("--time-width", type=float, help="time smoothing: Gaussian width τ [time] (default: time average)")
+    c.add_argument("--times", help="output times start:stop:count for --time-width (default: the snapshot times)")
+    c.add_argument("--contacts", help="LAMMPS dump local file with the contacts (default: NAME.contacts.EXT if present)")
+    c.add_argument("--contact-columns", help="contact columns i=...,j=...,fx=...,fy=...,fz=... of --contacts")
+    c.add_argument("--density", type=float, help="particle material density for dumps without a mass column")
+    c.add_argument("--dimension", type=int, default=3, choices=[2, 3], help="dimension of LAMMPS dumps (default 3)")
+    c.add_argument("--dt", type=float, default=1.0, help="LAMMPS time step: time = timestep × dt (default 1)")
+    c.set_defaults(func=_cmd_cg)
     return ap
 
 
