@@ -70,15 +70,23 @@ class Simulation:
     threads : int
         Threads for the force loop. 1 runs the serial kernel (pair forces scattered); more runs
         the parallel kernel (pair forces gathered per particle in the same order).
+    sort_every : int
+        Steps between spatial sorts of the particle arrays (0: never). Sorting changes the order
+        of the arrays (``state.ids`` follows), not the physics.
     """
 
-    def __init__(self, scene: Scene, threads: int = 1, _state: Optional[dict] = None):
+    def __init__(self, scene: Scene, threads: int = 1, sort_every: int = 1000,
+                 _state: Optional[dict] = None):
         if scene.engine != "soft":
             raise ValueError(f"scene.engine = {scene.engine!r}: Simulation runs the soft engine")
         if not (isinstance(threads, int) and threads >= 1):
             raise ValueError(f"threads = {threads!r} must be an integer >= 1")
+        if not (isinstance(sort_every, int) and sort_every >= 0):
+            raise ValueError(f"sort_every = {sort_every!r} must be an integer >= 0 (0: never sort)")
         self.scene = scene
         self.threads = threads
+        self.sort_every = sort_every
+        self._sorted_at = None
         self.dt = float(scene.run.dt)
         p: ParticleState = scene.particles.copy()
         self.state = p
@@ -140,9 +148,18 @@ class Simulation:
 
     # ------------------------------------------------------------------ stepping
     def advance(self, nsteps: int) -> None:
-        """nsteps velocity-Verlet steps (one compiled call)."""
-        if nsteps <= 0:
-            return
+        """nsteps velocity-Verlet steps (compiled chunks, split at the sorting schedule)."""
+        end = self.step_count + int(nsteps)
+        while self.step_count < end:
+            if self.sort_every and self.step_count % self.sort_every == 0 \
+                    and self._sorted_at != self.step_count:
+                self.sort_spatially()
+            n = end - self.step_count
+            if self.sort_every:
+                n = min(n, self.sort_every - self.step_count % self.sort_every)
+            self._advance_kernel(n)
+
+    def _advance_kernel(self, nsteps: int) -> None:
         p = self.state
         self._set_threads()
         kern = ksoft.run_steps_parallel if self.threads > 1 else ksoft.run_steps
@@ -155,6 +172,28 @@ class Simulation:
             self._pk, self._wp)
         self.rebuilds += nreb
         self.step_count += nsteps
+
+    def sort_spatially(self) -> None:
+        """Reorder the particles along the cells of the neighbour grid (as LAMMPS' atom sort), so
+        that neighbours sit close in memory. Runs on a fixed schedule of steps (every
+        ``sort_every``), so a run, however chunked or resumed, sorts at the same steps and gives
+        the same bits. Arrays keep the particles' ids: ``state.ids[k]`` is particle k's id."""
+        p = self.state
+        order = kcells.cell_order(p.x, self._lo, self._L, self._periodic, self._cutoff, self.scene.dimension)
+        inv = np.empty_like(order)
+        inv[order] = np.arange(order.size)
+        old_ptr, old_nbr, old_hist = self._ptr, self._nbr, self._hist
+        for name in ("x", "v", "omega", "radius", "mass", "inertia", "species", "ids"):
+            setattr(p, name, np.ascontiguousarray(getattr(p, name)[order]))
+        self._a = np.ascontiguousarray(self._a[order])
+        self._alpha = np.ascontiguousarray(self._alpha[order])
+        if self._whist.shape[1]:
+            self._whist = np.ascontiguousarray(self._whist[:, order])
+        self._build_list()
+        if self.tables.has_tangential:
+            rows = np.repeat(np.arange(p.n), np.diff(old_ptr))
+            self._hist = _remap_history(inv[rows], inv[old_nbr], old_hist, self._ptr, self._nbr, p.n)
+        self._sorted_at = self.step_count
 
     def diagnostics(self) -> dict:
         """One series row at the current step (and checks that the run is still sound)."""
@@ -298,16 +337,22 @@ class Simulation:
             arrays.update(contact_i=rows[keep], contact_j=self._nbr[keep], contact_history=self._hist[keep])
         rng = np.random.default_rng(self.scene.seed)
         attrs = dict(step=int(self.step_count), dt=self.dt, format_version=FORMAT_VERSION,
+                     sorted_at=-1 if self._sorted_at is None else int(self._sorted_at),
                      rng_state=json.dumps(rng.bit_generator.state), scene_name=self.scene.name)
         return arrays, attrs
 
     def _restore(self, st: dict):
         arrays, attrs = st["arrays"], st["attrs"]
         p = self.state
-        if arrays["x"].shape != p.x.shape or not np.array_equal(arrays["ids"], p.ids):
+        ids = np.asarray(arrays["ids"])
+        if arrays["x"].shape != p.x.shape or not np.array_equal(np.sort(ids), np.sort(p.ids)):
             raise ValueError("the checkpoint does not belong to this scene (particle count or ids differ)")
+        for name in ("radius", "mass", "inertia", "species", "ids"):
+            setattr(p, name, np.ascontiguousarray(arrays[name]).astype(getattr(p, name).dtype))
         for name in ("x", "v", "omega"):
             getattr(p, name)[...] = arrays[name]
+        if "sorted_at" in attrs and int(attrs["sorted_at"]) >= 0:
+            self._sorted_at = int(attrs["sorted_at"])
         self._a[...] = arrays["a"]
         self._alpha[...] = arrays["alpha"]
         self._whist[...] = arrays["wall_history"]
@@ -343,6 +388,22 @@ class Simulation:
                 vals = np.asarray(old[c])[keep]
                 sim.series[c] = [int(v) for v in vals] if c in ("step", "contacts") else [float(v) for v in vals]
         return sim
+
+
+def _remap_history(ci, cj, hist, new_ptr, new_nbr, n):
+    """History of the pairs (ci, cj) (new indices) moved into the list (new_ptr, new_nbr): pairs
+    are stored with i < j, and ξ belongs to the first particle (ξ_ji = −ξ_ij)."""
+    keep = np.any(hist != 0.0, axis=1)
+    ci, cj, h = ci[keep], cj[keep], hist[keep]
+    swap = ci > cj
+    a = np.where(swap, cj, ci)
+    b = np.where(swap, ci, cj)
+    h = np.where(swap[:, None], -h, h)
+    order = np.lexsort((b, a))
+    a, b, h = a[order], b[order], np.ascontiguousarray(h[order])
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.add.at(ptr, a + 1, 1)
+    return kcells.transfer_history(np.cumsum(ptr), b.astype(np.int64), h, new_ptr, new_nbr, 3)
 
 
 class _RunWriter:

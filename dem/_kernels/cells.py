@@ -328,3 +328,11 @@ def brute_force_pairs(x, radius, skin, L, periodic):
     for k in range(len(out)):
         nbr[k] = out[k]
     return ptr, nbr
+
+
+@njit(**JIT)
+def cell_order(x, lo, L, periodic, cutoff, dimension):
+    """A permutation that puts the particles in the order of their cells (stable within a cell)."""
+    nc, cs = grid_shape(L, periodic, cutoff, dimension)
+    cell_start, cell_list, cell_of = bin_particles(x, lo, cs, nc, periodic)
+    return cell_list

@@ -99,20 +99,29 @@ def _pair_force(i, j, s0, s1, s2, pk, wp, species, pp, tang, hist, p, dt, out, o
         vt2 = vr2 - vn * n2 - (w0 * n1 - w1 * n0)
         spin = 0.5 * dt * ((wp[i, 0] + wp[j, 0]) * n0 + (wp[i, 1] + wp[j, 1]) * n1
                            + (wp[i, 2] + wp[j, 2]) * n2)
-        _tangential(hist, p, n0, n1, n2, vt0, vt1, vt2, spin, prm[KT], prm[GT], prm[MU], fn, dt, out, op)
+        x0, x1, x2, ft0, ft1, ft2 = _tangential(hist[p, 0], hist[p, 1], hist[p, 2], n0, n1, n2,
+                                                vt0, vt1, vt2, spin, prm[KT], prm[GT], prm[MU], fn, dt)
+        hist[p, 0] = x0
+        hist[p, 1] = x1
+        hist[p, 2] = x2
+        out[op, 0] += ft0
+        out[op, 1] += ft1
+        out[op, 2] += ft2
+        out[op, 3] = -(n1 * ft2 - n2 * ft1)
+        out[op, 4] = -(n2 * ft0 - n0 * ft2)
+        out[op, 5] = -(n0 * ft1 - n1 * ft0)
     return True
 
 
-@njit(**FORCE_INLINE)
-def _tangential(hist, hp, n0, n1, n2, vt0, vt1, vt2, spin, kt, gt, mu, fn, dt, out, op):
-    """Turn ξ = hist[hp] with the contact — into the new tangent plane, and about n by the angle
+@njit(**INLINE)
+def _tangential(x0, x1, x2, n0, n1, n2, vt0, vt1, vt2, spin, kt, gt, mu, fn, dt):
+    """One update of a tangential spring ξ = (x0, x1, x2); returns (ξ', f_t).
+
+    ξ turns with the contact — into the new tangent plane, and about n by the angle
     spin = ½(ω_i + ω_j)·n dt (to second order) — keeping |ξ| (objective: a rigid rotation of the
-    pair leaves |ξ| and |f_t| unchanged); integrate ξ += v_t dt; f_t = −k_t ξ − γ_t v_t with the
-    Coulomb cap |f_t| ≤ μ|f_n| (ξ reset on sliding). Adds f_t to out[op, 0:3] and writes
-    q = −n × f_t to out[op, 3:6]."""
-    x0 = hist[hp, 0]
-    x1 = hist[hp, 1]
-    x2 = hist[hp, 2]
+    pair leaves |ξ| and |f_t| unchanged); then ξ += v_t dt; f_t = −k_t ξ − γ_t v_t with the
+    Coulomb cap |f_t| ≤ μ|f_n| (ξ reset to −(f_t + γ_t v_t)/k_t when sliding). Scalars only, so
+    the call costs no array reference counting and LLVM inlines it."""
     xn = x0 * n0 + x1 * n1 + x2 * n2
     old2 = x0 * x0 + x1 * x1 + x2 * x2
     x0 -= xn * n0
@@ -148,15 +157,7 @@ def _tangential(hist, hp, n0, n1, n2, vt0, vt1, vt2, spin, kt, gt, mu, fn, dt, o
             x0 = -(ft0 + gt * vt0) / kt
             x1 = -(ft1 + gt * vt1) / kt
             x2 = -(ft2 + gt * vt2) / kt
-    hist[hp, 0] = x0
-    hist[hp, 1] = x1
-    hist[hp, 2] = x2
-    out[op, 0] += ft0
-    out[op, 1] += ft1
-    out[op, 2] += ft2
-    out[op, 3] = -(n1 * ft2 - n2 * ft1)
-    out[op, 4] = -(n2 * ft0 - n0 * ft2)
-    out[op, 5] = -(n0 * ft1 - n1 * ft0)
+    return x0, x1, x2, ft0, ft1, ft2
 
 
 @njit(**FORCE_INLINE)
@@ -200,8 +201,17 @@ def _wall_force(i, w, pk, wp, species, wpt, wnrm, wvel, wtab, tang, whist, dt, o
         vt1 = vr1 - vn * ny - (w2 * nx - w0 * nz)
         vt2 = vr2 - vn * nz - (w0 * ny - w1 * nx)
         spin = 0.5 * dt * (wp[i, 0] * nx + wp[i, 1] * ny + wp[i, 2] * nz)
-        _tangential(whist[w], i, nx, ny, nz, vt0, vt1, vt2, spin, prm[KT], prm[GT], prm[MU], fn, dt,
-                    out, 0)
+        x0, x1, x2, ft0, ft1, ft2 = _tangential(whist[w, i, 0], whist[w, i, 1], whist[w, i, 2], nx, ny,
+                                                nz, vt0, vt1, vt2, spin, prm[KT], prm[GT], prm[MU], fn, dt)
+        whist[w, i, 0] = x0
+        whist[w, i, 1] = x1
+        whist[w, i, 2] = x2
+        out[0, 0] += ft0
+        out[0, 1] += ft1
+        out[0, 2] += ft2
+        out[0, 3] = -(ny * ft2 - nz * ft1)
+        out[0, 4] = -(nz * ft0 - nx * ft2)
+        out[0, 5] = -(nx * ft1 - ny * ft0)
     return True
 
 
