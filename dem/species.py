@@ -51,9 +51,10 @@ def undamped_half_period(stiffness: float, m_eff: float) -> float:
 
 
 def time_step_limit_time(stiffness: float, damping: float, m_eff: float) -> float:
-    """The contact time the dt check uses: t_c, or π/ω0 for an over-damped contact."""
+    """The contact time the dt check uses: t_c = π/ω, or π/ω0 for an over-damped contact (which
+    has no t_c). The same physics given as (k, γ) or as (r, t_c) is then checked alike."""
     _, tc = restitution_contact_time(stiffness, damping, m_eff)
-    return min(tc, undamped_half_period(stiffness, m_eff))
+    return tc if math.isfinite(tc) else undamped_half_period(stiffness, m_eff)
 
 
 def reduced_mass(m_i: float, m_j: float) -> float:

@@ -10,8 +10,8 @@ One step, in the order it runs (``run_steps`` / ``run_steps_parallel``)::
     a       = f/m + g              α = τ/I
     v       = v_half + dt/2 a      ω = ω_half + dt/2 α          (second half-kick)
 
-The dashpots use the velocity predicted at the full step instead of the half-step velocity (LAMMPS
-``gran/hooke``): for strong damping (r = 0.1) that removes most of the O(dt) restitution error.
+The dashpots use the velocity predicted at the full step; LAMMPS ``gran/hooke`` uses the half-step
+velocity, half a step behind, which for strong damping (r = 0.1) is an O(dt) restitution error.
 
 Forces are computed per pair into a buffer (``pair_forces``) and then gathered by every particle
 over its pairs in increasing pair order (``gather_walls_kick``, which also adds the walls and does
