@@ -162,14 +162,17 @@ class Simulation:
     def _advance_kernel(self, nsteps: int) -> None:
         p = self.state
         self._set_threads()
-        kern = ksoft.run_steps_parallel if self.threads > 1 else ksoft.run_steps
         t = self.tables
-        self._ptr, self._nbr, self._shift, self._hist, nreb = kern(
-            nsteps, self.dt, self.time, p.x, p.v, p.omega, self._a, self._alpha, p.radius, p.mass,
-            p.inertia, p.species, self._gravity, self._lo, self._L, self._periodic, self._skin,
-            self._cutoff, self.scene.dimension, t.pair, self._wpt0, self._wnrm, self._wvel, t.wall,
-            self._tang, self._whist, self._nlist, self._ptr, self._nbr, self._shift, self._hist,
-            self._pk, self._wp)
+        args = (nsteps, self.dt, self.time, p.x, p.v, p.omega, self._a, self._alpha, p.radius, p.mass,
+                p.inertia, p.species, self._gravity, self._lo, self._L, self._periodic, self._skin,
+                self._cutoff, self.scene.dimension, t.pair, self._wpt0, self._wnrm, self._wvel, t.wall,
+                self._tang, self._whist, self._nlist, self._ptr, self._nbr, self._shift, self._hist,
+                self._pk, self._wp)
+        if self.threads > 1:
+            out = ksoft.run_steps_parallel(*args, numba.get_num_threads())
+        else:
+            out = ksoft.run_steps(*args)
+        self._ptr, self._nbr, self._shift, self._hist, nreb = out
         self.rebuilds += nreb
         self.step_count += nsteps
 

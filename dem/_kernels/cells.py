@@ -263,32 +263,6 @@ def build_list_parallel(x, radius, skin, lo, L, periodic, cutoff, dimension):
 
 
 @njit(**JIT)
-def incidence(ptr, nbr, n):
-    """For each particle, the pairs it belongs to in increasing pair order (for force gathering):
-    (inc_ptr (N+1), inc_pair (2P)); the particle is the first of the pair when inc_pair >= 0,
-    else the pair is ~inc_pair and the particle is the second."""
-    npair = nbr.shape[0]
-    deg = np.zeros(n + 1, dtype=np.int64)
-    for i in range(n):
-        for p in range(ptr[i], ptr[i + 1]):
-            deg[i + 1] += 1
-            deg[nbr[p] + 1] += 1
-    for i in range(n):
-        deg[i + 1] += deg[i]
-    fill = deg[:-1].copy()
-    inc = np.empty(2 * npair, dtype=np.int64)
-    # pairs in increasing index: for particle i, its 'second' pairs (rows k < i) come first
-    for k in range(n):
-        for p in range(ptr[k], ptr[k + 1]):
-            inc[fill[k]] = p
-            fill[k] += 1
-            j = nbr[p]
-            inc[fill[j]] = ~p
-            fill[j] += 1
-    return deg, inc
-
-
-@njit(**JIT)
 def transfer_history(old_ptr, old_nbr, old_hist, new_ptr, new_nbr, width):
     """History of the pairs present in both lists (rows sorted by j: a merge per row)."""
     n = new_ptr.shape[0] - 1

@@ -6,11 +6,30 @@ velocity *at t_i*, and between events it flies freely,
     x_i(t) = x_i + v_i (t − t_i) + g (t − t_i)²/2,     v_i(t) = v_i + g (t − t_i),
 
 so a particle's row changes only when it takes part in an event. The events are pair collisions,
-wall collisions and cell crossings. Each particle has exactly one entry in a binary heap: its
-earliest predicted event, kept as a collision candidate (time ``colt``, partner ``colp``, the
-partner's event counter ``colc`` at prediction) and its next cell crossing (``crt``). The heap key
-is min(colt, crt); ties are broken by the particle index, so the order of events is a total order
-and does not depend on the heap's layout.
+wall collisions and cell crossings. Each particle has exactly one entry in a 4-ary heap (Marín,
+Risso & Cordero, J. Comput. Phys. 109 (1993) 306, with one entry per particle): its earliest
+predicted event, kept as a collision candidate (time ``colt``, partner ``colp``, the partner's
+event counter ``colc`` at prediction) and its next cell crossing (``crt``). The heap key is
+min(colt, crt); ties are broken by the particle index, so the order of events is a total order
+and does not depend on the heap's layout. A candidate is never removed when its partner changes
+course: the counters tell, when it comes up, that it is stale (lazy invalidation).
+
+Arrays (N particles, in the engine's internal order, sorted by cell at the start):
+
+========  ===============  ======================================================================
+``P``     (N, 8) float64   x, y, z, v_x, v_y, v_z, t_i, a_i (one 64-byte row per particle)
+``W``     (N, 3) float64   ω (changes only at collisions)
+``EF``    (N, 4) float64   colt, crt, t_last (the TC model's and the collapse check's clock), –
+``EI``    (N, 8) int64     colp, colc, crossing code, event counter cnt, consecutive rapid
+                           collisions, cell coordinates g_x, g_y, g_z
+``img``   (N, 3) int64     periodic images crossed (unwrapped x = x + img · L)
+``head``  (cells) int32    first particle of each cell; ``link`` (N, 2) int32 next / previous
+``H``     (N, 2) float64   heap rows (key, particle); ``hpos`` (N) int64 row of each particle
+``CN``    int64 counters   events, collisions, wall collisions, crossings, stale entries, TC-elastic
+                           collisions, status, collapsing particle
+``AC``    float64          clock, collision virial Σ Δp·r_ij, largest overlap at a collision,
+                           collapse time, energy dissipated
+========  ===============  ======================================================================
 
 The event loop (``run_events``), in the order it runs::
 
@@ -42,8 +61,18 @@ out of the relative motion), b = Δr·Δv, c = Δr² − σ², D = b² − Δv²
     no event if b ≥ 0 (receding) or D < 0 (missing);  dt = 0 if c ≤ 0 (touching, approaching);
     else dt = c / (−b + √D)        ( = (−b − √D)/Δv², without the cancellation )
 
-Collision rule (validation case 15; Luding, Huthmann, McNamara & Zippelius, PRE 58 (1998) 3416):
-see :func:`collision_impulse`.
+Collision rule (validation case 15; Luding, Huthmann, McNamara & Zippelius, PRE 58 (1998) 3416),
+with n the unit normal from j to i, the contact velocity v_c = v_i − v_j − (a_i ω_i + a_j ω_j) × n,
+m_eff = m_i m_j/(m_i + m_j) (a wall: m_i) and 1/m_t = 1/m_i + 1/m_j + a_i²/I_i + a_j²/I_j
+(equal spheres: m_t = m_eff q/(1 + q), q = I/(m a²)), the impulse on i is
+
+    Δp = −m_eff (1 + r) (v_c·n) n − m_t (1 + β) v_c^t,      v_c^t = v_c − (v_c·n) n
+    v_i' = v_i + Δp/m_i,  v_j' = v_j − Δp/m_j,  ω_i' = ω_i − (a_i/I_i) n × Δp,  ω_j' = ω_j − (a_j/I_j) n × Δp
+
+so that v_c'·n = −r v_c·n and v_c'^t = −β v_c^t (β = −1 smooth, +1 perfectly rough), and
+ΔE = −(m_eff/2)(1 − r²)(v_c·n)² − (m_t/2)(1 − β²)|v_c^t|². The TC model (Luding & McNamara,
+Granular Matter 1 (1998) 113) sets r = 1 and β = −1 when either partner collided less than t_c
+before.
 
 JIT flags come from :mod:`dem._kernels._config`. Every kernel takes arrays and scalars only (no
 optional arguments), so one compiled variant serves 2D and 3D, with and without gravity and walls.
@@ -77,64 +106,75 @@ ST_TIME, ST_COUNT, ST_COLLAPSE, ST_EMPTY = 0, 1, 2, 3
 
 
 # ----------------------------------------------------------------------------------------- heap
+# A 4-ary heap of one entry per particle: row k of H is (key, particle index); hpos[i] is the row
+# of particle i. Four children share a cache line of keys, and the tree is half as deep as a
+# binary one (the sift after every event is the queue's whole cost).
+HEAP_ARITY = 4
+
+
 @njit(**INLINE)
 def _less(ka, ia, kb, ib):
     return ka < kb or (ka == kb and ia < ib)
 
 
 @njit(**INLINE)
-def _sift_up(hkey, hidx, hpos, k):
-    key = hkey[k]
-    idx = hidx[k]
+def _sift_up(H, hpos, k):
+    key = H[k, 0]
+    idx = H[k, 1]
     while k > 0:
-        parent = (k - 1) >> 1
-        if _less(key, idx, hkey[parent], hidx[parent]):
-            hkey[k] = hkey[parent]
-            hidx[k] = hidx[parent]
-            hpos[hidx[k]] = k
+        parent = (k - 1) >> 2
+        if _less(key, idx, H[parent, 0], H[parent, 1]):
+            H[k, 0] = H[parent, 0]
+            H[k, 1] = H[parent, 1]
+            hpos[int(H[k, 1])] = k
             k = parent
         else:
             break
-    hkey[k] = key
-    hidx[k] = idx
-    hpos[idx] = k
+    H[k, 0] = key
+    H[k, 1] = idx
+    hpos[int(idx)] = k
 
 
 @njit(**INLINE)
-def _sift_down(hkey, hidx, hpos, k):
-    n = hkey.shape[0]
-    key = hkey[k]
-    idx = hidx[k]
+def _sift_down(H, hpos, k):
+    n = H.shape[0]
+    key = H[k, 0]
+    idx = H[k, 1]
     while True:
-        c = 2 * k + 1
+        c = 4 * k + 1
         if c >= n:
             break
-        if c + 1 < n and _less(hkey[c + 1], hidx[c + 1], hkey[c], hidx[c]):
-            c += 1
-        if _less(hkey[c], hidx[c], key, idx):
-            hkey[k] = hkey[c]
-            hidx[k] = hidx[c]
-            hpos[hidx[k]] = k
-            k = c
+        best = c
+        bk = H[c, 0]
+        bi = H[c, 1]
+        last = c + 4 if c + 4 <= n else n
+        for m in range(c + 1, last):
+            if _less(H[m, 0], H[m, 1], bk, bi):
+                best = m
+                bk = H[m, 0]
+                bi = H[m, 1]
+        if _less(bk, bi, key, idx):
+            H[k, 0] = bk
+            H[k, 1] = bi
+            hpos[int(bi)] = k
+            k = best
         else:
             break
-    hkey[k] = key
-    hidx[k] = idx
-    hpos[idx] = k
+    H[k, 0] = key
+    H[k, 1] = idx
+    hpos[int(idx)] = k
 
 
 @njit(**INLINE)
-def _heap_set(hkey, hidx, hpos, i, key):
+def _heap_set(H, hpos, i, key):
     """Change particle i's key and restore the heap order."""
     k = hpos[i]
-    old = hkey[k]
-    hkey[k] = key
-    if _less(key, i, old, i):
-        _sift_up(hkey, hidx, hpos, k)
+    old = H[k, 0]
+    H[k, 0] = key
+    if _less(key, float(i), old, float(i)):
+        _sift_up(H, hpos, k)
     else:
-        _sift_down(hkey, hidx, hpos, k)
-
-
+        _sift_down(H, hpos, k)
 
 
 # ----------------------------------------------------------------------------------- predictions
@@ -163,7 +203,8 @@ def _exit_time(C, v, A):
     if v >= 0.0:
         den = v + sq
         if den == 0.0:
-            return 0.0
+            # at rest (v = 0, D = 0, so C = 0 on the boundary): crossing now if pushed forward
+            return 0.0 if A > 0.0 else INF
         tau = -2.0 * C / den
     elif A > 0.0:
         tau = (sq - v) / (2.0 * A)
@@ -308,48 +349,78 @@ def _scan(P, head, link, i, t, xi0, xi1, xi2, vi0, vi1, vi2, ai, nb, ns, g, has_
 
 
 @njit(**INLINE)
-def _neighbour_cells(EI, i, nc, per, L, dim, full, axis, direction, nb, ns):
+def _neighbour_cells(EI, i, nc, nbt, nbs, full, axis, direction, nb, ns):
     """The cells to scan for particle i: the 3^D block around its cell (full) or only the layer
     at ``direction`` along ``axis`` (after a crossing), as linear indices in nb (−1 ends the
-    list) and the shifts of Δr = x_i − x_j for their periodic images in ns."""
+    list) and the shifts of Δr = x_i − x_j for their periodic images in ns.
+
+    nbt[a, c, k] is the grid coordinate of the neighbour k − 1 of coordinate c along axis a
+    (−1: none, beyond an open end or on an axis of one cell), nbs[a, c, k] the shift of Δr for
+    its periodic image (± L or 0)."""
     m = 0
-    lo0 = -1 if (dim > 0 and nc[0] > 1) else 0
-    lo1 = -1 if (dim > 1 and nc[1] > 1) else 0
-    lo2 = -1 if (dim > 2 and nc[2] > 1) else 0
-    hi0 = -lo0
-    hi1 = -lo1
-    hi2 = -lo2
+    lo0 = 0
+    lo1 = 0
+    lo2 = 0
+    hi0 = 2
+    hi1 = 2
+    hi2 = 2
     if not full:
         if axis == 0:
-            lo0 = direction
-            hi0 = direction
+            lo0 = direction + 1
+            hi0 = lo0
         elif axis == 1:
-            lo1 = direction
-            hi1 = direction
+            lo1 = direction + 1
+            hi1 = lo1
         else:
-            lo2 = direction
-            hi2 = direction
+            lo2 = direction + 1
+            hi2 = lo2
     n1 = nc[1]
     n2 = nc[2]
-    for o0 in range(lo0, hi0 + 1):
-        c0, s0 = _axis_cell(EI[i, GX] + o0, nc[0], per[0], L[0])
+    g0 = EI[i, GX]
+    g1 = EI[i, GY]
+    g2 = EI[i, GZ]
+    for k0 in range(lo0, hi0 + 1):
+        c0 = nbt[0, g0, k0]
         if c0 < 0:
             continue
-        for o1 in range(lo1, hi1 + 1):
-            c1, s1 = _axis_cell(EI[i, GY] + o1, n1, per[1], L[1])
+        s0 = nbs[0, g0, k0]
+        for k1 in range(lo1, hi1 + 1):
+            c1 = nbt[1, g1, k1]
             if c1 < 0:
                 continue
-            for o2 in range(lo2, hi2 + 1):
-                c2, s2 = _axis_cell(EI[i, GZ] + o2, n2, per[2], L[2])
+            s1 = nbs[1, g1, k1]
+            base = (c0 * n1 + c1) * n2
+            for k2 in range(lo2, hi2 + 1):
+                c2 = nbt[2, g2, k2]
                 if c2 < 0:
                     continue
-                nb[m] = (c0 * n1 + c1) * n2 + c2
+                nb[m] = base + c2
                 ns[m, 0] = s0
                 ns[m, 1] = s1
-                ns[m, 2] = s2
+                ns[m, 2] = nbs[2, g2, k2]
                 m += 1
     if m < nb.shape[0]:
         nb[m] = -1
+
+
+@njit(**JIT)
+def neighbour_tables(nc, per, L, dim):
+    """nbt, nbs of :func:`_neighbour_cells` for a grid of nc cells per axis."""
+    ncm = max(nc[0], max(nc[1], nc[2]))
+    nbt = np.full((3, ncm, 3), -1, dtype=np.int64)
+    nbs = np.zeros((3, ncm, 3))
+    for a in range(3):
+        for c in range(nc[a]):
+            for k in range(3):
+                o = k - 1
+                if a >= dim or nc[a] == 1:
+                    if o == 0:
+                        nbt[a, c, k] = c
+                    continue
+                cc, sh = _axis_cell(c + o, nc[a], per[a], L[a])
+                nbt[a, c, k] = cc
+                nbs[a, c, k] = sh
+    return nbt, nbs
 
 
 @njit(**INLINE)
@@ -386,8 +457,8 @@ def _walls_first(P, i, t, wpt, wnrm, wvel, g):
 
 
 @njit(**INLINE)
-def _predict(P, EF, EI, head, link, hkey, hidx, hpos, i, t, lo, cs, nc, per, L, g, has_g, dim,
-             wpt, wnrm, wvel, full, axis, direction, nb, ns):
+def _predict(P, EF, EI, head, link, H, hpos, i, t, lo, cs, nc, per, L, g, has_g, dim,
+             wpt, wnrm, wvel, full, axis, direction, nb, ns, nbt, nbs):
     """Particle i's next event after t, and its heap entry.
 
     full: scan the 3^D block of cells around i and the walls. Otherwise (after i crossed into a
@@ -399,7 +470,7 @@ def _predict(P, EF, EI, head, link, hkey, hidx, hpos, i, t, lo, cs, nc, per, L, 
         j = EI[i, COLP]
         if j >= 0 and EI[j, CNT] != EI[i, COLC]:
             full = True
-    _neighbour_cells(EI, i, nc, per, L, dim, full, axis, direction, nb, ns)
+    _neighbour_cells(EI, i, nc, nbt, nbs, full, axis, direction, nb, ns)
     x0, x1, x2, v0, v1, v2 = _at(P, i, t, g)
     tb, pb = _scan(P, head, link, i, t, x0, x1, x2, v0, v1, v2, P[i, 7], nb, ns, g, has_g)
     if full:
@@ -419,7 +490,7 @@ def _predict(P, EF, EI, head, link, hkey, hidx, hpos, i, t, lo, cs, nc, per, L, 
     EF[i, CRT] = tcr
     EI[i, CRC] = code
     key = EF[i, COLT] if EF[i, COLT] <= tcr else tcr
-    _heap_set(hkey, hidx, hpos, i, key)
+    _heap_set(H, hpos, i, key)
 
 
 # ----------------------------------------------------------------------------------- collisions
@@ -448,119 +519,134 @@ def _restitution(tab, m_eff):
     return np.exp(-eta * np.pi / np.sqrt(w2))
 
 
-@njit(**JIT)
-def collision_impulse(n, vc, m_eff, m_t, r, beta, out):
-    """Impulse Δp on particle i of a collision (validation case 15), into out[0:3].
-
-    n [-]: unit normal from j to i; vc [velocity]: contact velocity
-    v_c = v_i − v_j − (a_i ω_i + a_j ω_j) × n; m_eff = m_i m_j/(m_i + m_j) [mass] (a wall:
-    m_i); m_t [mass]: tangential effective mass, 1/m_t = 1/m_i + 1/m_j + a_i²/I_i + a_j²/I_j
-    (equal spheres: m_eff q/(1 + q), q = I/(m a²)); r: normal restitution, beta: tangential
-    restitution β ∈ [−1, 1] (−1 smooth, +1 perfectly rough).
-
-        Δp = −m_eff (1 + r) (v_c·n) n − m_t (1 + β) v_c^t,    v_c^t = v_c − (v_c·n) n
-
-    so that v_c'·n = −r v_c·n and v_c'^t = −β v_c^t, with
-    v_i' = v_i + Δp/m_i, v_j' = v_j − Δp/m_j, ω_i' = ω_i − (a_i/I_i) n × Δp, ω_j' = ω_j − (a_j/I_j) n × Δp.
-    Energy change ΔE = −(m_eff/2)(1 − r²)(v_c·n)² − (m_t/2)(1 − β²)|v_c^t|².
-    Returns v_c·n.
-    """
-    vn = vc[0] * n[0] + vc[1] * n[1] + vc[2] * n[2]
-    fn = -m_eff * (1.0 + r) * vn
+@njit(**INLINE)
+def _tangential_impulse(nv, vc, m_t, beta, dp):
+    """The tangential part of the impulse on i, −m_t (1 + β) v_c^t, into dp (case 15)."""
+    vn = vc[0] * nv[0] + vc[1] * nv[1] + vc[2] * nv[2]
     ft = -m_t * (1.0 + beta)
     for a in range(3):
-        out[a] = fn * n[a] + ft * (vc[a] - vn * n[a])
-    return vn
+        dp[a] = ft * (vc[a] - vn * nv[a])
 
 
 @njit(**INLINE)
 def _collide_pair(P, W, mass, inertia, species, ptab, i, j, t, L, per, tc, EF, AC, CN, nv, vc, dp):
-    """Collision of i and j at time t (both rows already at t). Returns True when it was applied
-    (the pair approaches at contact), False for a round-off non-event."""
-    d = 0.0
+    """Collision of i and j at time t (both rows already at t), the rule of the module docstring
+    (case 15). Returns True when it was applied (the pair approaches at contact),
+    False for a round-off non-event.
+
+    The normal part is applied along the unnormalised Δr = x_i − x_j with q = (v_i − v_j)·Δr/Δr²
+    (v_c·n = q |Δr|; the spins have no normal part) and the mass fractions m_j/(m_i + m_j):
+
+        v_i' = v_i − (1 + r) q (m_j/(m_i + m_j)) Δr,   v_j' = v_j + (1 + r) q (m_i/(m_i + m_j)) Δr
+
+    so that an elastic collision conserves the energy up to one unbiased rounding. (Through the
+    unit normal, the rounding of |n|² − 1, and of m_eff/m_i, is biased: the energy of an elastic
+    gas drifted by ~1e-18 per collision, 1e-12 in 10^6 collisions.)"""
+    d2 = 0.0
     for a in range(3):
         da = P[i, a] - P[j, a]
         if per[a]:
             da -= L[a] * np.floor(da / L[a] + 0.5)
         nv[a] = da
-        d += da * da
-    d = np.sqrt(d)
+        d2 += da * da
+    q = ((P[i, 3] - P[j, 3]) * nv[0] + (P[i, 4] - P[j, 4]) * nv[1] + (P[i, 5] - P[j, 5]) * nv[2]) / d2
+    if q >= 0.0:
+        return False
+    d = np.sqrt(d2)
     ai = P[i, 7]
     aj = P[j, 7]
     sigma = ai + aj
     ov = (sigma - d) / sigma
     if ov > AC[A_MAXOVERLAP]:
         AC[A_MAXOVERLAP] = ov
-    for a in range(3):
-        nv[a] = nv[a] / d
-    tab = ptab[species[i], species[j]]
-    beta = tab[T_BETA]
-    rough = beta > -1.0
-    # contact velocity v_c = v_i − v_j − (a_i ω_i + a_j ω_j) × n
-    if rough:
-        s0 = ai * W[i, 0] + aj * W[j, 0]
-        s1 = ai * W[i, 1] + aj * W[j, 1]
-        s2 = ai * W[i, 2] + aj * W[j, 2]
-        vc[0] = P[i, 3] - P[j, 3] - (s1 * nv[2] - s2 * nv[1])
-        vc[1] = P[i, 4] - P[j, 4] - (s2 * nv[0] - s0 * nv[2])
-        vc[2] = P[i, 5] - P[j, 5] - (s0 * nv[1] - s1 * nv[0])
-    else:
-        for a in range(3):
-            vc[a] = P[i, 3 + a] - P[j, 3 + a]
-    vn = vc[0] * nv[0] + vc[1] * nv[1] + vc[2] * nv[2]
-    if vn >= 0.0:
-        return False
     mi = mass[i]
     mj = mass[j]
     m_eff = mi * mj / (mi + mj)
+    tab = ptab[species[i], species[j]]
+    beta = tab[T_BETA]
     r = _restitution(tab, m_eff)
     if tc > 0.0 and (t - EF[i, TLAST] < tc or t - EF[j, TLAST] < tc):
         r = 1.0
         beta = -1.0
         CN[N_TC] += 1
-    m_t = 0.0
-    if beta > -1.0:
-        m_t = 1.0 / (1.0 / m_eff + ai * ai / inertia[i] + aj * aj / inertia[j])
-    collision_impulse(nv, vc, m_eff, m_t, r, beta, dp)
+    rough = beta > -1.0
     e0 = 0.5 * mi * (P[i, 3] ** 2 + P[i, 4] ** 2 + P[i, 5] ** 2) + 0.5 * mj * (
         P[j, 3] ** 2 + P[j, 4] ** 2 + P[j, 5] ** 2)
-    for a in range(3):
-        P[i, 3 + a] += dp[a] / mi
-        P[j, 3 + a] -= dp[a] / mj
-    e1 = 0.5 * mi * (P[i, 3] ** 2 + P[i, 4] ** 2 + P[i, 5] ** 2) + 0.5 * mj * (
-        P[j, 3] ** 2 + P[j, 4] ** 2 + P[j, 5] ** 2)
     if rough:
-        # ω' = ω − (a/I) n × Δp for both
+        # contact velocity v_c = v_i − v_j − (a_i ω_i + a_j ω_j) × n, before any change
+        s0 = ai * W[i, 0] + aj * W[j, 0]
+        s1 = ai * W[i, 1] + aj * W[j, 1]
+        s2 = ai * W[i, 2] + aj * W[j, 2]
+        n0 = nv[0] / d
+        n1 = nv[1] / d
+        n2 = nv[2] / d
+        vc[0] = P[i, 3] - P[j, 3] - (s1 * n2 - s2 * n1)
+        vc[1] = P[i, 4] - P[j, 4] - (s2 * n0 - s0 * n2)
+        vc[2] = P[i, 5] - P[j, 5] - (s0 * n1 - s1 * n0)
+    cn = (1.0 + r) * q
+    fi = mj / (mi + mj)
+    fj = mi / (mi + mj)
+    for a in range(3):
+        P[i, 3 + a] -= cn * fi * nv[a]
+        P[j, 3 + a] += cn * fj * nv[a]
+    if rough:
+        e0 += 0.5 * (inertia[i] * (W[i, 0] ** 2 + W[i, 1] ** 2 + W[i, 2] ** 2)
+                     + inertia[j] * (W[j, 0] ** 2 + W[j, 1] ** 2 + W[j, 2] ** 2))
+        for a in range(3):
+            nv[a] = nv[a] / d
+        m_t = 1.0 / (1.0 / m_eff + ai * ai / inertia[i] + aj * aj / inertia[j])
+        _tangential_impulse(nv, vc, m_t, beta, dp)
+        for a in range(3):
+            P[i, 3 + a] += dp[a] / mi
+            P[j, 3 + a] -= dp[a] / mj
+        # ω' = ω − (a/I) n × Δp for both (the normal part of Δp has no torque)
         q0 = nv[1] * dp[2] - nv[2] * dp[1]
         q1 = nv[2] * dp[0] - nv[0] * dp[2]
         q2 = nv[0] * dp[1] - nv[1] * dp[0]
         ci = ai / inertia[i]
         cj = aj / inertia[j]
-        e0 += 0.5 * (inertia[i] * (W[i, 0] ** 2 + W[i, 1] ** 2 + W[i, 2] ** 2)
-                     + inertia[j] * (W[j, 0] ** 2 + W[j, 1] ** 2 + W[j, 2] ** 2))
         W[i, 0] -= ci * q0
         W[i, 1] -= ci * q1
         W[i, 2] -= ci * q2
         W[j, 0] -= cj * q0
         W[j, 1] -= cj * q1
         W[j, 2] -= cj * q2
-        e1 += 0.5 * (inertia[i] * (W[i, 0] ** 2 + W[i, 1] ** 2 + W[i, 2] ** 2)
+        e0 -= 0.5 * (inertia[i] * (W[i, 0] ** 2 + W[i, 1] ** 2 + W[i, 2] ** 2)
                      + inertia[j] * (W[j, 0] ** 2 + W[j, 1] ** 2 + W[j, 2] ** 2))
+    e1 = 0.5 * mi * (P[i, 3] ** 2 + P[i, 4] ** 2 + P[i, 5] ** 2) + 0.5 * mj * (
+        P[j, 3] ** 2 + P[j, 4] ** 2 + P[j, 5] ** 2)
     AC[A_DISSIPATED] += e0 - e1
-    AC[A_VIRIAL] += (dp[0] * nv[0] + dp[1] * nv[1] + dp[2] * nv[2]) * d
+    # the collision virial Δp·Δr (the tangential part is perpendicular to Δr)
+    AC[A_VIRIAL] -= m_eff * cn * d2
     return True
 
 
 @njit(**INLINE)
 def _collide_wall(P, W, mass, inertia, species, wtab, wnrm, wvel, i, w, t, tc, EF, AC, CN, nv, vc,
                   dp):
-    """Collision of i (row at t) with wall w. Returns True when applied."""
+    """Collision of i (row at t) with wall w (infinite mass: m_eff = m_i, 1/m_t = 1/m_i + a_i²/I_i),
+    the rule of the module docstring in the frame of the wall. The normal part is applied as
+    v_i' = v_i − (1 + r) ((v_i − u_w)·n / n·n) n (unbiased rounding, as for pairs). Returns True
+    when applied."""
     ai = P[i, 7]
+    nn = 0.0
     for a in range(3):
         nv[a] = wnrm[w, a]
+        nn += nv[a] * nv[a]
+    q = ((P[i, 3] - wvel[w, 0]) * nv[0] + (P[i, 4] - wvel[w, 1]) * nv[1]
+         + (P[i, 5] - wvel[w, 2]) * nv[2]) / nn
+    if q >= 0.0:
+        return False
     tab = wtab[w, species[i]]
     beta = tab[T_BETA]
+    mi = mass[i]
+    r = _restitution(tab, mi)
+    if tc > 0.0 and t - EF[i, TLAST] < tc:
+        r = 1.0
+        beta = -1.0
+        CN[N_TC] += 1
     rough = beta > -1.0
+    e0 = 0.5 * mi * (P[i, 3] ** 2 + P[i, 4] ** 2 + P[i, 5] ** 2)
     if rough:
         s0 = ai * W[i, 0]
         s1 = ai * W[i, 1]
@@ -568,33 +654,21 @@ def _collide_wall(P, W, mass, inertia, species, wtab, wnrm, wvel, i, w, t, tc, E
         vc[0] = P[i, 3] - wvel[w, 0] - (s1 * nv[2] - s2 * nv[1])
         vc[1] = P[i, 4] - wvel[w, 1] - (s2 * nv[0] - s0 * nv[2])
         vc[2] = P[i, 5] - wvel[w, 2] - (s0 * nv[1] - s1 * nv[0])
-    else:
-        for a in range(3):
-            vc[a] = P[i, 3 + a] - wvel[w, a]
-    vn = vc[0] * nv[0] + vc[1] * nv[1] + vc[2] * nv[2]
-    if vn >= 0.0:
-        return False
-    mi = mass[i]
-    r = _restitution(tab, mi)
-    if tc > 0.0 and t - EF[i, TLAST] < tc:
-        r = 1.0
-        beta = -1.0
-        CN[N_TC] += 1
-    m_t = 0.0
-    if beta > -1.0:
-        m_t = 1.0 / (1.0 / mi + ai * ai / inertia[i])
-    collision_impulse(nv, vc, mi, m_t, r, beta, dp)
-    e0 = 0.5 * mi * (P[i, 3] ** 2 + P[i, 4] ** 2 + P[i, 5] ** 2)
+    cn = (1.0 + r) * q
     for a in range(3):
-        P[i, 3 + a] += dp[a] / mi
-    e1 = 0.5 * mi * (P[i, 3] ** 2 + P[i, 4] ** 2 + P[i, 5] ** 2)
+        P[i, 3 + a] -= cn * nv[a]
     if rough:
-        ci = ai / inertia[i]
         e0 += 0.5 * inertia[i] * (W[i, 0] ** 2 + W[i, 1] ** 2 + W[i, 2] ** 2)
+        m_t = 1.0 / (1.0 / mi + ai * ai / inertia[i])
+        _tangential_impulse(nv, vc, m_t, beta, dp)
+        for a in range(3):
+            P[i, 3 + a] += dp[a] / mi
+        ci = ai / inertia[i]
         W[i, 0] -= ci * (nv[1] * dp[2] - nv[2] * dp[1])
         W[i, 1] -= ci * (nv[2] * dp[0] - nv[0] * dp[2])
         W[i, 2] -= ci * (nv[0] * dp[1] - nv[1] * dp[0])
-        e1 += 0.5 * inertia[i] * (W[i, 0] ** 2 + W[i, 1] ** 2 + W[i, 2] ** 2)
+        e0 -= 0.5 * inertia[i] * (W[i, 0] ** 2 + W[i, 1] ** 2 + W[i, 2] ** 2)
+    e1 = 0.5 * mi * (P[i, 3] ** 2 + P[i, 4] ** 2 + P[i, 5] ** 2)
     AC[A_DISSIPATED] += e0 - e1
     return True
 
@@ -643,8 +717,8 @@ def _link(head, link, c, i):
 
 
 @njit(**JIT)
-def setup(P, EF, EI, img, head, link, hkey, hidx, hpos, t, lo, L, cs, nc, per, g, dim, wpt, wnrm,
-          wvel):
+def setup(P, EF, EI, img, head, link, H, hpos, t, lo, L, cs, nc, per, g, dim, wpt, wnrm,
+          wvel, nbt, nbs):
     """Cells (wrapping positions into the box on periodic axes, counting images), and every
     particle's first prediction at time t; builds the heap."""
     n = P.shape[0]
@@ -677,18 +751,18 @@ def setup(P, EF, EI, img, head, link, hkey, hidx, hpos, t, lo, L, cs, nc, per, g
     ns = np.empty((27, 3))
     # a heap of infinite keys is a heap; each prediction then keeps it one
     for i in range(n):
-        hkey[i] = INF
-        hidx[i] = i
+        H[i, 0] = INF
+        H[i, 1] = float(i)
         hpos[i] = i
     for i in range(n):
-        _predict(P, EF, EI, head, link, hkey, hidx, hpos, i, t, lo, cs, nc, per, L, g, has_g, dim,
-                 wpt, wnrm, wvel, True, 0, 0, nb, ns)
+        _predict(P, EF, EI, head, link, H, hpos, i, t, lo, cs, nc, per, L, g, has_g, dim,
+                 wpt, wnrm, wvel, True, 0, 0, nb, ns, nbt, nbs)
 
 
 @njit(**JIT)
-def run_events(P, W, mass, inertia, species, EF, EI, img, head, link, hkey, hidx, hpos, lo, L, cs,
+def run_events(P, W, mass, inertia, species, EF, EI, img, head, link, H, hpos, lo, L, cs,
                nc, per, g, dim, wpt, wnrm, wvel, ptab, wtab, tc, t_rapid, k_rapid, t_stop,
-               max_events, CN, AC):
+               max_events, CN, AC, nbt, nbs):
     """Process events in time order while the next one is at t ≤ t_stop, at most max_events of
     them (stale queue entries are not events). Returns the status: ST_TIME (the next event is
     after t_stop), ST_COUNT (max_events done), ST_COLLAPSE (a particle had k_rapid consecutive
@@ -703,8 +777,8 @@ def run_events(P, W, mass, inertia, species, EF, EI, img, head, link, hkey, hidx
     done = 0
     CN[STATUS] = ST_TIME
     while True:
-        i = hidx[0]
-        t = hkey[0]
+        i = int(H[0, 1])
+        t = H[0, 0]
         if t >= INF:
             CN[STATUS] = ST_EMPTY
             break
@@ -719,32 +793,34 @@ def run_events(P, W, mass, inertia, species, EF, EI, img, head, link, hkey, hidx
             if j >= 0:
                 if EI[j, CNT] != EI[i, COLC]:
                     CN[N_STALE] += 1
-                    _predict(P, EF, EI, head, link, hkey, hidx, hpos, i, t, lo, cs, nc, per, L, g,
-                             has_g, dim, wpt, wnrm, wvel, True, 0, 0, nb, ns)
+                    _predict(P, EF, EI, head, link, H, hpos, i, t, lo, cs, nc, per, L, g,
+                             has_g, dim, wpt, wnrm, wvel, True, 0, 0, nb, ns, nbt, nbs)
                     continue
                 _advance(P, i, t, g)
                 _advance(P, j, t, g)
                 if _collide_pair(P, W, mass, inertia, species, ptab, i, j, t, L, per, tc, EF, AC,
                                  CN, nv, vc, dp):
                     CN[N_COLL] += 1
-                    _collapse_check(EF, EI, i, t, t_rapid, k_rapid, CN, AC)
-                    _collapse_check(EF, EI, j, t, t_rapid, k_rapid, CN, AC)
+                # a contact that is not approaching (round-off) counts for the collapse check too:
+                # a particle resting on another or on a wall meets such contacts at no time apart
+                _collapse_check(EF, EI, i, t, t_rapid, k_rapid, CN, AC)
+                _collapse_check(EF, EI, j, t, t_rapid, k_rapid, CN, AC)
                 EI[i, CNT] += 1
                 EI[j, CNT] += 1
-                _predict(P, EF, EI, head, link, hkey, hidx, hpos, i, t, lo, cs, nc, per, L, g,
-                         has_g, dim, wpt, wnrm, wvel, True, 0, 0, nb, ns)
-                _predict(P, EF, EI, head, link, hkey, hidx, hpos, j, t, lo, cs, nc, per, L, g,
-                         has_g, dim, wpt, wnrm, wvel, True, 0, 0, nb, ns)
+                _predict(P, EF, EI, head, link, H, hpos, i, t, lo, cs, nc, per, L, g,
+                         has_g, dim, wpt, wnrm, wvel, True, 0, 0, nb, ns, nbt, nbs)
+                _predict(P, EF, EI, head, link, H, hpos, j, t, lo, cs, nc, per, L, g,
+                         has_g, dim, wpt, wnrm, wvel, True, 0, 0, nb, ns, nbt, nbs)
             else:
                 w = -1 - j
                 _advance(P, i, t, g)
                 if _collide_wall(P, W, mass, inertia, species, wtab, wnrm, wvel, i, w, t, tc, EF,
                                  AC, CN, nv, vc, dp):
                     CN[N_WALL] += 1
-                    _collapse_check(EF, EI, i, t, t_rapid, k_rapid, CN, AC)
+                _collapse_check(EF, EI, i, t, t_rapid, k_rapid, CN, AC)
                 EI[i, CNT] += 1
-                _predict(P, EF, EI, head, link, hkey, hidx, hpos, i, t, lo, cs, nc, per, L, g,
-                         has_g, dim, wpt, wnrm, wvel, True, 0, 0, nb, ns)
+                _predict(P, EF, EI, head, link, H, hpos, i, t, lo, cs, nc, per, L, g,
+                         has_g, dim, wpt, wnrm, wvel, True, 0, 0, nb, ns, nbt, nbs)
         else:
             code = EI[i, CRC]
             a = code >> 1
@@ -763,8 +839,8 @@ def run_events(P, W, mass, inertia, species, EF, EI, img, head, link, hkey, hidx
             _unlink(head, link, c_old, i)
             _link(head, link, _cell_index(EI, i, nc), i)
             CN[N_CROSS] += 1
-            _predict(P, EF, EI, head, link, hkey, hidx, hpos, i, t, lo, cs, nc, per, L, g, has_g,
-                     dim, wpt, wnrm, wvel, False, a, s, nb, ns)
+            _predict(P, EF, EI, head, link, H, hpos, i, t, lo, cs, nc, per, L, g, has_g,
+                     dim, wpt, wnrm, wvel, False, a, s, nb, ns, nbt, nbs)
         done += 1
         CN[N_EVENTS] += 1
         AC[A_CLOCK] = t

@@ -13,11 +13,11 @@ One step, in the order it runs (``run_steps`` / ``run_steps_parallel``)::
 The dashpots use the velocity predicted at the full step; LAMMPS ``gran/hooke`` uses the half-step
 velocity, half a step behind, which for strong damping (r = 0.1) is an O(dt) restitution error.
 
-Forces are computed per pair into a buffer (``pair_forces``) and then gathered by every particle
-over its pairs in increasing pair order (``gather_walls_kick``, which also adds the walls and does
-the kicks and the next drift). The serial and the threaded loop run the same two functions on
-the whole range or on chunks of it: the same additions in the same order, hence the same bits for
-any number of threads, with no atomics.
+Pair forces are scattered (``pair_forces_scatter``) into one force buffer per thread (each thread
+takes a block of rows), then every particle sums the buffers, adds its walls, and is kicked and
+drifted (``gather_walls_kick``). The serial and the threaded loop run the same two functions; with
+no atomics and a fixed partition, a run gives the same bits every time for a given number of
+threads (one thread: the serial result).
 
 Contact parameters come as tables indexed by species: ``pp[s_i, s_j]`` for pairs and
 ``wp[w, s_i]`` for walls, each a row PARAM_* below; the normal law is f = k δ + γ δ̇ with
@@ -31,7 +31,7 @@ rotational branch at compile time: a frictionless scene compiles and computes no
 import numpy as np
 
 from ._config import FORCE_INLINE, INLINE, JIT, JIT_PARALLEL, njit, prange
-from .cells import build_list, build_list_parallel, incidence, transfer_history
+from .cells import build_list, build_list_parallel, transfer_history
 
 # rows of the parameter tables
 K_ABS, K_PER, G_ABS, G_PER, KT, GT, MU = 0, 1, 2, 3, 4, 5, 6
@@ -225,10 +225,10 @@ def pair_forces(lo, hi, ptr, nbr, shift, pk, wp, species, pp, tang, hist, dt, pf
 
 
 @njit(**INLINE)
-def pair_forces_scatter(n, ptr, nbr, shift, pk, wp, species, pp, tang, hist, dt, f, tq, buf):
-    """Serial pair loop adding each pair's force to f[i] and −f to f[j] at once (no buffer): the
-    contributions reach every particle in increasing pair order, as in the gather."""
-    for i in range(n):
+def pair_forces_scatter(lo, hi, ptr, nbr, shift, pk, wp, species, pp, tang, hist, dt, f, tq, buf):
+    """Pair loop over the rows lo ≤ i < hi adding each pair's force to f[i] and −f to f[j] (and
+    the torques to tq): contributions reach every particle in increasing pair order."""
+    for i in range(lo, hi):
         for p in range(ptr[i], ptr[i + 1]):
             j = nbr[p]
             if _pair_force(i, j, shift[p, 0], shift[p, 1], shift[p, 2], pk, wp, species, pp, tang, hist,
@@ -246,54 +246,41 @@ def pair_forces_scatter(n, ptr, nbr, shift, pk, wp, species, pp, tang, hist, dt,
 
 
 @njit(**INLINE)
-def gather_walls_kick(lo, hi, inc_ptr, inc, pf, touch, v, w, a, alpha, pk, wp, inertia, species,
-                      gravity, wpt, wnrm, wvel, wtab, tang, whist, dt, last, wbuf, scattered, f, tq):
-    """For lo ≤ i < hi: f = Σ pair forces (increasing pair order; from f, tq when scattered, which
-    are then cleared) + wall forces; a = f/m + g,
-    α = τ/I and the second half-kick; unless this is the chunk's last step, the next step's first
-    half-kick, drift and prediction too (a, α are stored only on the last step, the only time
-    they are needed). Returns max |v_half|² of the next step (0 on the last step)."""
+def gather_walls_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species,
+                      gravity, wpt, wnrm, wvel, wtab, tang, whist, dt, last, wbuf):
+    """For lo ≤ i < hi: f = Σ_t fbuf[t, i] (the pair forces scattered by each thread t, summed in
+    t order; the buffers are cleared) + wall forces; a = f/m + g, α = τ/I and the second
+    half-kick; unless this is the chunk's last step, the next step's first half-kick, drift and
+    prediction too (a, α are stored only on the last step, the only time they are needed).
+    Returns max |v_half|² of the next step (0 on the last step)."""
     h = 0.5 * dt
     vmax2 = 0.0
+    nt = fbuf.shape[0]
     for i in range(lo, hi):
-        f0 = 0.0
-        f1 = 0.0
-        f2 = 0.0
+        f0 = fbuf[0, i, 0]
+        f1 = fbuf[0, i, 1]
+        f2 = fbuf[0, i, 2]
+        fbuf[0, i, 0] = 0.0
+        fbuf[0, i, 1] = 0.0
+        fbuf[0, i, 2] = 0.0
+        for t in range(1, nt):
+            f0 += fbuf[t, i, 0]
+            f1 += fbuf[t, i, 1]
+            f2 += fbuf[t, i, 2]
+            fbuf[t, i, 0] = 0.0
+            fbuf[t, i, 1] = 0.0
+            fbuf[t, i, 2] = 0.0
         t0 = 0.0
         t1 = 0.0
         t2 = 0.0
-        if scattered:
-            f0 = f[i, 0]
-            f1 = f[i, 1]
-            f2 = f[i, 2]
-            f[i, 0] = 0.0
-            f[i, 1] = 0.0
-            f[i, 2] = 0.0
-            if tang is not None:
-                t0 = tq[i, 0]
-                t1 = tq[i, 1]
-                t2 = tq[i, 2]
-                tq[i, 0] = 0.0
-                tq[i, 1] = 0.0
-                tq[i, 2] = 0.0
-        for q in range(inc_ptr[i], inc_ptr[i + 1]):
-            p = inc[q]
-            first = p >= 0
-            if not first:
-                p = ~p
-            if touch[p]:
-                if first:
-                    f0 += pf[p, 0]
-                    f1 += pf[p, 1]
-                    f2 += pf[p, 2]
-                else:
-                    f0 -= pf[p, 0]
-                    f1 -= pf[p, 1]
-                    f2 -= pf[p, 2]
-                if tang is not None:
-                    t0 += (pk[i, 6] - pf[p, 6]) * pf[p, 3]
-                    t1 += (pk[i, 6] - pf[p, 6]) * pf[p, 4]
-                    t2 += (pk[i, 6] - pf[p, 6]) * pf[p, 5]
+        if tang is not None:
+            for t in range(nt):
+                t0 += tbuf[t, i, 0]
+                t1 += tbuf[t, i, 1]
+                t2 += tbuf[t, i, 2]
+                tbuf[t, i, 0] = 0.0
+                tbuf[t, i, 1] = 0.0
+                tbuf[t, i, 2] = 0.0
         for wl in range(wpt.shape[0]):
             if _wall_force(i, wl, pk, wp, species, wpt, wnrm, wvel, wtab, tang, whist, dt, wbuf):
                 f0 += wbuf[0, 0]
@@ -398,11 +385,8 @@ def run_steps(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia, species,
     rebuilds = 0
     wpt = wpt0.copy()
     wbuf = np.empty((1, 7))
-    f = np.zeros((n, 3))
-    tq = np.zeros((n, 3))
-    no_inc = np.zeros(n + 1, dtype=np.int64)
-    no_pf = np.empty((0, 7))
-    no_touch = np.zeros(0, dtype=np.bool_)
+    fbuf = np.zeros((1, n, 3))
+    tbuf = np.zeros((1, n if tang is not None else 0, 3))
     pack(x, radius, mass, pk)
     vmax2 = kick_drift(0, n, v, w, a, alpha, pk, wp, dt, tang)
     for s in range(nsteps):
@@ -417,10 +401,10 @@ def run_steps(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia, species,
             shift = nshift
             nlist[0] = 0.0
             rebuilds += 1
-        pair_forces_scatter(n, ptr, nbr, shift, pk, wp, species, pp, tang, hist, dt, f, tq, wbuf)
-        vmax2 = gather_walls_kick(0, n, no_inc, no_inc, no_pf, no_touch, v, w, a, alpha, pk, wp,
-                                  inertia, species, gravity, wpt, wnrm, wvel, wtab, tang, whist, dt,
-                                  s == nsteps - 1, wbuf, True, f, tq)
+        pair_forces_scatter(0, n, ptr, nbr, shift, pk, wp, species, pp, tang, hist, dt, fbuf[0],
+                            tbuf[0], wbuf)
+        vmax2 = gather_walls_kick(0, n, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity,
+                                  wpt, wnrm, wvel, wtab, tang, whist, dt, s == nsteps - 1, wbuf)
     unpack(pk, x)
     return ptr, nbr, shift, hist, rebuilds
 
@@ -433,40 +417,41 @@ def _par_kick_drift(n, v, w, a, alpha, pk, wp, dt, tang, cmax):
 
 
 @njit(**JIT_PARALLEL)
-def _par_pairs(n, ptr, nbr, shift, pk, wp, species, pp, tang, hist, dt, pf, touch, nchunk):
-    for ch in prange(nchunk):
-        pair_forces(ch * n // nchunk, (ch + 1) * n // nchunk, ptr, nbr, shift, pk, wp, species, pp,
-                    tang, hist, dt, pf, touch)
+def _par_pairs(n, ptr, nbr, shift, pk, wp, species, pp, tang, hist, dt, fbuf, tbuf):
+    nt = fbuf.shape[0]
+    for t in prange(nt):
+        buf = np.empty((1, 7))
+        pair_forces_scatter(t * n // nt, (t + 1) * n // nt, ptr, nbr, shift, pk, wp, species, pp, tang,
+                            hist, dt, fbuf[t], tbuf[t], buf)
 
 
 @njit(**JIT_PARALLEL)
-def _par_gather_kick(n, inc_ptr, inc, pf, touch, v, w, a, alpha, pk, wp, inertia, species,
+def _par_gather_kick(n, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species,
                      gravity, wpt, wnrm, wvel, wtab, tang, whist, dt, last, cmax):
     nchunk = cmax.shape[0]
-    nof = np.empty((0, 3))
     for ch in prange(nchunk):
         wbuf = np.empty((1, 7))
-        cmax[ch] = gather_walls_kick(ch * n // nchunk, (ch + 1) * n // nchunk, inc_ptr, inc, pf, touch,
-                                     v, w, a, alpha, pk, wp, inertia, species, gravity, wpt, wnrm,
-                                     wvel, wtab, tang, whist, dt, last, wbuf, False, nof, nof)
+        cmax[ch] = gather_walls_kick(ch * n // nchunk, (ch + 1) * n // nchunk, fbuf, tbuf, v, w, a,
+                                     alpha, pk, wp, inertia, species, gravity, wpt, wnrm, wvel, wtab,
+                                     tang, whist, dt, last, wbuf)
 
 
 @njit(**JIT)
 def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia, species, gravity,
                        lo, L, periodic, skin, cutoff, dimension, pp,
                        wpt0, wnrm, wvel, wtab, tang, whist,
-                       nlist, ptr, nbr, shift, hist, pk, wp):
-    """:func:`run_steps` on several threads: the same functions on chunks of particles (each
-    parallel region is its own function, so arrays rebuilt inside the step loop are passed
-    explicitly)."""
+                       nlist, ptr, nbr, shift, hist, pk, wp, nthreads):
+    """:func:`run_steps` on nthreads threads: thread t scatters the pairs of its block of rows
+    into its own force buffer; then every particle sums the buffers in t order, adds its walls
+    and integrates. No atomics, no races; for a given number of threads the result is the same
+    every time (with one thread it is the serial result, bit for bit)."""
     n = x.shape[0]
     rebuilds = 0
     wpt = wpt0.copy()
     pack(x, radius, mass, pk)
-    inc_ptr, inc = incidence(ptr, nbr, n)
-    pf = np.empty((nbr.shape[0], 7))
-    touch = np.zeros(nbr.shape[0], dtype=np.bool_)
-    nchunk = 32
+    fbuf = np.zeros((nthreads, n, 3))
+    tbuf = np.zeros((nthreads, n if tang is not None else 0, 3))
+    nchunk = 8 * nthreads
     cmax = np.zeros(nchunk)
     _par_kick_drift(n, v, w, a, alpha, pk, wp, dt, tang, cmax)
     for s in range(nsteps):
@@ -481,12 +466,9 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
             shift = nshift
             nlist[0] = 0.0
             rebuilds += 1
-            inc_ptr, inc = incidence(ptr, nbr, n)
-            pf = np.empty((nbr.shape[0], 7))
-            touch = np.zeros(nbr.shape[0], dtype=np.bool_)
-        _par_pairs(n, ptr, nbr, shift, pk, wp, species, pp, tang, hist, dt, pf, touch, nchunk)
-        _par_gather_kick(n, inc_ptr, inc, pf, touch, v, w, a, alpha, pk, wp, inertia, species,
-                         gravity, wpt, wnrm, wvel, wtab, tang, whist, dt, s == nsteps - 1, cmax)
+        _par_pairs(n, ptr, nbr, shift, pk, wp, species, pp, tang, hist, dt, fbuf, tbuf)
+        _par_gather_kick(n, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity, wpt, wnrm,
+                         wvel, wtab, tang, whist, dt, s == nsteps - 1, cmax)
     unpack(pk, x)
     return ptr, nbr, shift, hist, rebuilds
 
@@ -510,16 +492,14 @@ def compute_forces(x, v, w, a, alpha, radius, mass, inertia, species, gravity, p
     start of a run; the contact history is read, not changed."""
     n = x.shape[0]
     pk = _state_pack(x, v, radius, mass)
-    pf = np.empty((nbr.shape[0], 7))
-    touch = np.zeros(nbr.shape[0], dtype=np.bool_)
-    pair_forces(0, n, ptr, nbr, shift, pk, w, species, pp, tang, hist.copy(), 0.0, pf, touch)
-    inc_ptr, inc = incidence(ptr, nbr, n)
-    # the gather with dt = 0 leaves v, w and positions unchanged and stores a, α
-    wv = v.copy()
-    ww = w.copy()
-    gather_walls_kick(0, n, inc_ptr, inc, pf, touch, wv, ww, a, alpha, pk, w.copy(), inertia, species,
-                      gravity, wpt, wnrm, wvel, wtab, tang, whist.copy(), 0.0, True, np.empty((1, 7)),
-                      False, np.empty((0, 3)), np.empty((0, 3)))
+    fbuf = np.zeros((1, n, 3))
+    tbuf = np.zeros((1, n if tang is not None else 0, 3))
+    wbuf = np.empty((1, 7))
+    pair_forces_scatter(0, n, ptr, nbr, shift, pk, w, species, pp, tang, hist.copy(), 0.0, fbuf[0],
+                        tbuf[0], wbuf)
+    # with dt = 0 the kick leaves v, ω and positions as they are and stores a, α
+    gather_walls_kick(0, n, fbuf, tbuf, v.copy(), w.copy(), a, alpha, pk, w.copy(), inertia, species,
+                      gravity, wpt, wnrm, wvel, wtab, tang, whist.copy(), 0.0, True, wbuf)
 
 
 @njit(**JIT)
