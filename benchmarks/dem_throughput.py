@@ -139,6 +139,7 @@ def env_for(threads: int, extra: dict | None = None) -> dict:
 
 
 def run_worker(spec: dict, threads: int, extra_env: dict | None = None) -> dict:
+    load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
     p = subprocess.run([PY, str(Path(__file__).resolve()), "--worker", json.dumps(spec)],
                        capture_output=True, text=True, env=env_for(threads, extra_env))
@@ -147,6 +148,7 @@ def run_worker(spec: dict, threads: int, extra_env: dict | None = None) -> dict:
         raise RuntimeError(f"grainbridge worker failed ({spec}):\n{p.stderr[-3000:]}")
     res = json.loads(p.stdout.strip().splitlines()[-1])
     res["process_wall"] = wall
+    res["load_before"], res["load_after"] = load0, os.getloadavg()[0]
     return res
 
 
@@ -180,6 +182,7 @@ def run_lammps(exe: str, scene: str, ranks: int, steps: int, data: Path, work: P
         args += ["-var", "final", str(work / f"{scene}_lammps_{tag}.final")]
     if ranks > 1:
         args = ["mpirun", "--allow-run-as-root", "-np", str(ranks)] + args
+    load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
     p = subprocess.run(args, capture_output=True, text=True, cwd=work, env=env_for(1))
     wall = time.perf_counter() - t0
@@ -190,7 +193,8 @@ def run_lammps(exe: str, scene: str, ranks: int, steps: int, data: Path, work: P
         raise RuntimeError(f"{log}: ran {nsteps} steps on {procs} procs, expected {steps} on {ranks}")
     a = load_cols(out)
     res = dict(code="lammps", scene=scene, ranks=ranks, steps=steps, n=d["n"], loop_time=loop,
-               process_wall=wall, pst=d["n"] * steps / loop, last_step=int(a[-1, 0]))
+               process_wall=wall, pst=d["n"] * steps / loop, last_step=int(a[-1, 0]),
+               load_before=load0, load_after=os.getloadavg()[0])
     if scene == "cooling":       # step t E_trans E_rot E/E0 ncont
         res["E_trans"] = float(a[-1, 2])
         res["E0"] = float(a[0, 2])
@@ -317,7 +321,7 @@ def main(argv=None):
                     extra = f"; <z> gb {g['zavg']:.4f} lmp {lm['zavg']:.4f}"
                 print(f"[{rep + 1}/{a.repeats}] {s} {t} thr/rank: grainbridge {fmt(g['pst'])} pst/s "
                       f"({g['run_time']:.2f} s), LAMMPS {fmt(lm['pst'])} pst/s ({lm['loop_time']:.2f} s), "
-                      f"ratio {g['pst'] / lm['pst']:.2f}{extra}", flush=True)
+                      f"ratio {g['pst'] / lm['pst']:.2f}{extra}; load avg {g['load_before']:.1f}", flush=True)
 
     # ---- summary
     summary = []
@@ -331,7 +335,8 @@ def main(argv=None):
             row = dict(scene=s, n=SCENE_DEF[s]["n"], steps=steps[s], threads=t, gb_pst=gp, lmp_pst=lp,
                        ratio=gp / lp, ratio_min=min(per), ratio_max=max(per),
                        gb_all=[r["pst"] for r in g], lmp_all=[r["pst"] for r in lm],
-                       gb_rebuilds=g[0]["rebuilds"])
+                       gb_rebuilds=g[0]["rebuilds"],
+                       load=statistics.mean([r["load_before"] for r in g + lm] + [r["load_after"] for r in g + lm]))
             if s == "cooling":
                 rel = [x["E_trans"] / y["E_trans"] - 1 for x, y in zip(g, lm)]
                 row.update(E_trans_gb=g[0]["E_trans"], E_trans_lmp=[y["E_trans"] for y in lm],
@@ -370,12 +375,12 @@ def markdown(res: dict) -> str:
             else f" → {m['code_end']['kernels_sha256']}, CHANGED during the run") + "), "
          f"LAMMPS {m['lammps']}; median of {m['repeats']} interleaved repeats.", "",
          "| scene | N | steps | threads / ranks | grainbridge (particle-steps/s) | LAMMPS (particle-steps/s) "
-         "| ratio gb/LAMMPS (min–max of repeats) | parallel speed-up gb / LAMMPS |",
-         "|---|---|---|---|---|---|---|---|"]
+         "| ratio gb/LAMMPS (min–max of repeats) | parallel speed-up gb / LAMMPS | mean 1-min load average |",
+         "|---|---|---|---|---|---|---|---|---|"]
     for r in res["summary"]:
         sp = f"{r.get('gb_speedup', float('nan')):.2f} / {r.get('lmp_speedup', float('nan')):.2f}"
         L.append(f"| {r['scene']} | {r['n']} | {r['steps']} | {r['threads']} | {r['gb_pst']:.3g} | "
-                 f"{r['lmp_pst']:.3g} | **{r['ratio']:.2f}** ({r['ratio_min']:.2f}–{r['ratio_max']:.2f}) | {sp} |")
+                 f"{r['lmp_pst']:.3g} | **{r['ratio']:.2f}** ({r['ratio_min']:.2f}–{r['ratio_max']:.2f}) | {sp} | {r['load']:.1f} |")
     L += ["", "Compile time (first `Simulation()` + `advance(10)` in a fresh process):", "",
           "| scene | threads | cold (empty Numba cache) | warm (on-disk cache) |", "|---|---|---|---|"]
     for c in res["compile"]:

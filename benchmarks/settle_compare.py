@@ -90,9 +90,14 @@ def run_grainbridge(work: Path, steps: int, threads: int) -> dict:
         p = sim.state
         et = 0.5 * float(np.sum(p.mass * np.einsum("ij,ij->i", p.v, p.v)))
         er = 0.5 * float(np.sum(p.inertia * np.einsum("ij,ij->i", p.omega, p.omega)))
-        ij, _ = sim.contacts()              # touching particle pairs (as compute contact/atom: no walls)
+        c = sim.contacts()
+        if isinstance(c, dict):              # {"ij", "force", "branch", "kind"}: kind 0 = particle pair
+            npairs = int(np.count_nonzero(np.asarray(c["kind"]) == 0))
+        else:                                # older API: (pairs, forces), particle pairs only
+            npairs = len(c[0])
+        # as LAMMPS compute contact/atom summed over atoms: 2 per touching pair, walls not counted
         rows.append((sim.step_count, sim.time, et, er, float(p.x[:, 2].mean()), float(p.x[:, 2].max()),
-                     2.0 * len(ij)))
+                     2.0 * npairs))
 
     sample()
     while sim.step_count < steps:
