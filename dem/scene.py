@@ -21,7 +21,12 @@ Order of the work in :func:`scene_from_dict`:
    an ``[[interactions]]`` entry for every species pair that can touch, dt ≤ t_c/10 per pair;
 4. generated particles only: random placement and velocities (``dem.generate``);
 5. checks that need positions: no wall overlap, inside the domain, no particle overlap
-   (tolerance 1 % of the diameter).
+   (tolerance 1 % of the diameter; for the event engine none beyond round-off).
+
+``scene.engine = "event"`` (event-driven hard spheres, :mod:`dem.event`) takes its own keys: the
+run is ``run.duration`` (no time step, steps or skin) with the TC model's ``run.t_c``, the series
+is given by ``output.series_interval``, and an interaction may carry an ``event`` table with the
+collision rule's restitutions (docs/scenes.md, section "The event engine").
 """
 from __future__ import annotations
 
@@ -75,8 +80,8 @@ class NormalLaw:
     def contact_time_limit(self, m_eff: float) -> float:
         """The contact time the dt check uses for reduced mass m_eff [time].
 
-        (k, γ) given: ``dem.species.time_step_limit_time`` (π/ω0, which is ≤ t_c and also defined
-        for over-damped contacts); (r, t_c) given: t_c itself, the same for every m_eff.
+        (k, γ) given: ``dem.species.time_step_limit_time`` (t_c = π/ω, or π/ω0 for an over-damped
+        contact, which has no t_c); (r, t_c) given: t_c itself, the same for every m_eff.
         """
         if self.stiffness is not None:
             return time_step_limit_time(self.stiffness, self.damping, m_eff)
@@ -92,10 +97,23 @@ class TangentialLaw:
 
 
 @dataclass(frozen=True)
+class EventLaw:
+    """Collision rule of one species pair in the event engine (validation case 15).
+
+    ``restitution``: normal restitution r in (0, 1], or None to take it from the ``normal`` law
+    (its restitution, or for (k, γ) the restitution r = exp(−η π/ω) of each colliding pair's
+    reduced mass). ``tangential_restitution``: β in [−1, 1] (−1 smooth, +1 perfectly rough).
+    """
+    restitution: Optional[float]
+    tangential_restitution: float
+
+
+@dataclass(frozen=True)
 class Interaction:
     species: tuple[str, str]
-    normal: NormalLaw
+    normal: Optional[NormalLaw]           # None only in event scenes whose event table gives r
     tangential: Optional[TangentialLaw] = None
+    event: Optional[EventLaw] = None      # event scenes only (always resolved there)
 
 
 @dataclass(frozen=True)
@@ -110,15 +128,18 @@ class Wall:
 
 @dataclass(frozen=True)
 class RunSpec:
-    dt: Optional[float]        # soft engine time step
-    steps: int                 # number of steps (resolved from duration / dt when duration is given)
-    duration: Optional[float]  # as given (None when steps was given)
-    skin: float                # Verlet-list skin [length]
+    dt: Optional[float]        # soft engine time step (None for the event engine)
+    steps: Optional[int]       # number of steps (resolved from duration / dt when duration is given);
+                               # event engine: an optional cap on the number of events (None)
+    duration: Optional[float]  # as given (None when steps was given); required by the event engine
+    skin: Optional[float]      # Verlet-list skin [length] (None for the event engine)
+    t_c: float = 0.0           # event engine: TC-model time [time], 0 = off
 
 
 @dataclass(frozen=True)
 class OutputSpec:
-    series_every: int          # steps between series rows (resolved from series_interval if given)
+    series_every: Optional[int]  # steps between series rows (resolved from series_interval if
+                                 # given); None for the event engine (rows every series_interval)
     series_interval: Optional[float]
     snapshots_every: int       # 0 = none
     checkpoint_every: int      # 0 = only at the end
@@ -128,7 +149,7 @@ class OutputSpec:
 class Scene:
     name: str
     dimension: int                      # 2 or 3
-    engine: str                         # "soft"
+    engine: str                         # "soft" or "event"
     seed: int
     lower: tuple[float, ...]
     upper: tuple[float, ...]
@@ -157,8 +178,14 @@ class Scene:
         return None
 
     def with_steps(self, n: int) -> "Scene":
-        """The same scene run for ``n`` steps (run.duration becomes None; particles are copied)."""
+        """The same scene run for ``n`` steps (run.duration becomes None; particles are copied).
+
+        Event engine: ``n`` events at most, within run.duration (which is kept); the cap is not
+        part of the scene file (``to_dict`` does not write it)."""
         n = _integer(n, "run.steps", minimum=0)
+        if self.engine == "event":
+            return dataclasses.replace(self, run=dataclasses.replace(self.run, steps=n),
+                                       particles=self.particles.copy())
         return dataclasses.replace(self, run=dataclasses.replace(self.run, steps=n, duration=None),
                                    particles=self.particles.copy())
 
@@ -190,12 +217,15 @@ class Scene:
                            "species": w.species, "velocity": list(w.velocity)} for w in self.walls]
         if self.interactions:
             d["interactions"] = [_interaction_to_dict(i) for i in self.interactions]
-        run: dict[str, Any] = {"dt": self.run.dt}
-        if self.run.duration is not None:
-            run["duration"] = self.run.duration
+        if self.engine == "event":
+            run: dict[str, Any] = {"duration": self.run.duration, "t_c": self.run.t_c}
         else:
-            run["steps"] = self.run.steps
-        run["skin"] = self.run.skin
+            run = {"dt": self.run.dt}
+            if self.run.duration is not None:
+                run["duration"] = self.run.duration
+            else:
+                run["steps"] = self.run.steps
+            run["skin"] = self.run.skin
         d["run"] = run
         out: dict[str, Any] = {}
         if self.output.series_interval is not None:
@@ -209,13 +239,21 @@ class Scene:
 
 
 def _interaction_to_dict(inter: Interaction) -> dict:
+    d: dict[str, Any] = {"species": list(inter.species)}
     n = inter.normal
-    normal: dict[str, Any] = {"law": n.law}
-    if n.stiffness is not None:
-        normal.update(stiffness=n.stiffness, damping=n.damping)
-    else:
-        normal.update(restitution=n.restitution, contact_time=n.contact_time)
-    d = {"species": list(inter.species), "normal": normal}
+    if n is not None:
+        normal: dict[str, Any] = {"law": n.law}
+        if n.stiffness is not None:
+            normal.update(stiffness=n.stiffness, damping=n.damping)
+        else:
+            normal.update(restitution=n.restitution, contact_time=n.contact_time)
+        d["normal"] = normal
+    if inter.event is not None:
+        ev: dict[str, Any] = {}
+        if inter.event.restitution is not None:
+            ev["restitution"] = inter.event.restitution
+        ev["tangential_restitution"] = inter.event.tangential_restitution
+        d["event"] = ev
     if inter.tangential is not None:
         t = inter.tangential
         d["tangential"] = {"stiffness": t.stiffness, "damping": t.damping, "friction": t.friction}
@@ -233,16 +271,19 @@ DOMAIN_KEYS = ("lower", "upper", "periodic", "gravity")
 SPECIES_KEYS = ("name", "density")
 WALL_KEYS = ("kind", "point", "normal", "species", "velocity")
 INTERACTION_KEYS = ("species", "normal", "tangential")
+EVENT_INTERACTION_KEYS = ("species", "normal", "event")
+EVENT_LAW_KEYS = ("restitution", "tangential_restitution")
 NORMAL_LINEAR_KEYS = ("law", "stiffness", "damping", "restitution", "contact_time")
 TANGENTIAL_KEYS = ("stiffness", "damping", "friction")
 RUN_KEYS = ("dt", "steps", "duration", "skin")
+EVENT_RUN_KEYS = ("duration", "t_c")
 OUTPUT_KEYS = ("series_every", "series_interval", "snapshots_every", "checkpoint_every")
 PARTICLE_FILE_KEYS = ("file", "species", "diameter")
 PARTICLE_GENERATED_KEYS = ("count", "size", "placement", "velocity", "species")
 
-ENGINES = ("soft",)
+ENGINES = ("soft", "event")
 #: in the schema, not available in this version
-PLANNED_ENGINES = ("event",)
+PLANNED_ENGINES = ()
 NORMAL_LAWS = ("linear",)
 PLANNED_NORMAL_LAWS = ("hertz", "luding")
 PLANNED_INTERACTION_TABLES = ("rolling", "torsion")
@@ -251,10 +292,15 @@ WALL_KINDS = ("plane",)
 #: allowed overlap (particle–particle, particle–wall, particle–domain face) as a fraction of the
 #: (smaller) diameter
 OVERLAP_TOLERANCE = 0.01
+#: the event engine's hard spheres must not overlap: only round-off (e.g. of positions printed with
+#: 12 digits) is accepted, as a fraction of the (smaller) diameter
+EVENT_OVERLAP_TOLERANCE = 1.0e-9
 #: the run is refused when dt > t_c · DT_FRACTION for a pair that can touch
 DT_FRACTION = 0.1
-#: largest η·dt (η = γ/(2 m_eff)) accepted: the restitution error of the velocity-Verlet dashpot
-#: grows as (η dt)²; at η·dt = 0.05 it is below 1 % for any r (r = 0.01 needs dt ≤ t_c/92)
+#: largest η·dt (η = γ/(2 m_eff)) accepted: beyond it the restitution of a strongly damped contact
+#: is off by more than 1 % even at a favourable contact phase (r = 0.01 needs dt ≤ t_c/92). The
+#: error also depends on where in a step the contact starts and ends: averaged over phases it is
+#: -1 % for r = 0.1 at t_c/50 (η·dt = 0.046), up to 9 % at the worst phase (docs/performance.md)
 DAMPING_STEP_LIMIT = 0.05
 #: default skin as a fraction of the largest diameter
 DEFAULT_SKIN_FRACTION = 0.1
@@ -542,7 +588,18 @@ def _parse_tangential(v: Any, key: str) -> TangentialLaw:
     return TangentialLaw(k, g, mu)
 
 
-def _parse_interactions(v: Any, names: list[str]) -> tuple[Interaction, ...]:
+def _parse_event_law(v: Any, key: str) -> EventLaw:
+    t = _table(v, key)
+    _check_keys(t, key, EVENT_LAW_KEYS)
+    r = None
+    if "restitution" in t:
+        r = _in_range(t["restitution"], f"{key}.restitution", lo=0.0, hi=1.0, lo_closed=False)
+    beta = _in_range(t.get("tangential_restitution", -1.0), f"{key}.tangential_restitution",
+                     lo=-1.0, hi=1.0)
+    return EventLaw(r, beta)
+
+
+def _parse_interactions(v: Any, names: list[str], engine: str = "soft") -> tuple[Interaction, ...]:
     out: list[Interaction] = []
     seen: dict[frozenset, int] = {}
     for i, t in enumerate(_tables(v, "interactions")):
@@ -552,7 +609,21 @@ def _parse_interactions(v: Any, names: list[str]) -> tuple[Interaction, ...]:
                 raise SceneError(f"{key}.{planned} = {_fmt(t[planned])} is not available yet in this "
                                  f"version ({planned} resistance is in the scene schema, its torque is "
                                  f"not in this version); allowed tables: normal, tangential")
-        _check_keys(t, key, INTERACTION_KEYS)
+        if engine == "event":
+            if "tangential" in t:
+                raise SceneError(
+                    f"{key}.tangential = {_fmt(t['tangential'])}: the event engine's collisions are "
+                    f"instantaneous, a sliding spring has no meaning there (scene.engine = \"event\"); "
+                    f"give the tangential restitution β in [-1, 1] as {key}.event = "
+                    f"{{ tangential_restitution = ... }} and remove {key}.tangential")
+            _check_keys(t, key, EVENT_INTERACTION_KEYS, context=' with scene.engine = "event"')
+        else:
+            if "event" in t:
+                raise SceneError(
+                    f"{key}.event = {_fmt(t['event'])} is read by the event engine only "
+                    f"(scene.engine = \"event\"); the soft engine's collisions follow {key}.normal "
+                    f"(and {key}.tangential)")
+            _check_keys(t, key, INTERACTION_KEYS)
         pair = _array(_require(t, key, "species", "an array of 2 species names"), f"{key}.species",
                       2, "species names")
         pair = tuple(_species_name(s, f"{key}.species[{j}]", names) for j, s in enumerate(pair))
@@ -561,6 +632,15 @@ def _parse_interactions(v: Any, names: list[str]) -> tuple[Interaction, ...]:
             raise SceneError(f"{key}.species = {_fmt(pair)} duplicates interactions[{seen[fs]}] (the "
                              f"order of the pair does not matter); give each species pair once")
         seen[fs] = i
+        if engine == "event":
+            event = _parse_event_law(t.get("event", {}), f"{key}.event")
+            if event.restitution is None and "normal" not in t:
+                raise SceneError(f"missing required key {key}.normal or {key}.event.restitution (the "
+                                 f"event engine takes the normal restitution r from the event table, "
+                                 f"or from the normal law)")
+            normal = _parse_normal(t["normal"], f"{key}.normal") if "normal" in t else None
+            out.append(Interaction(pair, normal, None, event))
+            continue
         normal = _parse_normal(_require(t, key, "normal", "an inline table, e.g. { law = \"linear\", "
                                                           "stiffness = ..., damping = ... }"),
                                f"{key}.normal")
@@ -586,6 +666,42 @@ def _parse_run(v: Any, engine: str) -> tuple[float, int, Optional[float], Option
                          "integer ≥ 0, or duration a number > 0, with steps = round(duration / dt))")
     skin = _positive(t["skin"], "run.skin") if "skin" in t else None
     return dt, steps, duration, skin
+
+
+def _parse_run_event(v: Any) -> tuple[float, float]:
+    """[run] of the event engine: (duration, t_c)."""
+    t = _table(v, "run")
+    soft_only = {"dt": "the soft engine's time step", "steps": "a number of time steps",
+                 "skin": "the soft engine's neighbour-list skin"}
+    for k, what in soft_only.items():
+        if k in t:
+            raise SceneError(f"run.{k} = {_fmt(t[k])} is {what}; the event engine (scene.engine = "
+                             f"\"event\") has none: its run is given by run.duration (and run.t_c "
+                             f"for the TC model)")
+    _check_keys(t, "run", EVENT_RUN_KEYS, context=' with scene.engine = "event"')
+    duration = _positive(_require(t, "run", "duration", "the simulated time of the event engine, a "
+                                                        "number > 0"), "run.duration")
+    t_c = _non_negative(t.get("t_c", 0.0), "run.t_c")
+    return duration, t_c
+
+
+def _parse_output_event(v: Any, duration: float) -> OutputSpec:
+    """[output] of the event engine: rows every series_interval (time); snapshots and checkpoints
+    every so many events."""
+    t = _table(v, "output")
+    if "series_every" in t:
+        raise SceneError(f"output.series_every = {_fmt(t['series_every'])} counts time steps, which the "
+                         f"event engine (scene.engine = \"event\") has none of; give "
+                         f"output.series_interval (time between rows)")
+    _check_keys(t, "output", ("series_interval", "snapshots_every", "checkpoint_every"),
+                context=' with scene.engine = "event"')
+    if "series_interval" in t:
+        interval = _positive(t["series_interval"], "output.series_interval")
+    else:
+        interval = duration / DEFAULT_SERIES_ROWS
+    snapshots = _integer(t.get("snapshots_every", 0), "output.snapshots_every", minimum=0)
+    checkpoints = _integer(t.get("checkpoint_every", 0), "output.checkpoint_every", minimum=0)
+    return OutputSpec(None, interval, snapshots, checkpoints)
 
 
 def _parse_output(v: Any, dt: float, steps: int) -> OutputSpec:
@@ -898,14 +1014,52 @@ def _contact_pairs(state: ParticleState, names: list[str], walls: tuple[Wall, ..
                    f"walls[{w}] and particles of species {_fmt(names[s])}")
 
 
-def _check_interactions_and_dt(state, names, walls, interactions, dt: float) -> None:
+def _check_interaction_entries(pairs, interactions) -> dict:
+    """Every species pair that can touch has an [[interactions]] entry; returns pair → index."""
     index = {frozenset(inter.species): i for i, inter in enumerate(interactions)}
-    pairs = list(_contact_pairs(state, names, walls))
     for a, b, _, why in pairs:
         if frozenset((a, b)) not in index:
             raise SceneError(f"interactions: no entry for the species pair [{_fmt(a)}, {_fmt(b)}], "
                              f"which can touch ({why}); add an [[interactions]] table with species = "
                              f"[{_fmt(a)}, {_fmt(b)}]")
+    return index
+
+
+def _check_event_interactions(state, names, walls, interactions) -> None:
+    """Event engine: an entry for every pair that can touch, and a rebound for each: a (k, γ)
+    normal law that is over-damped at the smallest reduced mass of the pair has r = 0."""
+    from dem.species import restitution_contact_time
+    pairs = list(_contact_pairs(state, names, walls))
+    index = _check_interaction_entries(pairs, interactions)
+    for a, b, m_eff, why in pairs:
+        i = index[frozenset((a, b))]
+        inter = interactions[i]
+        if inter.event.restitution is not None or inter.normal.stiffness is None:
+            continue
+        r, _ = restitution_contact_time(inter.normal.stiffness, inter.normal.damping, m_eff)
+        if not r > 0.0:
+            raise SceneError(
+                f"interactions[{i}].normal = {{stiffness = {inter.normal.stiffness!r}, damping = "
+                f"{inter.normal.damping!r}}} is over-damped for the pair [{_fmt(a)}, {_fmt(b)}] ({why}) at "
+                f"m_eff = {m_eff!r}: restitution 0, no rebound, which the event engine cannot "
+                f"run (inelastic collapse); give interactions[{i}].event.restitution in (0, 1]")
+
+
+def _check_periodic_lengths_event(lower, upper, periodic, dmax: float) -> None:
+    need = 2.0 * dmax
+    for a, per in enumerate(periodic):
+        length = upper[a] - lower[a]
+        if per and length < need:
+            raise SceneError(
+                f"domain.upper[{a}] - domain.lower[{a}] = {_fmt(length)}: the periodic axis {_AXES[a]} "
+                f"is shorter than 2 · largest diameter = 2 · {dmax!r} = {need!r}, which the event "
+                f"engine needs (a particle must not touch two images of another). Enlarge the domain "
+                f"along {_AXES[a]} or make the axis non-periodic")
+
+
+def _check_interactions_and_dt(state, names, walls, interactions, dt: float) -> None:
+    pairs = list(_contact_pairs(state, names, walls))
+    index = _check_interaction_entries(pairs, interactions)
     for a, b, m_eff, why in pairs:
         i = index[frozenset((a, b))]
         tc = interactions[i].normal.contact_time_limit(m_eff)
@@ -921,8 +1075,8 @@ def _check_interactions_and_dt(state, names, walls, interactions, dt: float) -> 
                 f"run.dt = {_fmt(dt)} is too large for the damping of the pair [{_fmt(a)}, {_fmt(b)}] "
                 f"of interactions[{i}] ({why}): η·dt = {eta * dt:.3g} with η = γ/(2 m_eff) = {eta!r}; "
                 f"allowed: η·dt ≤ {DAMPING_STEP_LIMIT}, i.e. run.dt ≤ {DAMPING_STEP_LIMIT / eta!r} "
-                f"(beyond it the restitution of strongly damped contacts is off by more than 1 %, "
-                f"see docs/performance.md)")
+                f"(beyond it the restitution of strongly damped contacts is off by more than 1 %; "
+                f"see docs/performance.md for the error against dt)")
 
 
 def _check_inside_domain(state: ParticleState, lower, upper, periodic) -> None:
@@ -946,23 +1100,26 @@ def _check_inside_domain(state: ParticleState, lower, upper, periodic) -> None:
                              f"particle(s) outside along {_AXES[a]}")
 
 
-def _check_wall_overlaps(state: ParticleState, walls: tuple[Wall, ...]) -> None:
+def _check_wall_overlaps(state: ParticleState, walls: tuple[Wall, ...],
+                         tolerance: float = OVERLAP_TOLERANCE, rule: str = "at most 1 % of its diameter") -> None:
     dim = state.dimension
     for w, wall in enumerate(walls):
         n = np.asarray(wall.normal)
         dist = (state.x[:, :dim] - np.asarray(wall.point)) @ n
         overlap = state.radius - dist
-        bad = np.flatnonzero(overlap > OVERLAP_TOLERANCE * 2.0 * state.radius)
+        bad = np.flatnonzero(overlap > tolerance * 2.0 * state.radius)
         if bad.size:
             i = bad[np.argmax(overlap[bad])]
             raise SceneError(f"particles: particle id {state.ids[i]} overlaps walls[{w}] by "
                              f"{overlap[i]:.6g} (distance of its centre from the plane {dist[i]:.6g}, "
-                             f"radius {state.radius[i]!r}); allowed: at most 1 % of its diameter, "
-                             f"{OVERLAP_TOLERANCE * 2.0 * state.radius[i]:.6g}; {bad.size} particle(s) "
+                             f"radius {state.radius[i]!r}); allowed: {rule}, "
+                             f"{tolerance * 2.0 * state.radius[i]:.6g}; {bad.size} particle(s) "
                              f"overlap this wall")
 
 
-def _check_particle_overlaps(state: ParticleState, lower, upper, periodic) -> None:
+def _check_particle_overlaps(state: ParticleState, lower, upper, periodic,
+                             tolerance: float = OVERLAP_TOLERANCE,
+                             rule: str = "at most 1 % of the smaller diameter") -> None:
     """Pairs overlapping by more than 1 % of the smaller diameter, found with cKDTree.
 
     Runs after :func:`_check_inside_domain`: ``dem.generate.PeriodicBox`` needs the centres inside
@@ -980,14 +1137,14 @@ def _check_particle_overlaps(state: ParticleState, lower, upper, periodic) -> No
         return
     i, j = pairs[:, 0], pairs[:, 1]
     overlap = r[i] + r[j] - box.separation(x[i], x[j])
-    allowed = OVERLAP_TOLERANCE * 2.0 * np.minimum(r[i], r[j])
+    allowed = tolerance * 2.0 * np.minimum(r[i], r[j])
     bad = np.flatnonzero(overlap > allowed)
     if bad.size:
         k = bad[np.argmax(overlap[bad])]
         a, b = i[k], j[k]
         raise SceneError(f"particles: particles id {state.ids[a]} and id {state.ids[b]} overlap by "
-                         f"{overlap[k]:.6g} (diameters {2 * r[a]!r} and {2 * r[b]!r}); allowed: at most "
-                         f"1 % of the smaller diameter, {allowed[k]:.6g}; {bad.size} pair(s) overlap")
+                         f"{overlap[k]:.6g} (diameters {2 * r[a]!r} and {2 * r[b]!r}); allowed: {rule}, "
+                         f"{allowed[k]:.6g}; {bad.size} pair(s) overlap")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -1010,9 +1167,19 @@ def scene_from_dict(d: dict, base_dir=".", source: Optional[str] = None) -> Scen
     species = _parse_species(top["species"])
     names = [s.name for s in species]
     walls = _parse_walls(top.get("walls", []), dim, periodic, names)
-    interactions = _parse_interactions(top.get("interactions", []), names)
-    dt, steps, duration, skin = _parse_run(top["run"], engine)
-    output = _parse_output(top.get("output", {}), dt, steps)
+    interactions = _parse_interactions(top.get("interactions", []), names, engine)
+    t_c = 0.0
+    if engine == "event":
+        dt, steps, skin = None, None, None
+        duration, t_c = _parse_run_event(top["run"])
+        output = _parse_output_event(top.get("output", {}), duration)
+    else:
+        if isinstance(top["run"], dict) and "t_c" in top["run"]:
+            raise SceneError(f"run.t_c = {_fmt(top['run']['t_c'])} is the event engine's TC-model time "
+                             f"(scene.engine = \"event\"); the soft engine's contact time comes from "
+                             f"the normal law of each interaction")
+        dt, steps, duration, skin = _parse_run(top["run"], engine)
+        output = _parse_output(top.get("output", {}), dt, steps)
     spec = _parse_particles(top["particles"], names, Path(base_dir))
     density = np.array([s.density for s in species])
 
@@ -1030,24 +1197,36 @@ def scene_from_dict(d: dict, base_dir=".", source: Optional[str] = None) -> Scen
                                           density[sp], sp, dimension=dim)
 
     dmax = 2.0 * float(state.radius.max())
-    skin_given = skin is not None
-    if skin is None:
-        skin = DEFAULT_SKIN_FRACTION * dmax
-    _check_periodic_lengths(lower, upper, periodic, dmax, skin, skin_given)
-    _check_interactions_and_dt(state, names, walls, interactions, dt)
+    if engine == "event":
+        _check_periodic_lengths_event(lower, upper, periodic, dmax)
+        _check_event_interactions(state, names, walls, interactions)
+    else:
+        skin_given = skin is not None
+        if skin is None:
+            skin = DEFAULT_SKIN_FRACTION * dmax
+        _check_periodic_lengths(lower, upper, periodic, dmax, skin, skin_given)
+        _check_interactions_and_dt(state, names, walls, interactions, dt)
 
     if "count" in spec:
         state.x[:, :dim] = generate.place_random(2.0 * state.radius, dim, lower, upper, periodic,
                                                  [(w.point, w.normal) for w in walls], rng_place)
         state.v[:, :dim] = generate.draw_velocities(spec["velocity"], state.mass, dim, rng_velocity)
 
-    _check_wall_overlaps(state, walls)
-    _check_inside_domain(state, lower, upper, periodic)
-    _check_particle_overlaps(state, lower, upper, periodic)
+    if engine == "event":
+        hard = (f"none: hard spheres (scene.engine = \"event\") must not overlap, only round-off up "
+                f"to {EVENT_OVERLAP_TOLERANCE:g} of the diameter is accepted")
+        _check_wall_overlaps(state, walls, EVENT_OVERLAP_TOLERANCE, hard)
+        _check_inside_domain(state, lower, upper, periodic)
+        _check_particle_overlaps(state, lower, upper, periodic, EVENT_OVERLAP_TOLERANCE,
+                                 hard.replace("the diameter", "the smaller diameter"))
+    else:
+        _check_wall_overlaps(state, walls)
+        _check_inside_domain(state, lower, upper, periodic)
+        _check_particle_overlaps(state, lower, upper, periodic)
 
     return Scene(name=name, dimension=dim, engine=engine, seed=seed, lower=lower, upper=upper,
                  periodic=periodic, gravity=gravity, species=species, interactions=interactions,
-                 walls=walls, run=RunSpec(dt, steps, duration, skin), output=output,
+                 walls=walls, run=RunSpec(dt, steps, duration, skin, t_c), output=output,
                  particles=state, particles_spec=spec, source=source)
 
 

@@ -19,12 +19,15 @@ def test_demo_cooling_quick(tmp_path, capsys):
     png = (tmp_path / "cooling.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
     s = read_series_csv(tmp_path / "cooling.csv")
-    assert list(s) == ["t", "E_haff", "E_soft"]
-    assert s["E_soft"][0] == 1.0 and s["E_haff"][0] == 1.0
-    # the curve is Haff's law with a τ within 5 % of Enskog's (the soft-sphere offset is ~4 %)
+    assert list(s) == ["t", "E_haff", "E_soft", "E_event"]
+    assert s["E_soft"][0] == 1.0 and s["E_haff"][0] == 1.0 and s["E_event"][0] == 1.0
+    # the curves are Haff's law with a τ within 5 % of Enskog's (both engines: ~3–4 % slower)
     tau_enskog = 7.790363
     assert abs(fit_haff_tau(s["t"], s["E_soft"]) / tau_enskog - 1) < 0.05
+    assert abs(fit_haff_tau(s["t"], s["E_event"]) / tau_enskog - 1) < 0.05
+    assert np.max(np.abs(s["E_event"] / s["E_soft"] - 1)) < 0.05
     assert np.allclose(s["E_haff"], (1 + s["t"] / tau_enskog) ** -2, rtol=1e-6)
+    assert (tmp_path / "cooling_clusters.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_demo_script_runs(tmp_path):

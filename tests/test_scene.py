@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import copy
 import math
+
+from dem.species import restitution_contact_time
 import re
 import shutil
 import tomllib
@@ -304,8 +306,8 @@ REFUSALS = [
     # choices
     ("dimension-4", [(("scene", "dimension"), 4)], "scene.dimension = 4 is not allowed; allowed: 2"),
     ("dimension-1", [(("scene", "dimension"), 1)], "scene.dimension = 1 is not allowed"),
-    ("engine-event", [(("scene", "engine"), "event")],
-     'scene.engine = "event" is not available yet in this version; allowed: "soft"'),
+    ("engine-event", [(("scene", "engine"), "event"), (("interactions", 0, "tangential"), DELETE)],
+     'run.dt = 0.0001 is the soft engine\'s time step; the event engine (scene.engine = "event") has none'),
     ("engine-other", [(("scene", "engine"), "md")], 'scene.engine = "md" is not an allowed value; allowed: "soft"'),
     ("law-hertz", [(("interactions", 0, "normal"), {"law": "hertz", "stiffness": 1.0e4, "restitution": 0.9})],
      'interactions[0].normal.law = "hertz" is not available yet in this version'),
@@ -415,6 +417,106 @@ REFUSALS = [
 ]
 
 
+def event_scene() -> dict:
+    """base_scene for the event engine: run.duration, series_interval, event tables."""
+    d = base_scene()
+    d["scene"]["engine"] = "event"
+    del d["interactions"][0]["tangential"]
+    d["interactions"][0]["event"] = {"tangential_restitution": 0.4}
+    d["interactions"][1]["event"] = {"restitution": 0.8}
+    d["run"] = {"duration": 2.0, "t_c": 1.0e-4}
+    d["output"] = {"series_interval": 0.1, "snapshots_every": 0, "checkpoint_every": 0}
+    return d
+
+
+EVENT_REFUSALS = [
+    ("steps", [(("run", "steps"), 100)],
+     'run.steps = 100 is a number of time steps; the event engine (scene.engine = "event") has none'),
+    ("skin", [(("run", "skin"), 0.1)], "run.skin = 0.1 is the soft engine's neighbour-list skin"),
+    ("no-duration", [(("run", "duration"), DELETE)], "missing required key run.duration"),
+    ("duration-zero", [(("run", "duration"), 0.0)], "run.duration = 0.0 is outside the allowed range (0, inf)"),
+    ("t_c-negative", [(("run", "t_c"), -1.0)], "run.t_c = -1.0 is outside the allowed range [0, inf)"),
+    ("t_c-string", [(("run", "t_c"), "0")], 'run.t_c = "0" has type string; expected a number'),
+    ("run-unknown", [(("run", "dt_max"), 1.0)],
+     'unknown key run.dt_max = 1.0; allowed keys in run with scene.engine = "event": duration, t_c'),
+    ("series-every", [(("output", "series_every"), 10)],
+     "output.series_every = 10 counts time steps, which the event engine"),
+    ("series-interval-zero", [(("output", "series_interval"), 0.0)],
+     "output.series_interval = 0.0 is outside the allowed range (0, inf)"),
+    ("tangential", [(("interactions", 0, "tangential"), {"stiffness": 1.0, "friction": 0.5})],
+     "interactions[0].tangential = {stiffness = 1.0, friction = 0.5}: the event engine's collisions are instantaneous"),
+    ("event-unknown", [(("interactions", 0, "event", "friction"), 0.5)],
+     "unknown key interactions[0].event.friction = 0.5; allowed keys in interactions[0].event: restitution, tangential_restitution"),
+    ("restitution-high", [(("interactions", 1, "event", "restitution"), 1.2)],
+     "interactions[1].event.restitution = 1.2 is outside the allowed range (0, 1]"),
+    ("restitution-zero", [(("interactions", 1, "event", "restitution"), 0)],
+     "interactions[1].event.restitution = 0 is outside the allowed range (0, 1]"),
+    ("beta-range", [(("interactions", 0, "event", "tangential_restitution"), 1.5)],
+     "interactions[0].event.tangential_restitution = 1.5 is outside the allowed range [-1, 1]"),
+    ("event-not-table", [(("interactions", 0, "event"), 0.9)],
+     "interactions[0].event = 0.9 has type float; expected a table"),
+    ("no-normal-no-r", [(("interactions", 0, "normal"), DELETE)],
+     "missing required key interactions[0].normal or interactions[0].event.restitution"),
+    ("over-damped", [(("interactions", 0, "normal"), {"stiffness": 1.0, "damping": 100.0})],
+     "is over-damped for the pair [\"grain\", \"grain\"]"),
+    ("unknown-interaction-key", [(("interactions", 0, "rolling_friction"), 0.1)],
+     'unknown key interactions[0].rolling_friction = 0.1; allowed keys in interactions[0] with scene.engine = "event": species, normal, event'),
+    ("periodic-short", [(("domain", "upper", 0), 1.9)],
+     "the periodic axis x is shorter than 2 · largest diameter = 2 · 1.0 = 2.0, which the event engine needs"),
+    ("missing-pair", [(("interactions", 1), DELETE)], 'interactions: no entry for the species pair ["floor", "grain"]'),
+]
+
+
+@pytest.mark.parametrize("edits, fragment", [pytest.param(e, f, id=i) for i, e, f in EVENT_REFUSALS])
+def test_event_refusals(edits, fragment):
+    d = event_scene()
+    for path, value in edits:
+        edit(d, path, value)
+    refused(d, fragment)
+
+
+def test_event_keys_in_a_soft_scene_are_refused():
+    refused(edit(base_scene(), ("run", "t_c"), 1e-3), "run.t_c = 0.001 is the event engine's TC-model time")
+    refused(edit(base_scene(), ("interactions", 1, "event"), {"restitution": 0.5}),
+            "interactions[1].event = {restitution = 0.5} is read by the event engine only")
+
+
+def test_event_scene_resolves_and_round_trips():
+    s = scene_from_dict(event_scene())
+    assert s.engine == "event" and s.run.duration == 2.0 and s.run.t_c == 1.0e-4
+    assert s.run.dt is None and s.run.steps is None and s.run.skin is None
+    assert s.output.series_every is None and s.output.series_interval == 0.1
+    gg = s.interaction_for("grain", "grain")
+    assert gg.event.restitution is None and gg.event.tangential_restitution == 0.4   # r from the normal law
+    assert gg.normal.stiffness == 1.0e4
+    gf = s.interaction_for("grain", "floor")
+    assert gf.event.restitution == 0.8 and gf.event.tangential_restitution == -1.0  # smooth by default
+    d = s.to_dict()
+    assert d["run"] == {"duration": 2.0, "t_c": 1.0e-4}
+    assert d["output"] == {"series_interval": 0.1, "snapshots_every": 0, "checkpoint_every": 0}
+    assert d["interactions"][1]["event"] == {"restitution": 0.8, "tangential_restitution": -1.0}
+    same_scene(s, scene_from_dict(tomllib.loads(tomli_w.dumps(d))))
+    # defaults: t_c = 0 (TC model off), rows every duration/100, no event table: smooth, r from normal
+    e = event_scene()
+    del e["run"]["t_c"], e["output"]["series_interval"], e["interactions"][0]["event"]
+    t = scene_from_dict(e)
+    assert t.run.t_c == 0.0 and t.output.series_interval == pytest.approx(0.02)
+    assert t.interaction_for("grain", "grain").event.tangential_restitution == -1.0
+    # with_steps caps the events and keeps the duration
+    c = s.with_steps(500)
+    assert c.run.steps == 500 and c.run.duration == 2.0
+
+
+def test_event_engine_refuses_any_overlap(tmp_path):
+    (tmp_path / "p.csv").write_text("x,y,z\n2.0,2.0,2.0\n2.999,2.0,2.0\n")
+    d = event_scene()
+    d["particles"] = {"file": "p.csv", "species": "grain", "diameter": 1.0}
+    refused(d, "particles: particles id 1 and id 2 overlap by 0.001", base_dir=tmp_path)
+    # the soft engine's 1 % tolerance accepts the same pair
+    d = file_scene(tmp_path, "x,y,z\n2.0,2.0,2.0\n2.999,2.0,2.0\n")
+    assert scene_from_dict(d, base_dir=tmp_path).particles.n == 2
+
+
 @pytest.mark.parametrize("edits, fragment", [pytest.param(e, f, id=i) for i, e, f in REFUSALS])
 def test_refusals(edits, fragment):
     d = base_scene()
@@ -451,11 +553,12 @@ def bidisperse_scene(dt: float) -> dict:
 
 def test_dt_limit_uses_smallest_reduced_mass_of_particle_pairs():
     m_small = 1.0 * math.pi / 6.0                       # density 1, d = 1
-    tc = math.pi * math.sqrt(reduced_mass(m_small, m_small) / 1.0e4)  # π/ω0 ≤ t_c (γ = 1)
+    meff = reduced_mass(m_small, m_small)
+    tc = restitution_contact_time(1.0e4, 1.0, meff)[1]                   # t_c = π/ω (γ = 1)
     scene_from_dict(bidisperse_scene(0.999 * tc / 10))
     msg = refused(bidisperse_scene(1.001 * tc / 10), f"run.dt = {1.001 * tc / 10!r} is larger than t_c/10")
     assert 'pair ["grain", "grain"] of interactions[0]' in msg
-    assert f"t_c = {tc!r}" in msg and f"{tc / 10!r}" in msg
+    assert f"t_c = {tc!r}" in msg and f"{0.1 * tc!r}" in msg
 
 
 def test_dt_limit_of_wall_pair_uses_particle_mass():
