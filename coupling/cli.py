@@ -56,7 +56,10 @@ def _cmd_run(a) -> int:
         sim = resume_run(a.resume, threads=a.threads)
         out = Path(a.resume)
         total = a.steps if a.steps is not None else sim.scene.run.steps
-        print(f"resuming {out} at step {sim.step_count} of {total}")
+        if total is None:            # event-driven scenes run to run.duration
+            print(f"resuming {out} at t = {sim.time:g} of run.duration = {sim.scene.run.duration:g}")
+        else:
+            print(f"resuming {out} at step {sim.step_count} of {total}")
     else:
         if not a.scene or not a.out:
             raise SystemExit("error: `grainbridge run` needs SCENE and --out DIR (or --resume DIR)")
@@ -74,9 +77,14 @@ def _cmd_run(a) -> int:
         bar.close()
     el = time.perf_counter() - t0
     s = sim.series
-    print(f"{sim.scene.name}: {sim.step_count} steps, t = {sim.time:g}, N = {sim.state.n}, "
-          f"{el:.1f} s wall ({sim.state.n * max(sim.step_count, 1) / max(el, 1e-9):.3g} particle-steps/s "
-          f"incl. compilation and output); E_trans = {s['E_trans'][-1]:.6g}, contacts = {s['contacts'][-1]}")
+    if "collisions" in s:        # event-driven: steps are events
+        print(f"{sim.scene.name}: {sim.step_count} events, t = {sim.time:g}, N = {sim.state.n}, "
+              f"{el:.1f} s wall ({s['collisions'][-1] / max(el, 1e-9):.3g} collisions/s incl. compilation "
+              f"and output); E_trans = {s['E_trans'][-1]:.6g}, collisions = {s['collisions'][-1]}")
+    else:
+        print(f"{sim.scene.name}: {sim.step_count} steps, t = {sim.time:g}, N = {sim.state.n}, "
+              f"{el:.1f} s wall ({sim.state.n * max(sim.step_count, 1) / max(el, 1e-9):.3g} particle-steps/s "
+              f"incl. compilation and output); E_trans = {s['E_trans'][-1]:.6g}, contacts = {s['contacts'][-1]}")
     print(f"wrote {out / 'series.csv'}, {out / 'scene.toml'}, {out / 'checkpoint.h5'}"
           + (f", {out / 'particles.pvd'}" if sim.scene.output.snapshots_every else ""))
     return 0

@@ -10,8 +10,10 @@ whose solution is Haff's law E(t)/E0 = (1 + t/τ)⁻² with
 
 Here: the reference scene demos/scenes/cooling_n2000.toml (N = 2000, ν = 0.25, r = 0.9,
 t_c = 0.005, dt = t_c/50), run with the soft engine; E(t)/E0 is compared with Haff's law and τ
-fitted over t < 2τ. The soft spheres cool about 4 % slower than the hard-sphere theory predicts
-(the same as LAMMPS): contacts last t_c/t_E ≈ 2 % of the mean free time.
+fitted over t < 2τ. The gas cools about 4 % slower than the Enskog τ predicts (LAMMPS gives the
+same); the event-driven hard spheres do too, so it is not the soft contacts but what the simple
+theory leaves out (the Sonine correction of the velocity distribution and velocity correlations
+of a dense gas; docs/event.md).
 
     python demos/cooling.py [--quick] [--out DIR]
 

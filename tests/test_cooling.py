@@ -2,7 +2,8 @@
 
 N = 2000, ν = 0.25, r = 0.9, t_c = 0.005, dt = t_c/50, T0 = m/3: τ_Enskog = 7.7904. The fit of
 E/E0 = (1 + t/τ)⁻² over t < 2τ (mean of three seeds) must lie within 5 % of it; LAMMPS on the
-N = 20000 reference scene gives 8.07 (+3.6 %), a soft-sphere effect (t_c/t_E ≈ 0.02).
+N = 20000 reference scene gives 8.07 (+3.6 %); event-driven hard spheres give the same offset
+(docs/event.md), which the simple Enskog theory leaves out.
 """
 import math
 
