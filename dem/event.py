@@ -42,8 +42,6 @@ import json
 import logging
 import math
 import os
-import signal
-import threading
 import time
 from pathlib import Path
 from typing import Callable, Optional
@@ -53,7 +51,8 @@ import numpy as np
 from . import io as dio
 from ._kernels import event as kev
 from .scene import Scene, load_scene
-from .simulation import CHECKPOINT_NAME, RunInterrupted, SimulationError, _RunWriter, _pad3
+from .simulation import (CHECKPOINT_NAME, RunInterrupted, SimulationError, _RunWriter, _pad3,
+                         install_interrupt_flag)
 from .state import ParticleState, wrapped_positions
 
 log = logging.getLogger(__name__)
@@ -418,21 +417,7 @@ class EventSimulation:
         return self
 
     def _install_signals(self):
-        if threading.current_thread() is not threading.main_thread():
-            return None
-        old = {}
-
-        def handler(signum, frame):
-            self._interrupt = signal.Signals(signum).name
-
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            old[sig] = signal.signal(sig, handler)
-
-        def restore():
-            for sig, h in old.items():
-                signal.signal(sig, h)
-
-        return restore
+        return install_interrupt_flag(self)
 
     # ------------------------------------------------------------------ checkpoints
     def checkpoint_arrays(self) -> tuple[dict, dict]:

@@ -54,6 +54,27 @@ class RunInterrupted(RuntimeError):
     """SIGINT/SIGTERM arrived; a checkpoint was written before stopping."""
 
 
+def install_interrupt_flag(run) -> Optional[Callable[[], None]]:
+    """Make SIGINT/SIGTERM set ``run._interrupt`` (the signal's name) instead of stopping the
+    process, so that the run loop can write a checkpoint first. Returns the function that puts
+    the previous handlers back (None outside the main thread, where signals cannot be caught)."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    old = {}
+
+    def handler(signum, frame):
+        run._interrupt = signal.Signals(signum).name
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        old[sig] = signal.signal(sig, handler)
+
+    def restore():
+        for sig, h in old.items():
+            signal.signal(sig, h)
+
+    return restore
+
+
 def _pad3(v, fill=0.0):
     out = np.full(3, fill, dtype=np.float64)
     out[: len(v)] = v
@@ -312,21 +333,7 @@ class Simulation:
         return self
 
     def _install_signals(self):
-        if threading.current_thread() is not threading.main_thread():
-            return None
-        old = {}
-
-        def handler(signum, frame):
-            self._interrupt = signal.Signals(signum).name
-
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            old[sig] = signal.signal(sig, handler)
-
-        def restore():
-            for sig, h in old.items():
-                signal.signal(sig, h)
-
-        return restore
+        return install_interrupt_flag(self)
 
     # ------------------------------------------------------------------ checkpoints
     def checkpoint_arrays(self) -> tuple[dict, dict]:
