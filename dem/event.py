@@ -51,8 +51,8 @@ import numpy as np
 from . import io as dio
 from ._kernels import event as kev
 from .scene import Scene, load_scene
-from .simulation import (CHECKPOINT_NAME, RunInterrupted, SimulationError, _RunWriter, _pad3,
-                         install_interrupt_flag)
+from .simulation import (CHECKPOINT_NAME, SimulationError, _RunWriter, _pad3,
+                         install_interrupt_flag, stop_if_interrupted)
 from .state import ParticleState, wrapped_positions
 
 log = logging.getLogger(__name__)
@@ -400,13 +400,7 @@ class EventSimulation:
                         last_flush = time.monotonic()
                 if progress is not None:
                     progress(ev, cap)
-                if self._interrupt is not None:
-                    if writer is not None:
-                        writer.checkpoint()
-                    raise RunInterrupted(
-                        f"{self._interrupt} at event {ev} (t = {self.time:g}); checkpoint written to "
-                        f"{writer.dir / CHECKPOINT_NAME if writer else '(none)'}; continue with "
-                        f"`grainbridge run --resume {writer.dir if writer else 'DIR'}`")
+                stop_if_interrupted(self, writer, f"event {ev}")
             if self.series["t"][-1] != self.time or self.series["step"][-1] != self.step_count:
                 self.record()        # stopped by the events cap: a row at the end, off the schedule
             if writer is not None:

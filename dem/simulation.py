@@ -75,6 +75,19 @@ def install_interrupt_flag(run) -> Optional[Callable[[], None]]:
     return restore
 
 
+def stop_if_interrupted(run, writer, where: str) -> None:
+    """After a chunk: if a signal arrived (``run._interrupt``), write the checkpoint and raise
+    :class:`RunInterrupted` saying where the run stopped and how to continue it."""
+    if run._interrupt is None:
+        return
+    if writer is not None:
+        writer.checkpoint()
+    raise RunInterrupted(
+        f"{run._interrupt} at {where} (t = {run.time:g}); checkpoint written to "
+        f"{writer.dir / CHECKPOINT_NAME if writer else '(none)'}; continue with "
+        f"`grainbridge run --resume {writer.dir if writer else 'DIR'}`")
+
+
 def _pad3(v, fill=0.0):
     out = np.full(3, fill, dtype=np.float64)
     out[: len(v)] = v
@@ -318,13 +331,7 @@ class Simulation:
                         last_flush = time.monotonic()
                 if progress is not None:
                     progress(st, total)
-                if self._interrupt is not None:
-                    if writer is not None:
-                        writer.checkpoint()
-                    raise RunInterrupted(
-                        f"{self._interrupt} at step {st} (t = {self.time:g}); checkpoint written to "
-                        f"{writer.dir / CHECKPOINT_NAME if writer else '(none)'}; continue with "
-                        f"`grainbridge run --resume {writer.dir if writer else 'DIR'}`")
+                stop_if_interrupted(self, writer, f"step {st}")
             if writer is not None:
                 writer.checkpoint()
         finally:
