@@ -154,6 +154,12 @@ class Simulation:
         self._wnrm = np.array([_pad3(w.normal) for w in scene.walls]).reshape(nw, 3)
         self._wvel = np.array([_pad3(w.velocity) for w in scene.walls]).reshape(nw, 3)
         self._tang, self._laws = kernel_laws(tables)
+        # the step kernels' pair table: one row when every particle has the same species (the
+        # kernels then read one parameter row for all pairs, not a table entry per pair)
+        self._pp_step = tables.pair
+        if n_species_used(p.species) == 1 and tables.pair.shape[0] > 1:
+            s0 = int(p.species[0])
+            self._pp_step = np.ascontiguousarray(tables.pair[s0:s0 + 1, s0:s0 + 1])
         n = p.n
         hw = tables.history_width if tables.has_history else 3
         self._hw = hw
@@ -169,7 +175,7 @@ class Simulation:
         self._hist = np.zeros((self._nbr.shape[0] if tables.has_history else 0, hw))
         if _state is None:
             ksoft.compute_forces(p.x, p.v, p.omega, self._a, self._alpha, p.radius, p.mass, p.inertia,
-                                 p.species, self._gravity, tables.pair, self._wpt0, self._wnrm,
+                                 p.species, self._gravity, self._pp_step, self._wpt0, self._wnrm,
                                  self._wvel, tables.wall, self._tang, *self._laws, self._whist, self._ptr,
                                  self._nbr, self._shift, self._hist)
         else:
@@ -221,7 +227,7 @@ class Simulation:
         t = self.tables
         args = (nsteps, self.dt, self.time, p.x, p.v, p.omega, self._a, self._alpha, p.radius, p.mass,
                 p.inertia, p.species, self._gravity, self._lo, self._L, self._periodic, self._skin,
-                self._cutoff, self._hgrid, self.scene.dimension, t.pair, self._wpt0, self._wnrm,
+                self._cutoff, self._hgrid, self.scene.dimension, self._pp_step, self._wpt0, self._wnrm,
                 self._wvel, t.wall,
                 self._tang, *self._laws, self._whist, self._nlist, self._ptr, self._nbr, self._shift, self._hist,
                 self._pk, self._wp)
@@ -439,6 +445,11 @@ class Simulation:
                 vals = np.asarray(old[c])[keep]
                 sim.series[c] = [int(v) for v in vals] if c in ("step", "contacts") else [float(v) for v in vals]
         return sim
+
+
+def n_species_used(species: np.ndarray) -> int:
+    """How many distinct species the particles have."""
+    return int(np.unique(species).size) if species.size else 0
 
 
 def _remap_history(ci, cj, hist, new_ptr, new_nbr, n, flip):

@@ -33,6 +33,7 @@ import numpy as np
 from ._config import FORCE_INLINE, INLINE, JIT, JIT_PARALLEL, njit, prange
 from .cells import build_list, build_list_parallel, transfer_history
 from .hgrid import build_list_hgrid, build_list_hgrid_parallel
+from .staged import lin_pairs_staged
 
 from .forces import _apart, _clear_row, _clear_wall_row, _pair_force_ext, _wall_apart, _wall_force_ext
 from .laws import _width
@@ -243,15 +244,16 @@ def pair_forces_scatter(lo, hi, ptr, nbr, shift, pk, wp, species, pp, tang, hz, 
     the torques to tq): contributions reach every particle in increasing pair order.
 
     The force function is chosen before Numba inlines it (the branch on the laws' markers is
-    pruned first): linear scenes, with or without the linear sliding spring, run
-    :func:`_pair_force`; any other law :func:`forces._pair_force_ext`."""
+    pruned first): linear scenes, with or without the linear sliding spring, run the staged SIMD
+    loop :func:`.staged.lin_pairs_staged` (the same arithmetic as :func:`_pair_force`, the same
+    bits); any other law :func:`forces._pair_force_ext`, one pair at a time."""
+    if hz is None and lu is None and roll is None and tors is None and mind is None and stat is None:
+        lin_pairs_staged(lo, hi, ptr, nbr, shift, pk, wp, species, pp, tang, hist, dt, f, tq)
+        return
     for i in range(lo, hi):
         for p in range(ptr[i], ptr[i + 1]):
             j = nbr[p]
-            if hz is None and lu is None and roll is None and tors is None and mind is None and stat is None:
-                touching = _pair_force(i, j, shift[p, 0], shift[p, 1], shift[p, 2], pk, wp, species, pp, tang,
-                                       hist, p, dt, buf, 0)
-            elif _apart(i, j, shift[p, 0], shift[p, 1], shift[p, 2], pk):
+            if _apart(i, j, shift[p, 0], shift[p, 1], shift[p, 2], pk):
                 if tang is not None or lu is not None:
                     _clear_row(hist, p, _width(tang, lu, roll, tors, stat))
                 touching = False

@@ -1,0 +1,304 @@
+"""Linear contact law over the Verlet list in three stages, so that the arithmetic runs in SIMD.
+
+The plain pair loop (one pair at a time: test, force, scatter) keeps the CPU's vector units idle:
+the pairs' data sit at scattered rows, and each touching pair is a long chain of dependent
+arithmetic with two square roots and up to five divisions. Here the pairs of a block of rows are
+
+1. **staged** (scalar, :func:`lin_pairs_staged`): the touch test, and for every touching pair its
+   inputs copied into one column each of a small buffer (branch-free in dense regions, where the
+   touch test is unpredictable: every pair is written and the count advances only for touching
+   ones);
+2. **computed** (:func:`_lin_block`): one loop over the buffer's columns, which LLVM vectorises
+   (4 pairs per instruction with AVX2 / AVX-512), the Coulomb cap as a select;
+3. **scattered** (:func:`_lin_flush`): forces and torques added to both particles and the new
+   tangential spring stored, in increasing pair order.
+
+The arithmetic of every pair is that of ``soft._pair_force`` / ``soft._tangential`` operation by
+operation (no reassociation, no FMA contraction), and forces reach every particle in the same
+order: the result is the same bits as the one-pair-at-a-time loop.
+
+Why the buffers are indexed with unsigned integers and built with :class:`_NoAliasCompiler`: a
+signed index makes Numba emit a wrap-around select (i < 0 → i + n) at every access, which hides
+the access pattern from LLVM's loop vectoriser, and without ``noalias`` on the array arguments
+LLVM cannot prove that the stores to the output buffer leave the input buffer alone.
+"""
+import numpy as np
+from numba.core.compiler import Compiler
+
+from ._config import FASTMATH, INLINE, njit
+from .laws import G_ABS, G_PER, GT, K_ABS, K_PER, KT, MU
+
+
+class _NoAliasCompiler(Compiler):
+    """Numba's pipeline with ``noalias`` on every pointer argument (the arrays passed to
+    :func:`_lin_block` are distinct buffers, so the promise holds)."""
+
+    def define_pipelines(self):
+        self.state.flags.noalias = True
+        return super().define_pipelines()
+
+
+#: SIMD kernel: like INLINE without 'arcp' (with it LLVM turns the three divisions by k_t of a
+#: sliding contact into one reciprocal and three products in the vector loop, not in the scalar
+#: one: other bits), plus the noalias pipeline (LLVM still inlines it into the step loop)
+_VEC = dict(fastmath=FASTMATH - {"arcp"}, error_model="numpy", boundscheck=False,
+            pipeline_class=_NoAliasCompiler)
+
+#: pairs per block. Column stride BLK·8 bytes = 960: not a multiple of 4096, so a column's
+#: loads never 4K-alias another column's stores; the buffers (~40 kB) stay in L1/L2
+BLK = 120
+_B = np.uint64(BLK)
+# input columns: branch d (3), r², a_i, a_j, v_i − v_j (3), m_i, m_j, ω_i (3), ω_j (3),
+# spring ξ (3), then the parameters (only when the species table has more than one entry)
+I_D, I_R2, I_AI, I_AJ, I_V, I_MI, I_MJ, I_WI, I_WJ, I_X, I_P = 0, 3, 4, 5, 6, 9, 10, 11, 14, 17, 20
+NI = 27
+# output columns: force on i (3), torque factor q = −n × f_t (3), lever arms a_i − δ/2, a_j − δ/2,
+# new spring ξ (3)
+O_F, O_Q, O_LI, O_LJ, O_X = 0, 3, 6, 7, 8
+NO = 11
+
+
+@njit(**INLINE)
+def _u(c):
+    """Unsigned offset of column c (a constant once inlined)."""
+    return np.uint64(c * BLK)
+
+
+@njit(**_VEC)
+def _lin_block(nb, bi, bo, prm, tang, dt):
+    """Forces of the nb staged pairs (columns of bi) into the columns of bo: with the parameter
+    row prm for all pairs, or (prm None) each pair's row from bi's parameter columns. None is a
+    type to Numba: each case compiles its own loop without the other's branch (the vectoriser
+    gives up on a loop with a run-time branch around loads)."""
+    kna = knp = gna = gnp = kt = gt = mu = 0.0
+    if prm is not None:
+        kna = prm[K_ABS]
+        knp = prm[K_PER]
+        gna = prm[G_ABS]
+        gnp = prm[G_PER]
+        kt = prm[KT]
+        gt = prm[GT]
+        mu = prm[MU]
+    for k in range(np.uint64(0), np.uint64(nb)):
+        if prm is None:
+            kna = bi[k + _u(I_P + K_ABS)]
+            knp = bi[k + _u(I_P + K_PER)]
+            gna = bi[k + _u(I_P + G_ABS)]
+            gnp = bi[k + _u(I_P + G_PER)]
+            if tang is not None:
+                kt = bi[k + _u(I_P + KT)]
+                gt = bi[k + _u(I_P + GT)]
+                mu = bi[k + _u(I_P + MU)]
+        d0 = bi[k + _u(I_D)]
+        d1 = bi[k + _u(I_D + 1)]
+        d2 = bi[k + _u(I_D + 2)]
+        r2 = bi[k + _u(I_R2)]
+        ai = bi[k + _u(I_AI)]
+        aj = bi[k + _u(I_AJ)]
+        vr0 = bi[k + _u(I_V)]
+        vr1 = bi[k + _u(I_V + 1)]
+        vr2 = bi[k + _u(I_V + 2)]
+        mi = bi[k + _u(I_MI)]
+        mj = bi[k + _u(I_MJ)]
+        R = ai + aj
+        r = np.sqrt(r2)
+        rinv = 1.0 / r
+        n0 = d0 * rinv
+        n1 = d1 * rinv
+        n2 = d2 * rinv
+        delta = R - r
+        vn = vr0 * n0 + vr1 * n1 + vr2 * n2
+        meff = mi * mj / (mi + mj)
+        kk = kna + knp * meff
+        g = gna + gnp * meff
+        fn = kk * delta - g * vn
+        f0 = fn * n0
+        f1 = fn * n1
+        f2 = fn * n2
+        if tang is not None:
+            wi0 = bi[k + _u(I_WI)]
+            wi1 = bi[k + _u(I_WI + 1)]
+            wi2 = bi[k + _u(I_WI + 2)]
+            wj0 = bi[k + _u(I_WJ)]
+            wj1 = bi[k + _u(I_WJ + 1)]
+            wj2 = bi[k + _u(I_WJ + 2)]
+            x0 = bi[k + _u(I_X)]
+            x1 = bi[k + _u(I_X + 1)]
+            x2 = bi[k + _u(I_X + 2)]
+            li = ai - 0.5 * delta
+            lj = aj - 0.5 * delta
+            w0 = li * wi0 + lj * wj0
+            w1 = li * wi1 + lj * wj1
+            w2 = li * wi2 + lj * wj2
+            vt0 = vr0 - vn * n0 - (w1 * n2 - w2 * n1)
+            vt1 = vr1 - vn * n1 - (w2 * n0 - w0 * n2)
+            vt2 = vr2 - vn * n2 - (w0 * n1 - w1 * n0)
+            spin = 0.5 * dt * ((wi0 + wj0) * n0 + (wi1 + wj1) * n1 + (wi2 + wj2) * n2)
+            # soft._tangential, operation by operation
+            xn = x0 * n0 + x1 * n1 + x2 * n2
+            old2 = x0 * x0 + x1 * x1 + x2 * x2
+            x0 -= xn * n0
+            x1 -= xn * n1
+            x2 -= xn * n2
+            c0 = n1 * x2 - n2 * x1
+            c1 = n2 * x0 - n0 * x2
+            c2 = n0 * x1 - n1 * x0
+            cs = 1.0 - 0.5 * spin * spin
+            x0 = cs * x0 + spin * c0
+            x1 = cs * x1 + spin * c1
+            x2 = cs * x2 + spin * c2
+            new2 = x0 * x0 + x1 * x1 + x2 * x2
+            sc = np.sqrt(old2 / new2) if new2 > 0.0 else 1.0
+            x0 = x0 * sc + vt0 * dt
+            x1 = x1 * sc + vt1 * dt
+            x2 = x2 * sc + vt2 * dt
+            ft0 = -kt * x0 - gt * vt0
+            ft1 = -kt * x1 - gt * vt1
+            ft2 = -kt * x2 - gt * vt2
+            ft2m = ft0 * ft0 + ft1 * ft1 + ft2 * ft2
+            fmax = mu * abs(fn)
+            slide = ft2m > fmax * fmax
+            sc2 = fmax / np.sqrt(ft2m) if slide else 1.0
+            ft0 *= sc2
+            ft1 *= sc2
+            ft2 *= sc2
+            if slide and kt > 0.0:
+                x0 = -(ft0 + gt * vt0) / kt
+                x1 = -(ft1 + gt * vt1) / kt
+                x2 = -(ft2 + gt * vt2) / kt
+            f0 += ft0
+            f1 += ft1
+            f2 += ft2
+            bo[k + _u(O_Q)] = -(n1 * ft2 - n2 * ft1)
+            bo[k + _u(O_Q + 1)] = -(n2 * ft0 - n0 * ft2)
+            bo[k + _u(O_Q + 2)] = -(n0 * ft1 - n1 * ft0)
+            bo[k + _u(O_LI)] = li
+            bo[k + _u(O_LJ)] = lj
+            bo[k + _u(O_X)] = x0
+            bo[k + _u(O_X + 1)] = x1
+            bo[k + _u(O_X + 2)] = x2
+        bo[k + _u(O_F)] = f0
+        bo[k + _u(O_F + 1)] = f1
+        bo[k + _u(O_F + 2)] = f2
+
+
+@njit(**INLINE)
+def _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, tang, hist, dt, f, tq):
+    """Compute the staged block and scatter it: f_i += F, f_j −= F, τ_i += (a_i − δ/2) q,
+    τ_j += (a_j − δ/2) q, ξ stored (pairs in staging order = increasing pair index)."""
+    _lin_block(nb, bi, bo, prm, tang, dt)
+    for k in range(np.uint64(0), np.uint64(nb)):
+        i = brow[k]
+        p = bpair[k]
+        j = nbr[p]
+        F0 = bo[k + _u(O_F)]
+        F1 = bo[k + _u(O_F + 1)]
+        F2 = bo[k + _u(O_F + 2)]
+        f[i, 0] += F0
+        f[i, 1] += F1
+        f[i, 2] += F2
+        f[j, 0] -= F0
+        f[j, 1] -= F1
+        f[j, 2] -= F2
+        if tang is not None:
+            q0 = bo[k + _u(O_Q)]
+            q1 = bo[k + _u(O_Q + 1)]
+            q2 = bo[k + _u(O_Q + 2)]
+            li = bo[k + _u(O_LI)]
+            lj = bo[k + _u(O_LJ)]
+            tq[i, 0] += li * q0
+            tq[i, 1] += li * q1
+            tq[i, 2] += li * q2
+            tq[j, 0] += lj * q0
+            tq[j, 1] += lj * q1
+            tq[j, 2] += lj * q2
+            hist[p, 0] = bo[k + _u(O_X)]
+            hist[p, 1] = bo[k + _u(O_X + 1)]
+            hist[p, 2] = bo[k + _u(O_X + 2)]
+
+
+#: rows per chunk of the dense/sparse choice (the previous chunk's touching fraction decides)
+_CHUNK = 32
+
+
+@njit(**INLINE)
+def lin_pairs_staged(lo, hi, ptr, nbr, shift, pk, wp, species, pp, tang, hist, dt, f, tq):
+    """Linear pair forces (with the linear sliding spring when tang is not None) of the rows
+    lo ≤ i < hi added to f (and τ to tq); apart pairs get their spring cleared. Same bits as
+    ``soft.pair_forces_scatter`` with the one-pair-at-a-time force. A table of one entry (every
+    particle of one species) runs the loop with one parameter row."""
+    if pp.shape[0] == 1:
+        _lin_pairs(lo, hi, ptr, nbr, shift, pk, wp, species, pp, pp[0, 0], tang, hist, dt, f, tq)
+    else:
+        _lin_pairs(lo, hi, ptr, nbr, shift, pk, wp, species, pp, None, tang, hist, dt, f, tq)
+
+
+@njit(**INLINE)
+def _lin_pairs(lo, hi, ptr, nbr, shift, pk, wp, species, pp, prm, tang, hist, dt, f, tq):
+    bi = np.empty(NI * BLK)
+    bo = np.empty(NO * BLK)
+    brow = np.empty(BLK, dtype=np.int64)
+    bpair = np.empty(BLK, dtype=np.int64)
+    nb = np.uint64(0)
+    dense = False
+    for c0 in range(lo, hi, _CHUNK):
+        c1 = min(c0 + _CHUNK, hi)
+        listed = ptr[c1] - ptr[c0]
+        touched = 0
+        for i in range(c0, c1):
+            xi0 = pk[i, 0]
+            xi1 = pk[i, 1]
+            xi2 = pk[i, 2]
+            ai = pk[i, 6]
+            for p in range(ptr[i], ptr[i + 1]):
+                j = nbr[p]
+                d0 = xi0 - pk[j, 0] + shift[p, 0]
+                d1 = xi1 - pk[j, 1] + shift[p, 1]
+                d2 = xi2 - pk[j, 2] + shift[p, 2]
+                aj = pk[j, 6]
+                R = ai + aj
+                r2 = d0 * d0 + d1 * d1 + d2 * d2
+                keep = r2 < R * R
+                if dense or keep:
+                    bi[nb + _u(I_D)] = d0
+                    bi[nb + _u(I_D + 1)] = d1
+                    bi[nb + _u(I_D + 2)] = d2
+                    bi[nb + _u(I_R2)] = r2
+                    bi[nb + _u(I_AI)] = ai
+                    bi[nb + _u(I_AJ)] = aj
+                    bi[nb + _u(I_V)] = pk[i, 3] - pk[j, 3]
+                    bi[nb + _u(I_V + 1)] = pk[i, 4] - pk[j, 4]
+                    bi[nb + _u(I_V + 2)] = pk[i, 5] - pk[j, 5]
+                    bi[nb + _u(I_MI)] = pk[i, 7]
+                    bi[nb + _u(I_MJ)] = pk[j, 7]
+                    if tang is not None:
+                        bi[nb + _u(I_WI)] = wp[i, 0]
+                        bi[nb + _u(I_WI + 1)] = wp[i, 1]
+                        bi[nb + _u(I_WI + 2)] = wp[i, 2]
+                        bi[nb + _u(I_WJ)] = wp[j, 0]
+                        bi[nb + _u(I_WJ + 1)] = wp[j, 1]
+                        bi[nb + _u(I_WJ + 2)] = wp[j, 2]
+                        bi[nb + _u(I_X)] = hist[p, 0]
+                        bi[nb + _u(I_X + 1)] = hist[p, 1]
+                        bi[nb + _u(I_X + 2)] = hist[p, 2]
+                    if prm is None:
+                        row = pp[species[i], species[j]]
+                        for c in range(7):
+                            bi[nb + _u(I_P + c)] = row[c]
+                    brow[nb] = i
+                    bpair[nb] = p
+                if tang is not None:
+                    # cleared here; a touching pair gets its new spring at the flush
+                    hist[p, 0] = 0.0
+                    hist[p, 1] = 0.0
+                    hist[p, 2] = 0.0
+                # no branch on keep (unpredictable where the packing is dense)
+                touched += np.int64(keep)
+                nb += np.uint64(keep)
+                if nb == _B:
+                    _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, tang, hist, dt, f, tq)
+                    nb = np.uint64(0)
+        # dense when more than a third of the listed pairs touch: the test then mispredicts often
+        dense = 3 * touched > listed
+    if nb > np.uint64(0):
+        _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, tang, hist, dt, f, tq)
