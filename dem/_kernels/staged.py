@@ -217,40 +217,90 @@ def _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, tang, hist, dt, f, tq):
             hist[p, 2] = bo[k + _u(O_X + 2)]
 
 
-#: rows per chunk of the dense/sparse choice (the previous chunk's touching fraction decides)
-_CHUNK = 32
-
-
 @njit(**INLINE)
 def lin_pairs_staged(lo, hi, ptr, nbr, shift, pk, wp, species, pp, tang, hist, dt, f, tq):
     """Linear pair forces (with the linear sliding spring when tang is not None) of the rows
-    lo ≤ i < hi added to f (and τ to tq); apart pairs get their spring cleared. Same bits as
-    ``soft.pair_forces_scatter`` with the one-pair-at-a-time force. A table of one entry (every
-    particle of one species) runs the loop with one parameter row."""
-    if pp.shape[0] == 1:
-        _lin_pairs(lo, hi, ptr, nbr, shift, pk, wp, species, pp, pp[0, 0], tang, hist, dt, f, tq)
-    else:
-        _lin_pairs(lo, hi, ptr, nbr, shift, pk, wp, species, pp, None, tang, hist, dt, f, tq)
-
-
-@njit(**INLINE)
-def _lin_pairs(lo, hi, ptr, nbr, shift, pk, wp, species, pp, prm, tang, hist, dt, f, tq):
+    lo ≤ i < hi added to f (and τ to tq); apart pairs get their spring cleared. A table of one
+    entry (every particle of one species) runs the loops with one parameter row."""
     bi = np.empty(NI * BLK)
     bo = np.empty(NO * BLK)
     brow = np.empty(BLK, dtype=np.int64)
     bpair = np.empty(BLK, dtype=np.int64)
-    nb = np.uint64(0)
+    if pp.shape[0] == 1:
+        _lin_pairs(lo, hi, ptr, nbr, shift, pk, wp, species, pp, pp[0, 0], tang, hist, dt, f, tq,
+                   bi, bo, brow, bpair)
+    else:
+        _lin_pairs(lo, hi, ptr, nbr, shift, pk, wp, species, pp, None, tang, hist, dt, f, tq,
+                   bi, bo, brow, bpair)
+
+
+@njit(**INLINE)
+def _lin_pairs(lo, hi, ptr, nbr, shift, pk, wp, species, pp, prm, tang, hist, dt, f, tq, bi, bo, brow, bpair):
+    i = lo
+    p = ptr[lo]
     dense = False
-    for c0 in range(lo, hi, _CHUNK):
-        c1 = min(c0 + _CHUNK, hi)
-        listed = ptr[c1] - ptr[c0]
-        touched = 0
-        for i in range(c0, c1):
-            xi0 = pk[i, 0]
-            xi1 = pk[i, 1]
-            xi2 = pk[i, 2]
-            ai = pk[i, 6]
-            for p in range(ptr[i], ptr[i + 1]):
+    while i < hi:
+        nb, i, p, dense = _stage(i, p, hi, dense, ptr, nbr, shift, pk, wp, species, pp, prm, tang, hist, bi,
+                                 brow, bpair)
+        if nb > np.uint64(0):
+            _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, tang, hist, dt, f, tq)
+
+
+@njit(**INLINE)
+def _put(nb, i, j, p, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, tang, hist, bi, brow, bpair):
+    """One pair's inputs into column slot nb."""
+    bi[nb + _u(I_D)] = d0
+    bi[nb + _u(I_D + 1)] = d1
+    bi[nb + _u(I_D + 2)] = d2
+    bi[nb + _u(I_R2)] = r2
+    bi[nb + _u(I_AI)] = ai
+    bi[nb + _u(I_AJ)] = aj
+    bi[nb + _u(I_V)] = pk[i, 3] - pk[j, 3]
+    bi[nb + _u(I_V + 1)] = pk[i, 4] - pk[j, 4]
+    bi[nb + _u(I_V + 2)] = pk[i, 5] - pk[j, 5]
+    bi[nb + _u(I_MI)] = pk[i, 7]
+    bi[nb + _u(I_MJ)] = pk[j, 7]
+    if tang is not None:
+        bi[nb + _u(I_WI)] = wp[i, 0]
+        bi[nb + _u(I_WI + 1)] = wp[i, 1]
+        bi[nb + _u(I_WI + 2)] = wp[i, 2]
+        bi[nb + _u(I_WJ)] = wp[j, 0]
+        bi[nb + _u(I_WJ + 1)] = wp[j, 1]
+        bi[nb + _u(I_WJ + 2)] = wp[j, 2]
+        bi[nb + _u(I_X)] = hist[p, 0]
+        bi[nb + _u(I_X + 1)] = hist[p, 1]
+        bi[nb + _u(I_X + 2)] = hist[p, 2]
+        # cleared here; a touching pair gets its new spring at the flush
+        hist[p, 0] = 0.0
+        hist[p, 1] = 0.0
+        hist[p, 2] = 0.0
+    if prm is None:
+        row = pp[species[i], species[j]]
+        for c in range(7):
+            bi[nb + _u(I_P + c)] = row[c]
+    brow[nb] = i
+    bpair[nb] = p
+
+
+@njit(**_VEC)
+def _stage(i, p, hi, dense, ptr, nbr, shift, pk, wp, species, pp, prm, tang, hist, bi, brow, bpair):
+    """Stage the touching pairs from pair p of row i on until the buffer is full or row hi is
+    reached; returns (staged count, row and pair to resume at, dense). Dense (the pairs of the
+    last full buffer were more than a third touching: the touch test then mispredicts often):
+    every pair is written and the count advances only for touching ones, no branch on the test;
+    else only touching pairs are written. Compiled with noalias (the buffers are distinct from the
+    particle data, which is only read; prm is a row of pp, both read-only), so the row's data
+    stay in registers across the stores."""
+    nb = np.uint64(0)
+    p0 = p
+    while i < hi:
+        xi0 = pk[i, 0]
+        xi1 = pk[i, 1]
+        xi2 = pk[i, 2]
+        ai = pk[i, 6]
+        pend = ptr[i + 1]
+        if dense:
+            while p < pend:
                 j = nbr[p]
                 d0 = xi0 - pk[j, 0] + shift[p, 0]
                 d1 = xi1 - pk[j, 1] + shift[p, 1]
@@ -258,47 +308,30 @@ def _lin_pairs(lo, hi, ptr, nbr, shift, pk, wp, species, pp, prm, tang, hist, dt
                 aj = pk[j, 6]
                 R = ai + aj
                 r2 = d0 * d0 + d1 * d1 + d2 * d2
-                keep = r2 < R * R
-                if dense or keep:
-                    bi[nb + _u(I_D)] = d0
-                    bi[nb + _u(I_D + 1)] = d1
-                    bi[nb + _u(I_D + 2)] = d2
-                    bi[nb + _u(I_R2)] = r2
-                    bi[nb + _u(I_AI)] = ai
-                    bi[nb + _u(I_AJ)] = aj
-                    bi[nb + _u(I_V)] = pk[i, 3] - pk[j, 3]
-                    bi[nb + _u(I_V + 1)] = pk[i, 4] - pk[j, 4]
-                    bi[nb + _u(I_V + 2)] = pk[i, 5] - pk[j, 5]
-                    bi[nb + _u(I_MI)] = pk[i, 7]
-                    bi[nb + _u(I_MJ)] = pk[j, 7]
-                    if tang is not None:
-                        bi[nb + _u(I_WI)] = wp[i, 0]
-                        bi[nb + _u(I_WI + 1)] = wp[i, 1]
-                        bi[nb + _u(I_WI + 2)] = wp[i, 2]
-                        bi[nb + _u(I_WJ)] = wp[j, 0]
-                        bi[nb + _u(I_WJ + 1)] = wp[j, 1]
-                        bi[nb + _u(I_WJ + 2)] = wp[j, 2]
-                        bi[nb + _u(I_X)] = hist[p, 0]
-                        bi[nb + _u(I_X + 1)] = hist[p, 1]
-                        bi[nb + _u(I_X + 2)] = hist[p, 2]
-                    if prm is None:
-                        row = pp[species[i], species[j]]
-                        for c in range(7):
-                            bi[nb + _u(I_P + c)] = row[c]
-                    brow[nb] = i
-                    bpair[nb] = p
-                if tang is not None:
-                    # cleared here; a touching pair gets its new spring at the flush
+                _put(nb, i, j, p, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, tang, hist, bi, brow, bpair)
+                nb += np.uint64(r2 < R * R)
+                p += 1
+                if nb == _B:
+                    return nb, i, p, 3 * BLK > p - p0
+        else:
+            while p < pend:
+                j = nbr[p]
+                d0 = xi0 - pk[j, 0] + shift[p, 0]
+                d1 = xi1 - pk[j, 1] + shift[p, 1]
+                d2 = xi2 - pk[j, 2] + shift[p, 2]
+                aj = pk[j, 6]
+                R = ai + aj
+                r2 = d0 * d0 + d1 * d1 + d2 * d2
+                if r2 < R * R:
+                    _put(nb, i, j, p, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, tang, hist, bi, brow,
+                         bpair)
+                    nb += np.uint64(1)
+                    if nb == _B:
+                        return nb, i, p + 1, 3 * BLK > p + 1 - p0
+                elif tang is not None:
                     hist[p, 0] = 0.0
                     hist[p, 1] = 0.0
                     hist[p, 2] = 0.0
-                # no branch on keep (unpredictable where the packing is dense)
-                touched += np.int64(keep)
-                nb += np.uint64(keep)
-                if nb == _B:
-                    _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, tang, hist, dt, f, tq)
-                    nb = np.uint64(0)
-        # dense when more than a third of the listed pairs touch: the test then mispredicts often
-        dense = 3 * touched > listed
-    if nb > np.uint64(0):
-        _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, tang, hist, dt, f, tq)
+                p += 1
+        i += 1
+    return nb, i, p, dense
