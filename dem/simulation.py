@@ -160,6 +160,12 @@ class Simulation:
         if n_species_used(p.species) == 1 and tables.pair.shape[0] > 1:
             s0 = int(p.species[0])
             self._pp_step = np.ascontiguousarray(tables.pair[s0:s0 + 1, s0:s0 + 1])
+        # (a, m) when every particle also has the same radius and mass: the linear force loop then
+        # stages no radii and masses per pair (the same arithmetic: the same bits)
+        self._mono = None
+        if (self._pp_step.shape[0] == 1 and n_species_used(p.species) == 1
+                and np.all(p.radius == p.radius[0]) and np.all(p.mass == p.mass[0])):
+            self._mono = np.array([p.radius[0], p.mass[0]])
         n = p.n
         hw = tables.history_width if tables.has_history else 3
         self._hw = hw
@@ -175,7 +181,7 @@ class Simulation:
         self._hist = np.zeros((self._nbr.shape[0] if tables.has_history else 0, hw))
         if _state is None:
             ksoft.compute_forces(p.x, p.v, p.omega, self._a, self._alpha, p.radius, p.mass, p.inertia,
-                                 p.species, self._gravity, self._pp_step, self._wpt0, self._wnrm,
+                                 p.species, self._gravity, self._pp_step, self._mono, self._wpt0, self._wnrm,
                                  self._wvel, tables.wall, self._tang, *self._laws, self._whist, self._ptr,
                                  self._nbr, self._shift, self._hist)
         else:
@@ -227,7 +233,7 @@ class Simulation:
         t = self.tables
         args = (nsteps, self.dt, self.time, p.x, p.v, p.omega, self._a, self._alpha, p.radius, p.mass,
                 p.inertia, p.species, self._gravity, self._lo, self._L, self._periodic, self._skin,
-                self._cutoff, self._hgrid, self.scene.dimension, self._pp_step, self._wpt0, self._wnrm,
+                self._cutoff, self._hgrid, self.scene.dimension, self._pp_step, self._mono, self._wpt0, self._wnrm,
                 self._wvel, t.wall,
                 self._tang, *self._laws, self._whist, self._nlist, self._ptr, self._nbr, self._shift, self._hist,
                 self._pk, self._wp)

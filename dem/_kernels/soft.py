@@ -13,8 +13,9 @@ One step, in the order it runs (``run_steps`` / ``run_steps_parallel``)::
 The dashpots use the velocity predicted at the full step; LAMMPS ``gran/hooke`` uses the half-step
 velocity, half a step behind, which for strong damping (r = 0.1) is an O(dt) restitution error.
 
-Pair forces are scattered (``pair_forces_scatter``) into one force buffer per thread (each thread
-takes a block of rows), then every particle sums the buffers, adds its walls, and is kicked and
+Pair forces are scattered (``pair_forces_scatter``; linear laws by the staged SIMD loop of
+:mod:`.staged`) into one force buffer per thread (each thread takes a block of rows holding an
+equal share of the listed pairs), then every particle sums the buffers, adds its walls, and is kicked and
 drifted (``gather_walls_kick``). The serial and the threaded loop run the same two functions; with
 no atomics and a fixed partition, a run gives the same bits every time for a given number of
 threads (one thread: the serial result).
@@ -33,7 +34,7 @@ import numpy as np
 from ._config import FORCE_INLINE, INLINE, JIT, JIT_PARALLEL, njit, prange
 from .cells import build_list, build_list_parallel, transfer_history
 from .hgrid import build_list_hgrid, build_list_hgrid_parallel
-from .staged import lin_pairs_staged
+from .staged import lin_pairs_staged, new_stage
 
 from .forces import _apart, _clear_row, _clear_wall_row, _pair_force_ext, _wall_apart, _wall_force_ext
 from .laws import _width
@@ -238,8 +239,8 @@ def pair_forces(lo, hi, ptr, nbr, shift, pk, wp, species, pp, tang, hz, lu, roll
 
 
 @njit(**INLINE)
-def pair_forces_scatter(lo, hi, ptr, nbr, shift, pk, wp, species, pp, tang, hz, lu, roll, tors, mind, stat,
-                        hist, dt, f, tq, buf):
+def pair_forces_scatter(lo, hi, ptr, nbr, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat,
+                        hist, dt, f, tq, buf, stage):
     """Pair loop over the rows lo ≤ i < hi adding each pair's force to f[i] and −f to f[j] (and
     the torques to tq): contributions reach every particle in increasing pair order.
 
@@ -248,7 +249,7 @@ def pair_forces_scatter(lo, hi, ptr, nbr, shift, pk, wp, species, pp, tang, hz, 
     loop :func:`.staged.lin_pairs_staged` (the same arithmetic as :func:`_pair_force`, the same
     bits); any other law :func:`forces._pair_force_ext`, one pair at a time."""
     if hz is None and lu is None and roll is None and tors is None and mind is None and stat is None:
-        lin_pairs_staged(lo, hi, ptr, nbr, shift, pk, wp, species, pp, tang, hist, dt, f, tq)
+        lin_pairs_staged(lo, hi, ptr, nbr, shift, pk, wp, species, pp, mono, tang, hist, dt, f, tq, stage)
         return
     for i in range(lo, hi):
         for p in range(ptr[i], ptr[i + 1]):
@@ -417,7 +418,7 @@ def _move_walls(wpt, wpt0, wvel, tnow):
 
 @njit(**JIT)
 def run_steps(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia, species, gravity,
-              lo, L, periodic, skin, cutoff, hgrid, dimension, pp,
+              lo, L, periodic, skin, cutoff, hgrid, dimension, pp, mono,
               wpt0, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist,
               nlist, ptr, nbr, shift, hist, pk, wp):
     """Advance nsteps on one thread. Returns the (possibly rebuilt) list (ptr, nbr, shift, hist)
@@ -432,6 +433,7 @@ def run_steps(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia, species,
     rebuilds = 0
     wpt = wpt0.copy()
     wbuf = np.empty((1, OUTW))
+    sbi, sbo, srow, spair = new_stage(1)
     fbuf = np.zeros((1, n, 3))
     tbuf = np.zeros((1, n if tang is not None else 0, 3))
     pack(x, radius, mass, pk)
@@ -452,8 +454,8 @@ def run_steps(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia, species,
             shift = nshift
             nlist[0] = 0.0
             rebuilds += 1
-        pair_forces_scatter(0, n, ptr, nbr, shift, pk, wp, species, pp, tang, hz, lu, roll, tors, mind, stat, hist, dt, fbuf[0],
-                            tbuf[0], wbuf)
+        pair_forces_scatter(0, n, ptr, nbr, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat, hist, dt, fbuf[0],
+                            tbuf[0], wbuf, (sbi[0], sbo[0], srow[0], spair[0]))
         vmax2 = gather_walls_kick(0, n, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity,
                                   wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, s == nsteps - 1, wbuf)
     unpack(pk, x)
@@ -467,13 +469,34 @@ def _par_kick_drift(n, v, w, a, alpha, pk, wp, dt, tang, cmax):
         cmax[ch] = kick_drift(ch * n // nchunk, (ch + 1) * n // nchunk, v, w, a, alpha, pk, wp, dt, tang)
 
 
+@njit(**INLINE)
+def _pair_blocks(ptr, n, nt):
+    """Row boundaries of nt blocks of about equal numbers of listed pairs (rows[0] = 0, rows[nt] = n)."""
+    rows = np.empty(nt + 1, dtype=np.int64)
+    m = ptr[n]
+    r = 0
+    rows[0] = 0
+    for t in range(1, nt):
+        target = t * m // nt
+        while r < n and ptr[r] < target:
+            r += 1
+        rows[t] = r
+    rows[nt] = n
+    return rows
+
+
 @njit(**JIT_PARALLEL)
-def _par_pairs(n, ptr, nbr, shift, pk, wp, species, pp, tang, hz, lu, roll, tors, mind, stat, hist, dt, fbuf, tbuf):
+def _par_pairs(n, ptr, nbr, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat, hist, dt, fbuf, tbuf,
+               sbi, sbo, srow, spair):
+    """Thread t takes the rows [rows[t], rows[t+1]): blocks of equal numbers of listed pairs, not of
+    rows (in a pile the rows near the floor list more pairs than those near the surface)."""
     nt = fbuf.shape[0]
+    rows = _pair_blocks(ptr, n, nt)
     for t in prange(nt):
         buf = np.empty((1, OUTW))
-        pair_forces_scatter(t * n // nt, (t + 1) * n // nt, ptr, nbr, shift, pk, wp, species, pp, tang,
-                            hz, lu, roll, tors, mind, stat, hist, dt, fbuf[t], tbuf[t], buf)
+        pair_forces_scatter(rows[t], rows[t + 1], ptr, nbr, shift, pk, wp, species, pp, mono, tang,
+                            hz, lu, roll, tors, mind, stat, hist, dt, fbuf[t], tbuf[t], buf,
+                            (sbi[t], sbo[t], srow[t], spair[t]))
 
 
 @njit(**JIT_PARALLEL)
@@ -489,7 +512,7 @@ def _par_gather_kick(n, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species,
 
 @njit(**JIT)
 def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia, species, gravity,
-                       lo, L, periodic, skin, cutoff, hgrid, dimension, pp,
+                       lo, L, periodic, skin, cutoff, hgrid, dimension, pp, mono,
                        wpt0, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist,
                        nlist, ptr, nbr, shift, hist, pk, wp, nthreads):
     """:func:`run_steps` on nthreads threads: thread t scatters the pairs of its block of rows
@@ -502,6 +525,7 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
     pack(x, radius, mass, pk)
     fbuf = np.zeros((nthreads, n, 3))
     tbuf = np.zeros((nthreads, n if tang is not None else 0, 3))
+    sbi, sbo, srow, spair = new_stage(nthreads)
     nchunk = 8 * nthreads
     cmax = np.zeros(nchunk)
     _par_kick_drift(n, v, w, a, alpha, pk, wp, dt, tang, cmax)
@@ -521,7 +545,8 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
             shift = nshift
             nlist[0] = 0.0
             rebuilds += 1
-        _par_pairs(n, ptr, nbr, shift, pk, wp, species, pp, tang, hz, lu, roll, tors, mind, stat, hist, dt, fbuf, tbuf)
+        _par_pairs(n, ptr, nbr, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat, hist, dt, fbuf, tbuf,
+                   sbi, sbo, srow, spair)
         _par_gather_kick(n, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity, wpt, wnrm,
                          wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, s == nsteps - 1, cmax)
     unpack(pk, x)
@@ -541,7 +566,7 @@ def _state_pack(x, v, radius, mass):
 
 
 @njit(**JIT)
-def compute_forces(x, v, w, a, alpha, radius, mass, inertia, species, gravity, pp,
+def compute_forces(x, v, w, a, alpha, radius, mass, inertia, species, gravity, pp, mono,
                    wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, ptr, nbr, shift, hist):
     """a = f/m + g and α = τ/I at the current state (v itself as the dashpot velocity), for the
     start of a run; the contact history is read, not changed."""
@@ -550,8 +575,9 @@ def compute_forces(x, v, w, a, alpha, radius, mass, inertia, species, gravity, p
     fbuf = np.zeros((1, n, 3))
     tbuf = np.zeros((1, n if tang is not None else 0, 3))
     wbuf = np.empty((1, OUTW))
-    pair_forces_scatter(0, n, ptr, nbr, shift, pk, w, species, pp, tang, hz, lu, roll, tors, mind, stat, hist.copy(), 0.0,
-                        fbuf[0], tbuf[0], wbuf)
+    sbi, sbo, srow, spair = new_stage(1)
+    pair_forces_scatter(0, n, ptr, nbr, shift, pk, w, species, pp, mono, tang, hz, lu, roll, tors, mind, stat, hist.copy(), 0.0,
+                        fbuf[0], tbuf[0], wbuf, (sbi[0], sbo[0], srow[0], spair[0]))
     # with dt = 0 the kick leaves v, ω and positions as they are and stores a, α
     gather_walls_kick(0, n, fbuf, tbuf, v.copy(), w.copy(), a, alpha, pk, w.copy(), inertia, species,
                       gravity, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist.copy(), 0.0, True, wbuf)

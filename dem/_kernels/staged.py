@@ -64,12 +64,33 @@ def _u(c):
     return np.uint64(c * BLK)
 
 
+@njit(**INLINE)
+def _normal(d0, d1, d2, r2, ai, aj, vr0, vr1, vr2, mi, mj, kna, knp, gna, gnp):
+    """Linear spring-dashpot of one touching pair (branch d, |d|² = r2 < (a_i + a_j)², relative
+    velocity vr): unit normal n, overlap δ, normal velocity v_n and f_n = k δ − γ v_n with
+    k, γ = abs + per·m_eff. The arithmetic of ``soft._pair_force``."""
+    R = ai + aj
+    r = np.sqrt(r2)
+    rinv = 1.0 / r
+    n0 = d0 * rinv
+    n1 = d1 * rinv
+    n2 = d2 * rinv
+    delta = R - r
+    vn = vr0 * n0 + vr1 * n1 + vr2 * n2
+    meff = mi * mj / (mi + mj)
+    kk = kna + knp * meff
+    g = gna + gnp * meff
+    fn = kk * delta - g * vn
+    return n0, n1, n2, delta, vn, fn
+
+
 @njit(**_VEC)
-def _lin_block(nb, bi, bo, prm, tang, dt):
+def _lin_block(nb, bi, bo, prm, mono, tang, dt):
     """Forces of the nb staged pairs (columns of bi) into the columns of bo: with the parameter
     row prm for all pairs, or (prm None) each pair's row from bi's parameter columns. None is a
     type to Numba: each case compiles its own loop without the other's branch (the vectoriser
-    gives up on a loop with a run-time branch around loads)."""
+    gives up on a loop with a run-time branch around loads). mono = (a, m): every particle has
+    radius a and mass m (bi then has no radius and mass columns)."""
     kna = knp = gna = gnp = kt = gt = mu = 0.0
     if prm is not None:
         kna = prm[K_ABS]
@@ -79,6 +100,10 @@ def _lin_block(nb, bi, bo, prm, tang, dt):
         kt = prm[KT]
         gt = prm[GT]
         mu = prm[MU]
+    am = mm = 0.0
+    if mono is not None:
+        am = mono[0]
+        mm = mono[1]
     for k in range(np.uint64(0), np.uint64(nb)):
         if prm is None:
             kna = bi[k + _u(I_P + K_ABS)]
@@ -93,25 +118,17 @@ def _lin_block(nb, bi, bo, prm, tang, dt):
         d1 = bi[k + _u(I_D + 1)]
         d2 = bi[k + _u(I_D + 2)]
         r2 = bi[k + _u(I_R2)]
-        ai = bi[k + _u(I_AI)]
-        aj = bi[k + _u(I_AJ)]
+        ai = aj = am
+        mi = mj = mm
+        if mono is None:
+            ai = bi[k + _u(I_AI)]
+            aj = bi[k + _u(I_AJ)]
+            mi = bi[k + _u(I_MI)]
+            mj = bi[k + _u(I_MJ)]
         vr0 = bi[k + _u(I_V)]
         vr1 = bi[k + _u(I_V + 1)]
         vr2 = bi[k + _u(I_V + 2)]
-        mi = bi[k + _u(I_MI)]
-        mj = bi[k + _u(I_MJ)]
-        R = ai + aj
-        r = np.sqrt(r2)
-        rinv = 1.0 / r
-        n0 = d0 * rinv
-        n1 = d1 * rinv
-        n2 = d2 * rinv
-        delta = R - r
-        vn = vr0 * n0 + vr1 * n1 + vr2 * n2
-        meff = mi * mj / (mi + mj)
-        kk = kna + knp * meff
-        g = gna + gnp * meff
-        fn = kk * delta - g * vn
+        n0, n1, n2, delta, vn, fn = _normal(d0, d1, d2, r2, ai, aj, vr0, vr1, vr2, mi, mj, kna, knp, gna, gnp)
         f0 = fn * n0
         f1 = fn * n1
         f2 = fn * n2
@@ -183,10 +200,10 @@ def _lin_block(nb, bi, bo, prm, tang, dt):
 
 
 @njit(**INLINE)
-def _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, tang, hist, dt, f, tq):
+def _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, mono, tang, hist, dt, f, tq):
     """Compute the staged block and scatter it: f_i += F, f_j −= F, τ_i += (a_i − δ/2) q,
     τ_j += (a_j − δ/2) q, ξ stored (pairs in staging order = increasing pair index)."""
-    _lin_block(nb, bi, bo, prm, tang, dt)
+    _lin_block(nb, bi, bo, prm, mono, tang, dt)
     for k in range(np.uint64(0), np.uint64(nb)):
         i = brow[k]
         p = bpair[k]
@@ -218,48 +235,77 @@ def _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, tang, hist, dt, f, tq):
 
 
 @njit(**INLINE)
-def lin_pairs_staged(lo, hi, ptr, nbr, shift, pk, wp, species, pp, tang, hist, dt, f, tq):
+def new_stage(nt):
+    """Staging buffers for nt threads: input and output columns, rows and pair indices."""
+    return (np.empty((nt, NI * BLK)), np.empty((nt, NO * BLK)), np.empty((nt, BLK), dtype=np.int64),
+            np.empty((nt, BLK), dtype=np.int64))
+
+
+@njit(**INLINE)
+def lin_pairs_staged(lo, hi, ptr, nbr, shift, pk, wp, species, pp, mono, tang, hist, dt, f, tq, stage):
     """Linear pair forces (with the linear sliding spring when tang is not None) of the rows
     lo ≤ i < hi added to f (and τ to tq); apart pairs get their spring cleared. A table of one
-    entry (every particle of one species) runs the loops with one parameter row."""
-    bi = np.empty(NI * BLK)
-    bo = np.empty(NO * BLK)
-    brow = np.empty(BLK, dtype=np.int64)
-    bpair = np.empty(BLK, dtype=np.int64)
-    if pp.shape[0] == 1:
-        _lin_pairs(lo, hi, ptr, nbr, shift, pk, wp, species, pp, pp[0, 0], tang, hist, dt, f, tq,
+    entry (every particle of one species) runs the loops with one parameter row; mono = (a, m)
+    (or None) when every particle also has radius a and mass m. stage: the buffers of
+    :func:`new_stage` (one set per thread, allocated once per run: fresh ones each step cost
+    their page faults, 16 µs per step)."""
+    bi, bo, brow, bpair = stage
+    if tang is None:
+        # frictionless: one pair at a time while the pairs are sparse (staging pays only where
+        # many touch), the rest staged once a stretch of the list is dense
+        if mono is not None:
+            i, dense = _direct(lo, hi, ptr, nbr, shift, pk, species, pp, pp[0, 0], mono, f)
+        elif pp.shape[0] == 1:
+            i, dense = _direct(lo, hi, ptr, nbr, shift, pk, species, pp, pp[0, 0], None, f)
+        else:
+            i, dense = _direct(lo, hi, ptr, nbr, shift, pk, species, pp, None, None, f)
+        if i == hi:
+            return
+        lo = i
+    if mono is not None:
+        # (Simulation passes mono only with a one-entry table)
+        _lin_pairs(lo, hi, ptr, nbr, shift, pk, wp, species, pp, pp[0, 0], mono, tang, hist, dt, f, tq,
+                   bi, bo, brow, bpair)
+    elif pp.shape[0] == 1:
+        _lin_pairs(lo, hi, ptr, nbr, shift, pk, wp, species, pp, pp[0, 0], None, tang, hist, dt, f, tq,
                    bi, bo, brow, bpair)
     else:
-        _lin_pairs(lo, hi, ptr, nbr, shift, pk, wp, species, pp, None, tang, hist, dt, f, tq,
+        _lin_pairs(lo, hi, ptr, nbr, shift, pk, wp, species, pp, None, None, tang, hist, dt, f, tq,
                    bi, bo, brow, bpair)
 
 
 @njit(**INLINE)
-def _lin_pairs(lo, hi, ptr, nbr, shift, pk, wp, species, pp, prm, tang, hist, dt, f, tq, bi, bo, brow, bpair):
+def _lin_pairs(lo, hi, ptr, nbr, shift, pk, wp, species, pp, prm, mono, tang, hist, dt, f, tq, bi, bo, brow, bpair):
     i = lo
     p = ptr[lo]
-    dense = False
+    dense = True
     while i < hi:
-        nb, i, p, dense = _stage(i, p, hi, dense, ptr, nbr, shift, pk, wp, species, pp, prm, tang, hist, bi,
-                                 brow, bpair)
+        if tang is None and not dense:
+            i, dense = _direct(i, hi, ptr, nbr, shift, pk, species, pp, prm, mono, f)
+            if i < hi:
+                p = ptr[i]
+            continue
+        nb, i, p, dense = _stage(i, p, hi, dense, ptr, nbr, shift, pk, wp, species, pp, prm, mono, tang, hist,
+                                 bi, brow, bpair)
         if nb > np.uint64(0):
-            _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, tang, hist, dt, f, tq)
+            _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, mono, tang, hist, dt, f, tq)
 
 
 @njit(**INLINE)
-def _put(nb, i, j, p, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, tang, hist, bi, brow, bpair):
+def _put(nb, i, j, p, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, mono, tang, hist, bi, brow, bpair):
     """One pair's inputs into column slot nb."""
     bi[nb + _u(I_D)] = d0
     bi[nb + _u(I_D + 1)] = d1
     bi[nb + _u(I_D + 2)] = d2
     bi[nb + _u(I_R2)] = r2
-    bi[nb + _u(I_AI)] = ai
-    bi[nb + _u(I_AJ)] = aj
+    if mono is None:
+        bi[nb + _u(I_AI)] = ai
+        bi[nb + _u(I_AJ)] = aj
+        bi[nb + _u(I_MI)] = pk[i, 7]
+        bi[nb + _u(I_MJ)] = pk[j, 7]
     bi[nb + _u(I_V)] = pk[i, 3] - pk[j, 3]
     bi[nb + _u(I_V + 1)] = pk[i, 4] - pk[j, 4]
     bi[nb + _u(I_V + 2)] = pk[i, 5] - pk[j, 5]
-    bi[nb + _u(I_MI)] = pk[i, 7]
-    bi[nb + _u(I_MJ)] = pk[j, 7]
     if tang is not None:
         bi[nb + _u(I_WI)] = wp[i, 0]
         bi[nb + _u(I_WI + 1)] = wp[i, 1]
@@ -282,8 +328,65 @@ def _put(nb, i, j, p, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, tang, hi
     bpair[nb] = p
 
 
+@njit(**INLINE)
+def _one_normal(i, j, d0, d1, d2, r2, ai, aj, pk, species, pp, prm, mono, f):
+    """The linear normal force of one touching pair scattered to f (frictionless scenes)."""
+    if prm is None:
+        row = pp[species[i], species[j]]
+    else:
+        row = prm
+    mi = mj = 0.0
+    if mono is None:
+        mi = pk[i, 7]
+        mj = pk[j, 7]
+    else:
+        mi = mj = mono[1]
+    n0, n1, n2, delta, vn, fn = _normal(d0, d1, d2, r2, ai, aj, pk[i, 3] - pk[j, 3], pk[i, 4] - pk[j, 4],
+                                        pk[i, 5] - pk[j, 5], mi, mj, row[K_ABS], row[K_PER], row[G_ABS],
+                                        row[G_PER])
+    F0 = fn * n0
+    F1 = fn * n1
+    F2 = fn * n2
+    f[i, 0] += F0
+    f[i, 1] += F1
+    f[i, 2] += F2
+    f[j, 0] -= F0
+    f[j, 1] -= F1
+    f[j, 2] -= F2
+
+
+@njit(**INLINE)
+def _direct(i, hi, ptr, nbr, shift, pk, species, pp, prm, mono, f):
+    """Frictionless pairs of rows i, i+1, … one at a time (the same arithmetic as the block:
+    the same bits), until row hi or until a stretch of at least 3·BLK listed pairs was more than a
+    third touching; returns (next row, dense)."""
+    p0 = ptr[i]
+    touched = 0
+    while i < hi:
+        ai = pk[i, 6] if mono is None else mono[0]
+        for p in range(ptr[i], ptr[i + 1]):
+            j = nbr[p]
+            d0 = pk[i, 0] - pk[j, 0] + shift[p, 0]
+            d1 = pk[i, 1] - pk[j, 1] + shift[p, 1]
+            d2 = pk[i, 2] - pk[j, 2] + shift[p, 2]
+            aj = pk[j, 6] if mono is None else mono[0]
+            R = ai + aj
+            r2 = d0 * d0 + d1 * d1 + d2 * d2
+            if r2 < R * R:
+                _one_normal(i, j, d0, d1, d2, r2, ai, aj, pk, species, pp, prm, mono, f)
+                touched += 1
+        i += 1
+        listed = ptr[i] - p0
+        if listed >= 3 * BLK:
+            if 3 * touched > listed:
+                return i, True
+            p0 = ptr[i]
+            touched = 0
+    return i, False
+
+
 @njit(**_VEC)
-def _stage(i, p, hi, dense, ptr, nbr, shift, pk, wp, species, pp, prm, tang, hist, bi, brow, bpair):
+def _stage(i, p, hi, dense, ptr, nbr, shift, pk, wp, species, pp, prm, mono, tang, hist, bi, brow, bpair):
     """Stage the touching pairs from pair p of row i on until the buffer is full or row hi is
     reached; returns (staged count, row and pair to resume at, dense). Dense (the pairs of the
     last full buffer were more than a third touching: the touch test then mispredicts often):
@@ -293,11 +396,12 @@ def _stage(i, p, hi, dense, ptr, nbr, shift, pk, wp, species, pp, prm, tang, his
     stay in registers across the stores."""
     nb = np.uint64(0)
     p0 = p
+    am = mono[0] if mono is not None else 0.0
     while i < hi:
         xi0 = pk[i, 0]
         xi1 = pk[i, 1]
         xi2 = pk[i, 2]
-        ai = pk[i, 6]
+        ai = pk[i, 6] if mono is None else am
         pend = ptr[i + 1]
         if dense:
             while p < pend:
@@ -305,10 +409,11 @@ def _stage(i, p, hi, dense, ptr, nbr, shift, pk, wp, species, pp, prm, tang, his
                 d0 = xi0 - pk[j, 0] + shift[p, 0]
                 d1 = xi1 - pk[j, 1] + shift[p, 1]
                 d2 = xi2 - pk[j, 2] + shift[p, 2]
-                aj = pk[j, 6]
+                aj = pk[j, 6] if mono is None else am
                 R = ai + aj
                 r2 = d0 * d0 + d1 * d1 + d2 * d2
-                _put(nb, i, j, p, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, tang, hist, bi, brow, bpair)
+                _put(nb, i, j, p, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, mono, tang, hist, bi, brow,
+                     bpair)
                 nb += np.uint64(r2 < R * R)
                 p += 1
                 if nb == _B:
@@ -319,11 +424,11 @@ def _stage(i, p, hi, dense, ptr, nbr, shift, pk, wp, species, pp, prm, tang, his
                 d0 = xi0 - pk[j, 0] + shift[p, 0]
                 d1 = xi1 - pk[j, 1] + shift[p, 1]
                 d2 = xi2 - pk[j, 2] + shift[p, 2]
-                aj = pk[j, 6]
+                aj = pk[j, 6] if mono is None else am
                 R = ai + aj
                 r2 = d0 * d0 + d1 * d1 + d2 * d2
                 if r2 < R * R:
-                    _put(nb, i, j, p, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, tang, hist, bi, brow,
+                    _put(nb, i, j, p, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, mono, tang, hist, bi, brow,
                          bpair)
                     nb += np.uint64(1)
                     if nb == _B:
