@@ -52,10 +52,10 @@ _B = np.uint64(BLK)
 # spring ξ (3), then the parameters (only when the species table has more than one entry)
 I_D, I_R2, I_AI, I_AJ, I_V, I_MI, I_MJ, I_WI, I_WJ, I_X, I_P = 0, 3, 4, 5, 6, 9, 10, 11, 14, 17, 20
 NI = 27
-# output columns: force on i (3), torque factor q = −n × f_t (3), lever arms a_i − δ/2, a_j − δ/2,
-# new spring ξ (3)
-O_F, O_Q, O_LI, O_LJ, O_X = 0, 3, 6, 7, 8
-NO = 11
+# output columns: force on i (3), torques on i and on j, (a_i − δ/2) q and (a_j − δ/2) q with
+# q = −n × f_t (3 + 3), new spring ξ (3)
+O_F, O_TI, O_TJ, O_X = 0, 3, 6, 9
+NO = 12
 
 
 @njit(**INLINE)
@@ -186,11 +186,15 @@ def _lin_block(nb, bi, bo, prm, mono, tang, dt):
             f0 += ft0
             f1 += ft1
             f2 += ft2
-            bo[k + _u(O_Q)] = -(n1 * ft2 - n2 * ft1)
-            bo[k + _u(O_Q + 1)] = -(n2 * ft0 - n0 * ft2)
-            bo[k + _u(O_Q + 2)] = -(n0 * ft1 - n1 * ft0)
-            bo[k + _u(O_LI)] = li
-            bo[k + _u(O_LJ)] = lj
+            q0 = -(n1 * ft2 - n2 * ft1)
+            q1 = -(n2 * ft0 - n0 * ft2)
+            q2 = -(n0 * ft1 - n1 * ft0)
+            bo[k + _u(O_TI)] = li * q0
+            bo[k + _u(O_TI + 1)] = li * q1
+            bo[k + _u(O_TI + 2)] = li * q2
+            bo[k + _u(O_TJ)] = lj * q0
+            bo[k + _u(O_TJ + 1)] = lj * q1
+            bo[k + _u(O_TJ + 2)] = lj * q2
             bo[k + _u(O_X)] = x0
             bo[k + _u(O_X + 1)] = x1
             bo[k + _u(O_X + 2)] = x2
@@ -218,17 +222,12 @@ def _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, mono, tang, hist, dt, f, tq):
         f[j, 1] -= F1
         f[j, 2] -= F2
         if tang is not None:
-            q0 = bo[k + _u(O_Q)]
-            q1 = bo[k + _u(O_Q + 1)]
-            q2 = bo[k + _u(O_Q + 2)]
-            li = bo[k + _u(O_LI)]
-            lj = bo[k + _u(O_LJ)]
-            tq[i, 0] += li * q0
-            tq[i, 1] += li * q1
-            tq[i, 2] += li * q2
-            tq[j, 0] += lj * q0
-            tq[j, 1] += lj * q1
-            tq[j, 2] += lj * q2
+            tq[i, 0] += bo[k + _u(O_TI)]
+            tq[i, 1] += bo[k + _u(O_TI + 1)]
+            tq[i, 2] += bo[k + _u(O_TI + 2)]
+            tq[j, 0] += bo[k + _u(O_TJ)]
+            tq[j, 1] += bo[k + _u(O_TJ + 1)]
+            tq[j, 2] += bo[k + _u(O_TJ + 2)]
             hist[p, 0] = bo[k + _u(O_X)]
             hist[p, 1] = bo[k + _u(O_X + 1)]
             hist[p, 2] = bo[k + _u(O_X + 2)]
