@@ -277,7 +277,7 @@ def lin_pairs_staged(lo, hi, ptr, nbr, shift, pk, wp, species, pp, mono, tang, h
 def _lin_pairs(lo, hi, ptr, nbr, shift, pk, wp, species, pp, prm, mono, tang, hist, dt, f, tq, bi, bo, brow, bpair):
     i = lo
     p = ptr[lo]
-    dense = True
+    dense = tang is None  # frictionless scenes get here only in a dense stretch
     while i < hi:
         if tang is None and not dense:
             i, dense = _direct(i, hi, ptr, nbr, shift, pk, species, pp, prm, mono, f)
@@ -397,11 +397,15 @@ def _stage(i, p, hi, dense, ptr, nbr, shift, pk, wp, species, pp, prm, mono, tan
     p0 = p
     am = mono[0] if mono is not None else 0.0
     while i < hi:
+        pend = ptr[i + 1]
+        if p == pend:
+            # an empty row (most rows of a dilute system)
+            i += 1
+            continue
         xi0 = pk[i, 0]
         xi1 = pk[i, 1]
         xi2 = pk[i, 2]
         ai = pk[i, 6] if mono is None else am
-        pend = ptr[i + 1]
         if dense:
             while p < pend:
                 j = nbr[p]
@@ -417,25 +421,28 @@ def _stage(i, p, hi, dense, ptr, nbr, shift, pk, wp, species, pp, prm, mono, tan
                 p += 1
                 if nb == _B:
                     return nb, i, p, 3 * BLK > p - p0
+            if p - p0 > 6 * BLK:
+                # fewer than one pair in six touches since the start: sparse from the next row
+                return nb, i + 1, p, False
         else:
-            while p < pend:
-                j = nbr[p]
-                d0 = xi0 - pk[j, 0] + shift[p, 0]
-                d1 = xi1 - pk[j, 1] + shift[p, 1]
-                d2 = xi2 - pk[j, 2] + shift[p, 2]
+            for q in range(p, pend):
+                j = nbr[q]
+                d0 = xi0 - pk[j, 0] + shift[q, 0]
+                d1 = xi1 - pk[j, 1] + shift[q, 1]
+                d2 = xi2 - pk[j, 2] + shift[q, 2]
                 aj = pk[j, 6] if mono is None else am
                 R = ai + aj
                 r2 = d0 * d0 + d1 * d1 + d2 * d2
                 if r2 < R * R:
-                    _put(nb, i, j, p, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, mono, tang, hist, bi, brow,
+                    _put(nb, i, j, q, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, mono, tang, hist, bi, brow,
                          bpair)
                     nb += np.uint64(1)
                     if nb == _B:
-                        return nb, i, p + 1, 3 * BLK > p + 1 - p0
+                        return nb, i, q + 1, 3 * BLK > q + 1 - p0
                 elif tang is not None:
-                    hist[p, 0] = 0.0
-                    hist[p, 1] = 0.0
-                    hist[p, 2] = 0.0
-                p += 1
+                    hist[q, 0] = 0.0
+                    hist[q, 1] = 0.0
+                    hist[q, 2] = 0.0
+            p = pend
         i += 1
     return nb, i, p, dense
