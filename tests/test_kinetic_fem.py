@@ -271,8 +271,10 @@ if MPI.COMM_WORLD.rank == 0:
 
 @pytest.mark.mpi
 def test_mpi_two_ranks_same_as_serial(tmp_path):
-    if subprocess.run(["which", "mpirun"], capture_output=True).returncode != 0:
-        pytest.skip("no mpirun")
+    # the set-up (Makefile: openmpi-bin) provides mpirun; without it this is a broken install, not
+    # a case to skip
+    assert subprocess.run(["which", "mpirun"], capture_output=True).returncode == 0, \
+        "mpirun not found: `make test` installs it (Debian package openmpi-bin)"
     env = dict(os.environ, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1")
     res = {}
     for nproc in (1, 2):
