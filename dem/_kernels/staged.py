@@ -355,6 +355,19 @@ def _one_normal(i, j, d0, d1, d2, r2, ai, aj, pk, species, pp, prm, mono, f):
 
 
 @njit(**INLINE)
+def _pair_test(xi0, xi1, xi2, ai, j, p, pk, shift, mono):
+    """Listed pair p = (i, j) with x_i = (xi0, xi1, xi2): branch d = x_i − x_j + shift, a_j, |d|²
+    and whether the pair touches (|d|² < (a_i + a_j)²)."""
+    d0 = xi0 - pk[j, 0] + shift[p, 0]
+    d1 = xi1 - pk[j, 1] + shift[p, 1]
+    d2 = xi2 - pk[j, 2] + shift[p, 2]
+    aj = pk[j, 6] if mono is None else mono[0]
+    R = ai + aj
+    r2 = d0 * d0 + d1 * d1 + d2 * d2
+    return d0, d1, d2, aj, r2, r2 < R * R
+
+
+@njit(**INLINE)
 def _direct(i, hi, ptr, nbr, shift, pk, species, pp, prm, mono, f):
     """Frictionless pairs of rows i, i+1, … one at a time (the same arithmetic as the block:
     the same bits), until row hi or until a stretch of at least 3·BLK listed pairs was more than a
@@ -365,13 +378,8 @@ def _direct(i, hi, ptr, nbr, shift, pk, species, pp, prm, mono, f):
         ai = pk[i, 6] if mono is None else mono[0]
         for p in range(ptr[i], ptr[i + 1]):
             j = nbr[p]
-            d0 = pk[i, 0] - pk[j, 0] + shift[p, 0]
-            d1 = pk[i, 1] - pk[j, 1] + shift[p, 1]
-            d2 = pk[i, 2] - pk[j, 2] + shift[p, 2]
-            aj = pk[j, 6] if mono is None else mono[0]
-            R = ai + aj
-            r2 = d0 * d0 + d1 * d1 + d2 * d2
-            if r2 < R * R:
+            d0, d1, d2, aj, r2, keep = _pair_test(pk[i, 0], pk[i, 1], pk[i, 2], ai, j, p, pk, shift, mono)
+            if keep:
                 _one_normal(i, j, d0, d1, d2, r2, ai, aj, pk, species, pp, prm, mono, f)
                 touched += 1
         i += 1
@@ -409,15 +417,10 @@ def _stage(i, p, hi, dense, ptr, nbr, shift, pk, wp, species, pp, prm, mono, tan
         if dense:
             while p < pend:
                 j = nbr[p]
-                d0 = xi0 - pk[j, 0] + shift[p, 0]
-                d1 = xi1 - pk[j, 1] + shift[p, 1]
-                d2 = xi2 - pk[j, 2] + shift[p, 2]
-                aj = pk[j, 6] if mono is None else am
-                R = ai + aj
-                r2 = d0 * d0 + d1 * d1 + d2 * d2
+                d0, d1, d2, aj, r2, keep = _pair_test(xi0, xi1, xi2, ai, j, p, pk, shift, mono)
                 _put(nb, i, j, p, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, mono, tang, hist, bi, brow,
                      bpair)
-                nb += np.uint64(r2 < R * R)
+                nb += np.uint64(keep)
                 p += 1
                 if nb == _B:
                     return nb, i, p, 3 * BLK > p - p0
@@ -427,13 +430,8 @@ def _stage(i, p, hi, dense, ptr, nbr, shift, pk, wp, species, pp, prm, mono, tan
         else:
             for q in range(p, pend):
                 j = nbr[q]
-                d0 = xi0 - pk[j, 0] + shift[q, 0]
-                d1 = xi1 - pk[j, 1] + shift[q, 1]
-                d2 = xi2 - pk[j, 2] + shift[q, 2]
-                aj = pk[j, 6] if mono is None else am
-                R = ai + aj
-                r2 = d0 * d0 + d1 * d1 + d2 * d2
-                if r2 < R * R:
+                d0, d1, d2, aj, r2, keep = _pair_test(xi0, xi1, xi2, ai, j, q, pk, shift, mono)
+                if keep:
                     _put(nb, i, j, q, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, mono, tang, hist, bi, brow,
                          bpair)
                     nb += np.uint64(1)
