@@ -16,7 +16,8 @@ velocity, half a step behind, which for strong damping (r = 0.1) is an O(dt) res
 Pair forces are scattered (``pair_forces_scatter``; linear laws by the staged SIMD loop of
 :mod:`.staged`) into one force buffer per thread (each thread takes a block of rows holding an
 equal share of the listed pairs), then every particle sums the buffers, adds its walls, and is kicked and
-drifted (``gather_walls_kick``). The serial and the threaded loop run the same two functions; with
+drifted (``gather_walls_kick``; each thread an equal share of the particles, reading of the other
+threads' buffers only the entries their pairs wrote, marked at each list rebuild). The serial and the threaded loop run the same two functions; with
 no atomics and a fixed partition, a run gives the same bits every time for a given number of
 threads (one thread: the serial result).
 
@@ -281,41 +282,76 @@ def pair_forces_scatter(lo, hi, ptr, nbr, shift, pk, wp, species, pp, mono, tang
 
 
 @njit(**INLINE)
+def _sum_buffers(i, fbuf, tbuf, tang):
+    """Σ_t fbuf[t, i] and Σ_t tbuf[t, i] in t order; the entries are cleared."""
+    nt = fbuf.shape[0]
+    f0 = fbuf[0, i, 0]
+    f1 = fbuf[0, i, 1]
+    f2 = fbuf[0, i, 2]
+    fbuf[0, i, 0] = 0.0
+    fbuf[0, i, 1] = 0.0
+    fbuf[0, i, 2] = 0.0
+    for t in range(1, nt):
+        f0 += fbuf[t, i, 0]
+        f1 += fbuf[t, i, 1]
+        f2 += fbuf[t, i, 2]
+        fbuf[t, i, 0] = 0.0
+        fbuf[t, i, 1] = 0.0
+        fbuf[t, i, 2] = 0.0
+    t0 = 0.0
+    t1 = 0.0
+    t2 = 0.0
+    if tang is not None:
+        for t in range(nt):
+            t0 += tbuf[t, i, 0]
+            t1 += tbuf[t, i, 1]
+            t2 += tbuf[t, i, 2]
+            tbuf[t, i, 0] = 0.0
+            tbuf[t, i, 1] = 0.0
+            tbuf[t, i, 2] = 0.0
+    return f0, f1, f2, t0, t1, t2
+
+
+@njit(**INLINE)
 def gather_walls_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species,
-                      gravity, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, last, wbuf):
+                      gravity, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, last, wbuf,
+                      own, ghost):
     """For lo ≤ i < hi: f = Σ_t fbuf[t, i] (the pair forces scattered by each thread t, summed in
     t order; the buffers are cleared) + wall forces; a = f/m + g, α = τ/I and the second
     half-kick; unless this is the chunk's last step, the next step's first half-kick, drift and
     prediction too (a, α are stored only on the last step, the only time they are needed).
-    Returns max |v_half|² of the next step (0 on the last step)."""
+    Returns max |v_half|² of the next step (0 on the last step).
+
+    ghost (threaded step): ghost[t, i] ≠ 0 when a pair of thread t has i as its partner j but i
+    is not in t's rows; rows lo…hi are those of thread own. fbuf[t, i] is then read (and cleared)
+    only for t = own and the ghost threads of i: every other entry is an exact zero, and x + 0 = x,
+    so the sum is the same as over every t while a thread reads and clears only its own
+    buffer's rows and its few ghost entries."""
     h = 0.5 * dt
     vmax2 = 0.0
     nt = fbuf.shape[0]
     for i in range(lo, hi):
-        f0 = fbuf[0, i, 0]
-        f1 = fbuf[0, i, 1]
-        f2 = fbuf[0, i, 2]
-        fbuf[0, i, 0] = 0.0
-        fbuf[0, i, 1] = 0.0
-        fbuf[0, i, 2] = 0.0
-        for t in range(1, nt):
-            f0 += fbuf[t, i, 0]
-            f1 += fbuf[t, i, 1]
-            f2 += fbuf[t, i, 2]
-            fbuf[t, i, 0] = 0.0
-            fbuf[t, i, 1] = 0.0
-            fbuf[t, i, 2] = 0.0
-        t0 = 0.0
-        t1 = 0.0
-        t2 = 0.0
-        if tang is not None:
+        if ghost is not None:
+            f0 = f1 = f2 = 0.0
+            t0 = t1 = t2 = 0.0
             for t in range(nt):
-                t0 += tbuf[t, i, 0]
-                t1 += tbuf[t, i, 1]
-                t2 += tbuf[t, i, 2]
-                tbuf[t, i, 0] = 0.0
-                tbuf[t, i, 1] = 0.0
-                tbuf[t, i, 2] = 0.0
+                if t == own or ghost[t, i] != 0:
+                    f0 += fbuf[t, i, 0]
+                    f1 += fbuf[t, i, 1]
+                    f2 += fbuf[t, i, 2]
+                    fbuf[t, i, 0] = 0.0
+                    fbuf[t, i, 1] = 0.0
+                    fbuf[t, i, 2] = 0.0
+                    if tang is not None:
+                        t0 += tbuf[t, i, 0]
+                        t1 += tbuf[t, i, 1]
+                        t2 += tbuf[t, i, 2]
+                        tbuf[t, i, 0] = 0.0
+                        tbuf[t, i, 1] = 0.0
+                        tbuf[t, i, 2] = 0.0
+        else:
+            f0, f1, f2, t0, t1, t2 = _sum_buffers(i, fbuf, tbuf, tang)
+
         for wl in range(wpt.shape[0]):
             if hz is None and lu is None and roll is None and tors is None and mind is None and stat is None:
                 touching = _wall_force(i, wl, pk, wp, species, wpt, wnrm, wvel, wtab, tang, whist, dt, wbuf)
@@ -459,16 +495,16 @@ def run_steps(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia, species,
         pair_forces_scatter(0, n, ptr, nbr, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat, hist, dt, fbuf[0],
                             tbuf[0], wbuf, (sbi[0], sbo[0], srow[0], spair[0]))
         vmax2 = gather_walls_kick(0, n, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity,
-                                  wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, s == nsteps - 1, wbuf)
+                                  wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, s == nsteps - 1, wbuf,
+                                  0, None)
     unpack(pk, x)
     return ptr, nbr, shift, hist, rebuilds
 
 
 @njit(**JIT_PARALLEL)
-def _par_kick_drift(n, v, w, a, alpha, pk, wp, dt, tang, cmax):
-    nchunk = cmax.shape[0]
-    for ch in prange(nchunk):
-        cmax[ch] = kick_drift(ch * n // nchunk, (ch + 1) * n // nchunk, v, w, a, alpha, pk, wp, dt, tang)
+def _par_kick_drift(rows, v, w, a, alpha, pk, wp, dt, tang, cmax):
+    for t in prange(cmax.shape[0]):
+        cmax[t] = kick_drift(rows[t], rows[t + 1], v, w, a, alpha, pk, wp, dt, tang)
 
 
 @njit(**INLINE)
@@ -487,13 +523,29 @@ def _pair_blocks(ptr, n, nt):
     return rows
 
 
+@njit(**INLINE)
+def _mark_ghosts(rows, grows, ptr, nbr, ghost):
+    """ghost[t, i] = 1 for every particle i outside thread t's gather rows [grows[t], grows[t+1])
+    whose force thread t's pairs (rows [rows[t], rows[t+1])) write: a row i of the pairs or a
+    partner j."""
+    ghost[:] = 0
+    for t in range(rows.shape[0] - 1):
+        glo = grows[t]
+        ghi = grows[t + 1]
+        for i in range(rows[t], rows[t + 1]):
+            if ptr[i + 1] > ptr[i] and (i < glo or i >= ghi):
+                ghost[t, i] = 1
+            for p in range(ptr[i], ptr[i + 1]):
+                j = nbr[p]
+                if j < glo or j >= ghi:
+                    ghost[t, j] = 1
+
+
 @njit(**JIT_PARALLEL)
-def _par_pairs(n, ptr, nbr, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat, hist, dt, fbuf, tbuf,
-               sbi, sbo, srow, spair):
-    """Thread t takes the rows [rows[t], rows[t+1]): blocks of equal numbers of listed pairs, not of
-    rows (in a pile the rows near the floor list more pairs than those near the surface)."""
+def _par_pairs(rows, ptr, nbr, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat, hist, dt, fbuf,
+               tbuf, sbi, sbo, srow, spair):
+    """Thread t takes the rows [rows[t], rows[t+1]) (:func:`_pair_blocks`)."""
     nt = fbuf.shape[0]
-    rows = _pair_blocks(ptr, n, nt)
     for t in prange(nt):
         buf = np.empty((1, OUTW))
         pair_forces_scatter(rows[t], rows[t + 1], ptr, nbr, shift, pk, wp, species, pp, mono, tang,
@@ -502,14 +554,17 @@ def _par_pairs(n, ptr, nbr, shift, pk, wp, species, pp, mono, tang, hz, lu, roll
 
 
 @njit(**JIT_PARALLEL)
-def _par_gather_kick(n, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species,
+def _par_gather_kick(grows, ghost, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species,
                      gravity, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, last, cmax):
-    nchunk = cmax.shape[0]
-    for ch in prange(nchunk):
+    """Thread t sums, kicks and drifts the rows [grows[t], grows[t+1]) (equal numbers of particles:
+    this phase costs per particle, the pair phase per pair), reading of the other threads'
+    buffers only its ghost entries (:func:`_mark_ghosts`)."""
+    nt = fbuf.shape[0]
+    for t in prange(nt):
         wbuf = np.empty((1, OUTW))
-        cmax[ch] = gather_walls_kick(ch * n // nchunk, (ch + 1) * n // nchunk, fbuf, tbuf, v, w, a,
-                                     alpha, pk, wp, inertia, species, gravity, wpt, wnrm, wvel, wtab,
-                                     tang, hz, lu, roll, tors, mind, stat, whist, dt, last, wbuf)
+        cmax[t] = gather_walls_kick(grows[t], grows[t + 1], fbuf, tbuf, v, w, a,
+                                    alpha, pk, wp, inertia, species, gravity, wpt, wnrm, wvel, wtab,
+                                    tang, hz, lu, roll, tors, mind, stat, whist, dt, last, wbuf, t, ghost)
 
 
 @njit(**JIT)
@@ -528,9 +583,14 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
     fbuf = np.zeros((nthreads, n, 3))
     tbuf = np.zeros((nthreads, n if tang is not None else 0, 3))
     sbi, sbo, srow, spair = new_stage(nthreads)
-    nchunk = 8 * nthreads
-    cmax = np.zeros(nchunk)
-    _par_kick_drift(n, v, w, a, alpha, pk, wp, dt, tang, cmax)
+    cmax = np.zeros(nthreads)
+    rows = _pair_blocks(ptr, n, nthreads)
+    grows = np.empty(nthreads + 1, dtype=np.int64)
+    for t in range(nthreads + 1):
+        grows[t] = t * n // nthreads
+    ghost = np.zeros((nthreads, n), dtype=np.uint8)
+    _mark_ghosts(rows, grows, ptr, nbr, ghost)
+    _par_kick_drift(grows, v, w, a, alpha, pk, wp, dt, tang, cmax)
     for s in range(nsteps):
         nlist[0] += dt * np.sqrt(cmax.max())
         _move_walls(wpt, wpt0, wvel, t0 + (s + 1) * dt)
@@ -547,9 +607,11 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
             shift = nshift
             nlist[0] = 0.0
             rebuilds += 1
-        _par_pairs(n, ptr, nbr, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat, hist, dt, fbuf, tbuf,
+            rows = _pair_blocks(ptr, n, nthreads)
+            _mark_ghosts(rows, grows, ptr, nbr, ghost)
+        _par_pairs(rows, ptr, nbr, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat, hist, dt, fbuf, tbuf,
                    sbi, sbo, srow, spair)
-        _par_gather_kick(n, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity, wpt, wnrm,
+        _par_gather_kick(grows, ghost, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity, wpt, wnrm,
                          wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, s == nsteps - 1, cmax)
     unpack(pk, x)
     return ptr, nbr, shift, hist, rebuilds
@@ -582,7 +644,8 @@ def compute_forces(x, v, w, a, alpha, radius, mass, inertia, species, gravity, p
                         fbuf[0], tbuf[0], wbuf, (sbi[0], sbo[0], srow[0], spair[0]))
     # with dt = 0 the kick leaves v, ω and positions as they are and stores a, α
     gather_walls_kick(0, n, fbuf, tbuf, v.copy(), w.copy(), a, alpha, pk, w.copy(), inertia, species,
-                      gravity, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist.copy(), 0.0, True, wbuf)
+                      gravity, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist.copy(), 0.0, True, wbuf,
+                      0, None)
 
 
 @njit(**JIT)

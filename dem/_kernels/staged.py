@@ -47,6 +47,9 @@ _VEC = dict(fastmath=FASTMATH - {"arcp"}, error_model="numpy", boundscheck=False
 #: pairs per block. Column stride BLK·8 bytes = 960: not a multiple of 4096, so a column's
 #: loads never 4K-alias another column's stores; the buffers (~40 kB) stay in L1/L2
 BLK = 120
+#: unused words after each thread's buffers (two cache lines): the last column of one thread's
+#: buffer and the first of the next never share a line
+_GAP = 16
 _B = np.uint64(BLK)
 # input columns: branch d (3), r², a_i, a_j, v_i − v_j (3), m_i, m_j, ω_i (3), ω_j (3),
 # spring ξ (3), then the parameters (only when the species table has more than one entry)
@@ -236,8 +239,9 @@ def _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, mono, tang, hist, dt, f, tq):
 @njit(**INLINE)
 def new_stage(nt):
     """Staging buffers for nt threads: input and output columns, rows and pair indices."""
-    return (np.empty((nt, NI * BLK)), np.empty((nt, NO * BLK)), np.empty((nt, BLK), dtype=np.int64),
-            np.empty((nt, BLK), dtype=np.int64))
+    g = _GAP
+    return (np.empty((nt, NI * BLK + g)), np.empty((nt, NO * BLK + g)), np.empty((nt, BLK + g), dtype=np.int64),
+            np.empty((nt, BLK + g), dtype=np.int64))
 
 
 @njit(**INLINE)
