@@ -282,37 +282,6 @@ def pair_forces_scatter(lo, hi, ptr, nbr, shift, pk, wp, species, pp, mono, tang
 
 
 @njit(**INLINE)
-def _sum_buffers(i, fbuf, tbuf, tang):
-    """Σ_t fbuf[t, i] and Σ_t tbuf[t, i] in t order; the entries are cleared."""
-    nt = fbuf.shape[0]
-    f0 = fbuf[0, i, 0]
-    f1 = fbuf[0, i, 1]
-    f2 = fbuf[0, i, 2]
-    fbuf[0, i, 0] = 0.0
-    fbuf[0, i, 1] = 0.0
-    fbuf[0, i, 2] = 0.0
-    for t in range(1, nt):
-        f0 += fbuf[t, i, 0]
-        f1 += fbuf[t, i, 1]
-        f2 += fbuf[t, i, 2]
-        fbuf[t, i, 0] = 0.0
-        fbuf[t, i, 1] = 0.0
-        fbuf[t, i, 2] = 0.0
-    t0 = 0.0
-    t1 = 0.0
-    t2 = 0.0
-    if tang is not None:
-        for t in range(nt):
-            t0 += tbuf[t, i, 0]
-            t1 += tbuf[t, i, 1]
-            t2 += tbuf[t, i, 2]
-            tbuf[t, i, 0] = 0.0
-            tbuf[t, i, 1] = 0.0
-            tbuf[t, i, 2] = 0.0
-    return f0, f1, f2, t0, t1, t2
-
-
-@njit(**INLINE)
 def gather_walls_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species,
                       gravity, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, last, wbuf,
                       own, ghost):
@@ -331,26 +300,23 @@ def gather_walls_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, speci
     vmax2 = 0.0
     nt = fbuf.shape[0]
     for i in range(lo, hi):
-        if ghost is not None:
-            f0 = f1 = f2 = 0.0
-            t0 = t1 = t2 = 0.0
-            for t in range(nt):
-                if t == own or ghost[t, i] != 0:
-                    f0 += fbuf[t, i, 0]
-                    f1 += fbuf[t, i, 1]
-                    f2 += fbuf[t, i, 2]
-                    fbuf[t, i, 0] = 0.0
-                    fbuf[t, i, 1] = 0.0
-                    fbuf[t, i, 2] = 0.0
-                    if tang is not None:
-                        t0 += tbuf[t, i, 0]
-                        t1 += tbuf[t, i, 1]
-                        t2 += tbuf[t, i, 2]
-                        tbuf[t, i, 0] = 0.0
-                        tbuf[t, i, 1] = 0.0
-                        tbuf[t, i, 2] = 0.0
-        else:
-            f0, f1, f2, t0, t1, t2 = _sum_buffers(i, fbuf, tbuf, tang)
+        f0 = f1 = f2 = 0.0
+        t0 = t1 = t2 = 0.0
+        for t in range(nt):
+            if ghost is None or t == own or ghost[t, i] != 0:
+                f0 += fbuf[t, i, 0]
+                f1 += fbuf[t, i, 1]
+                f2 += fbuf[t, i, 2]
+                fbuf[t, i, 0] = 0.0
+                fbuf[t, i, 1] = 0.0
+                fbuf[t, i, 2] = 0.0
+                if tang is not None:
+                    t0 += tbuf[t, i, 0]
+                    t1 += tbuf[t, i, 1]
+                    t2 += tbuf[t, i, 2]
+                    tbuf[t, i, 0] = 0.0
+                    tbuf[t, i, 1] = 0.0
+                    tbuf[t, i, 2] = 0.0
 
         for wl in range(wpt.shape[0]):
             if hz is None and lu is None and roll is None and tors is None and mind is None and stat is None:
