@@ -136,24 +136,35 @@ def _lin_block(nb, bi, bo, prm, mono, tang, dt):
         f1 = fn * n1
         f2 = fn * n2
         if tang is not None:
-            wi0 = bi[k + _u(I_WI)]
-            wi1 = bi[k + _u(I_WI + 1)]
-            wi2 = bi[k + _u(I_WI + 2)]
-            wj0 = bi[k + _u(I_WJ)]
-            wj1 = bi[k + _u(I_WJ + 1)]
-            wj2 = bi[k + _u(I_WJ + 2)]
             x0 = bi[k + _u(I_X)]
             x1 = bi[k + _u(I_X + 1)]
             x2 = bi[k + _u(I_X + 2)]
             li = ai - 0.5 * delta
             lj = aj - 0.5 * delta
-            w0 = li * wi0 + lj * wj0
-            w1 = li * wi1 + lj * wj1
-            w2 = li * wi2 + lj * wj2
+            if mono is None:
+                wi0 = bi[k + _u(I_WI)]
+                wi1 = bi[k + _u(I_WI + 1)]
+                wi2 = bi[k + _u(I_WI + 2)]
+                wj0 = bi[k + _u(I_WJ)]
+                wj1 = bi[k + _u(I_WJ + 1)]
+                wj2 = bi[k + _u(I_WJ + 2)]
+                w0 = li * wi0 + lj * wj0
+                w1 = li * wi1 + lj * wj1
+                w2 = li * wi2 + lj * wj2
+                ws0 = wi0 + wj0
+                ws1 = wi1 + wj1
+                ws2 = wi2 + wj2
+            else:
+                ws0 = bi[k + _u(I_WI)]
+                ws1 = bi[k + _u(I_WI + 1)]
+                ws2 = bi[k + _u(I_WI + 2)]
+                w0 = li * ws0
+                w1 = li * ws1
+                w2 = li * ws2
             vt0 = vr0 - vn * n0 - (w1 * n2 - w2 * n1)
             vt1 = vr1 - vn * n1 - (w2 * n0 - w0 * n2)
             vt2 = vr2 - vn * n2 - (w0 * n1 - w1 * n0)
-            spin = 0.5 * dt * ((wi0 + wj0) * n0 + (wi1 + wj1) * n1 + (wi2 + wj2) * n2)
+            spin = 0.5 * dt * (ws0 * n0 + ws1 * n1 + ws2 * n2)
             # soft._tangential, operation by operation
             xn = x0 * n0 + x1 * n1 + x2 * n2
             old2 = x0 * x0 + x1 * x1 + x2 * x2
@@ -310,12 +321,18 @@ def _put(nb, i, j, p, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, mono, ta
     bi[nb + _u(I_V + 1)] = pk[i, 4] - pk[j, 4]
     bi[nb + _u(I_V + 2)] = pk[i, 5] - pk[j, 5]
     if tang is not None:
-        bi[nb + _u(I_WI)] = wp[i, 0]
-        bi[nb + _u(I_WI + 1)] = wp[i, 1]
-        bi[nb + _u(I_WI + 2)] = wp[i, 2]
-        bi[nb + _u(I_WJ)] = wp[j, 0]
-        bi[nb + _u(I_WJ + 1)] = wp[j, 1]
-        bi[nb + _u(I_WJ + 2)] = wp[j, 2]
+        if mono is None:
+            bi[nb + _u(I_WI)] = wp[i, 0]
+            bi[nb + _u(I_WI + 1)] = wp[i, 1]
+            bi[nb + _u(I_WI + 2)] = wp[i, 2]
+            bi[nb + _u(I_WJ)] = wp[j, 0]
+            bi[nb + _u(I_WJ + 1)] = wp[j, 1]
+            bi[nb + _u(I_WJ + 2)] = wp[j, 2]
+        else:
+            # equal radii: the lever arms are equal, and only ω_i + ω_j enters
+            bi[nb + _u(I_WI)] = wp[i, 0] + wp[j, 0]
+            bi[nb + _u(I_WI + 1)] = wp[i, 1] + wp[j, 1]
+            bi[nb + _u(I_WI + 2)] = wp[i, 2] + wp[j, 2]
         bi[nb + _u(I_X)] = hist[p, 0]
         bi[nb + _u(I_X + 1)] = hist[p, 1]
         bi[nb + _u(I_X + 2)] = hist[p, 2]
