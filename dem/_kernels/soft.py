@@ -248,9 +248,8 @@ def pair_forces_scatter(lo, hi, ptr, nbr, shift, pk, wp, species, pp, mono, tang
     The force function is chosen before Numba inlines it (the branch on the laws' markers is
     pruned first): linear scenes, with or without the linear sliding spring, run the staged SIMD
     loop :func:`.staged.lin_pairs_staged` (the arithmetic of :func:`_pair_force` in IEEE order:
-    the same bits without friction, within an ulp for a sliding contact, where LLVM may rewrite
-    the scalar function's divisions by k_t); any other law :func:`forces._pair_force_ext`, one
-    pair at a time."""
+    the same bits without friction; with friction it agrees to rounding, see :mod:`.staged`);
+    any other law :func:`forces._pair_force_ext`, one pair at a time."""
     if hz is None and lu is None and roll is None and tors is None and mind is None and stat is None:
         lin_pairs_staged(lo, hi, ptr, nbr, shift, pk, wp, species, pp, mono, tang, hist, dt, f, tq, stage)
         return

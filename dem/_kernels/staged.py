@@ -15,7 +15,11 @@ arithmetic with two square roots and up to five divisions. Here the pairs of a b
 
 The arithmetic of every pair is that of ``soft._pair_force`` / ``soft._tangential`` operation by
 operation (no reassociation, no FMA contraction), and forces reach every particle in the same
-order: the result is the same bits as the one-pair-at-a-time loop.
+order: without friction the result is the same bits as the one-pair-at-a-time loop. With the
+sliding spring two steps are written for the vector unit and differ from the scalar function by
+rounding: a sliding contact's spring is reset with one reciprocal of k_t and three products (the
+loop is bound by its divider; three divisions cost a fifth of the packed step), and with equal
+radii the spin enters as l (ω_i + ω_j) from one staged sum, not l ω_i + l ω_j.
 
 Why the buffers are indexed with unsigned integers and built with :class:`_NoAliasCompiler`: a
 signed index makes Numba emit a wrap-around select (i < 0 → i + n) at every access, which hides
@@ -38,9 +42,9 @@ class _NoAliasCompiler(Compiler):
         return super().define_pipelines()
 
 
-#: SIMD kernel: like INLINE without 'arcp' (with it LLVM turns the three divisions by k_t of a
-#: sliding contact into one reciprocal and three products in the vector loop, not in the scalar
-#: one: other bits), plus the noalias pipeline (LLVM still inlines it into the step loop)
+#: SIMD kernel: like INLINE without 'arcp' (the reciprocals it uses are written out, so no
+#: rewrite depends on what LLVM decides for a given loop), plus the noalias pipeline (LLVM still
+#: inlines it into the step loop)
 _VEC = dict(fastmath=FASTMATH - {"arcp"}, error_model="numpy", boundscheck=False,
             pipeline_class=_NoAliasCompiler)
 
@@ -194,9 +198,11 @@ def _lin_block(nb, bi, bo, prm, mono, tang, dt):
             ft1 *= sc2
             ft2 *= sc2
             if slide and kt > 0.0:
-                x0 = -(ft0 + gt * vt0) / kt
-                x1 = -(ft1 + gt * vt1) / kt
-                x2 = -(ft2 + gt * vt2) / kt
+                # one reciprocal, not three divisions: the vector loop is bound by its divider
+                rkt = 1.0 / kt
+                x0 = -(ft0 + gt * vt0) * rkt
+                x1 = -(ft1 + gt * vt1) * rkt
+                x2 = -(ft2 + gt * vt2) * rkt
             f0 += ft0
             f1 += ft1
             f2 += ft2
