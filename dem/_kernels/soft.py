@@ -16,8 +16,9 @@ velocity, half a step behind, which for strong damping (r = 0.1) is an O(dt) res
 Pair forces are scattered (``pair_forces_scatter``; linear laws by the staged SIMD loop of
 :mod:`.staged`) into one force buffer per thread (each thread takes a block of rows holding an
 equal share of the listed pairs), then every particle sums the buffers, adds its walls, and is kicked and
-drifted (``gather_walls_kick``; each thread an equal share of the particles, reading of the other
-threads' buffers only the entries their pairs wrote, marked at each list rebuild). The serial and the threaded loop run the same two functions; with
+drifted (``gather_walls_kick``; each thread an equal share of the particles in 8 chunks, and a
+chunk reads another thread's buffer only when that thread's pairs can have written there, marked
+at each list rebuild). The serial and the threaded loop run the same two functions; with
 no atomics and a fixed partition, a run gives the same bits every time for a given number of
 threads (one thread: the serial result).
 
@@ -283,18 +284,16 @@ def pair_forces_scatter(lo, hi, ptr, nbr, shift, pk, wp, species, pp, mono, tang
 @njit(**INLINE)
 def gather_walls_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species,
                       gravity, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, last, wbuf,
-                      own, ghost):
+                      use):
     """For lo ≤ i < hi: f = Σ_t fbuf[t, i] (the pair forces scattered by each thread t, summed in
     t order; the buffers are cleared) + wall forces; a = f/m + g, α = τ/I and the second
     half-kick; unless this is the chunk's last step, the next step's first half-kick, drift and
     prediction too (a, α are stored only on the last step, the only time they are needed).
     Returns max |v_half|² of the next step (0 on the last step).
 
-    ghost (threaded step): ghost[t, i] ≠ 0 when a pair of thread t has i as its partner j but i
-    is not in t's rows; rows lo…hi are those of thread own. fbuf[t, i] is then read (and cleared)
-    only for t = own and the ghost threads of i: every other entry is an exact zero, and x + 0 = x,
-    so the sum is the same as over every t while a thread reads and clears only its own
-    buffer's rows and its few ghost entries."""
+    use (threaded step; None: every buffer): fbuf[t] is read (and cleared) only where use[t] ≠ 0;
+    the caller leaves out buffers that hold only exact zeros in these rows (x + 0 = x: the same
+    sums), so a thread reads its own buffer and others only near the blocks' borders."""
     h = 0.5 * dt
     vmax2 = 0.0
     nt = fbuf.shape[0]
@@ -302,7 +301,7 @@ def gather_walls_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, speci
         f0 = f1 = f2 = 0.0
         t0 = t1 = t2 = 0.0
         for t in range(nt):
-            if ghost is None or t == own or ghost[t, i] != 0:
+            if use is None or use[t] != 0:
                 f0 += fbuf[t, i, 0]
                 f1 += fbuf[t, i, 1]
                 f2 += fbuf[t, i, 2]
@@ -461,15 +460,16 @@ def run_steps(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia, species,
                             tbuf[0], wbuf, (sbi[0], sbo[0], srow[0], spair[0]))
         vmax2 = gather_walls_kick(0, n, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity,
                                   wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, s == nsteps - 1, wbuf,
-                                  0, None)
+                                  None)
     unpack(pk, x)
     return ptr, nbr, shift, hist, rebuilds
 
 
 @njit(**JIT_PARALLEL)
-def _par_kick_drift(rows, v, w, a, alpha, pk, wp, dt, tang, cmax):
-    for t in prange(cmax.shape[0]):
-        cmax[t] = kick_drift(rows[t], rows[t + 1], v, w, a, alpha, pk, wp, dt, tang)
+def _par_kick_drift(n, v, w, a, alpha, pk, wp, dt, tang, cmax):
+    nchunk = cmax.shape[0]
+    for ch in prange(nchunk):
+        cmax[ch] = kick_drift(ch * n // nchunk, (ch + 1) * n // nchunk, v, w, a, alpha, pk, wp, dt, tang)
 
 
 @njit(**INLINE)
@@ -489,21 +489,41 @@ def _pair_blocks(ptr, n, nt):
 
 
 @njit(**INLINE)
-def _mark_ghosts(rows, grows, ptr, nbr, ghost):
-    """ghost[t, i] = 1 for every particle i outside thread t's gather rows [grows[t], grows[t+1])
-    whose force thread t's pairs (rows [rows[t], rows[t+1])) write: a row i of the pairs or a
-    partner j."""
-    ghost[:] = 0
-    for t in range(rows.shape[0] - 1):
-        glo = grows[t]
-        ghi = grows[t + 1]
+def _gather_chunks(grows, per):
+    """Row boundaries of the gather's chunks: per chunks of equal size in each thread's rows
+    [grows[t], grows[t+1]) (chunk c lies in thread c // per's rows)."""
+    nt = grows.shape[0] - 1
+    gch = np.empty(nt * per + 1, dtype=np.int64)
+    for t in range(nt):
+        for r in range(per):
+            gch[t * per + r] = grows[t] + r * (grows[t + 1] - grows[t]) // per
+    gch[nt * per] = grows[nt]
+    return gch
+
+
+@njit(**INLINE)
+def _mark_use(rows, gch, per, ptr, nbr, mark, use):
+    """use[c, t] = 1 when thread t's pairs (rows [rows[t], rows[t+1])) can write the force of a
+    particle in gather chunk c: always for the chunks of thread t's own gather rows, else when a
+    row or a partner j of those pairs lies in the chunk. mark: scratch (n,) array."""
+    nt = rows.shape[0] - 1
+    nchunk = gch.shape[0] - 1
+    use[:] = 0
+    for t in range(nt):
+        mark[:] = 0
         for i in range(rows[t], rows[t + 1]):
-            if ptr[i + 1] > ptr[i] and (i < glo or i >= ghi):
-                ghost[t, i] = 1
+            if ptr[i + 1] > ptr[i]:
+                mark[i] = 1
             for p in range(ptr[i], ptr[i + 1]):
-                j = nbr[p]
-                if j < glo or j >= ghi:
-                    ghost[t, j] = 1
+                mark[nbr[p]] = 1
+        for c in range(nchunk):
+            if c // per == t:
+                use[c, t] = 1
+            else:
+                for i in range(gch[c], gch[c + 1]):
+                    if mark[i] != 0:
+                        use[c, t] = 1
+                        break
 
 
 @njit(**JIT_PARALLEL)
@@ -519,17 +539,16 @@ def _par_pairs(rows, ptr, nbr, shift, pk, wp, species, pp, mono, tang, hz, lu, r
 
 
 @njit(**JIT_PARALLEL)
-def _par_gather_kick(grows, ghost, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species,
+def _par_gather_kick(gch, use, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species,
                      gravity, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, last, cmax):
-    """Thread t sums, kicks and drifts the rows [grows[t], grows[t+1]) (equal numbers of particles:
-    this phase costs per particle, the pair phase per pair), reading of the other threads'
-    buffers only its ghost entries (:func:`_mark_ghosts`)."""
-    nt = fbuf.shape[0]
-    for t in prange(nt):
+    """Chunk c: the rows [gch[c], gch[c+1]) (equal numbers of particles per thread: this phase
+    costs per particle, the pair phase per pair), reading the buffers of the threads use[c] names
+    (:func:`_mark_use`)."""
+    for ch in prange(cmax.shape[0]):
         wbuf = np.empty((1, OUTW))
-        cmax[t] = gather_walls_kick(grows[t], grows[t + 1], fbuf, tbuf, v, w, a,
-                                    alpha, pk, wp, inertia, species, gravity, wpt, wnrm, wvel, wtab,
-                                    tang, hz, lu, roll, tors, mind, stat, whist, dt, last, wbuf, t, ghost)
+        cmax[ch] = gather_walls_kick(gch[ch], gch[ch + 1], fbuf, tbuf, v, w, a,
+                                     alpha, pk, wp, inertia, species, gravity, wpt, wnrm, wvel, wtab,
+                                     tang, hz, lu, roll, tors, mind, stat, whist, dt, last, wbuf, use[ch])
 
 
 @njit(**JIT)
@@ -548,14 +567,17 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
     fbuf = np.zeros((nthreads, n, 3))
     tbuf = np.zeros((nthreads, n if tang is not None else 0, 3))
     sbi, sbo, srow, spair = new_stage(nthreads)
-    cmax = np.zeros(nthreads)
+    per = 8  # gather chunks per thread (measured: faster than one)
+    cmax = np.zeros(nthreads * per)
     rows = _pair_blocks(ptr, n, nthreads)
     grows = np.empty(nthreads + 1, dtype=np.int64)
     for t in range(nthreads + 1):
         grows[t] = t * n // nthreads
-    ghost = np.zeros((nthreads, n), dtype=np.uint8)
-    _mark_ghosts(rows, grows, ptr, nbr, ghost)
-    _par_kick_drift(grows, v, w, a, alpha, pk, wp, dt, tang, cmax)
+    gch = _gather_chunks(grows, per)
+    mark = np.empty(n, dtype=np.uint8)
+    use = np.empty((nthreads * per, nthreads), dtype=np.uint8)
+    _mark_use(rows, gch, per, ptr, nbr, mark, use)
+    _par_kick_drift(n, v, w, a, alpha, pk, wp, dt, tang, cmax)
     for s in range(nsteps):
         nlist[0] += dt * np.sqrt(cmax.max())
         _move_walls(wpt, wpt0, wvel, t0 + (s + 1) * dt)
@@ -573,10 +595,10 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
             nlist[0] = 0.0
             rebuilds += 1
             rows = _pair_blocks(ptr, n, nthreads)
-            _mark_ghosts(rows, grows, ptr, nbr, ghost)
+            _mark_use(rows, gch, per, ptr, nbr, mark, use)
         _par_pairs(rows, ptr, nbr, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat, hist, dt, fbuf, tbuf,
                    sbi, sbo, srow, spair)
-        _par_gather_kick(grows, ghost, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity, wpt, wnrm,
+        _par_gather_kick(gch, use, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity, wpt, wnrm,
                          wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, s == nsteps - 1, cmax)
     unpack(pk, x)
     return ptr, nbr, shift, hist, rebuilds
@@ -610,7 +632,7 @@ def compute_forces(x, v, w, a, alpha, radius, mass, inertia, species, gravity, p
     # with dt = 0 the kick leaves v, ω and positions as they are and stores a, α
     gather_walls_kick(0, n, fbuf, tbuf, v.copy(), w.copy(), a, alpha, pk, w.copy(), inertia, species,
                       gravity, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist.copy(), 0.0, True, wbuf,
-                      0, None)
+                      None)
 
 
 @njit(**JIT)
