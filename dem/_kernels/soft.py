@@ -315,7 +315,6 @@ def gather_walls_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, speci
                     tbuf[t, i, 0] = 0.0
                     tbuf[t, i, 1] = 0.0
                     tbuf[t, i, 2] = 0.0
-
         for wl in range(wpt.shape[0]):
             if hz is None and lu is None and roll is None and tors is None and mind is None and stat is None:
                 touching = _wall_force(i, wl, pk, wp, species, wpt, wnrm, wvel, wtab, tang, whist, dt, wbuf)

@@ -18,7 +18,7 @@ operation (no reassociation, no FMA contraction), and forces reach every particl
 order: without friction the result is the same bits as the one-pair-at-a-time loop. With the
 sliding spring two steps are written for the vector unit and differ from the scalar function by
 rounding: a sliding contact's spring is reset with one reciprocal of k_t and three products (the
-loop is bound by its divider; three divisions cost a fifth of the packed step), and with equal
+loop is bound by its divider; the three divisions cost 5 % of the packed step), and with equal
 radii the spin enters as l (ω_i + ω_j) from one staged sum, not l ω_i + l ω_j.
 
 Why the buffers are indexed with unsigned integers and built with :class:`_NoAliasCompiler`: a
@@ -55,8 +55,9 @@ BLK = 120
 #: buffer and the first of the next never share a line
 _GAP = 16
 _B = np.uint64(BLK)
-# input columns: branch d (3), r², a_i, a_j, v_i − v_j (3), m_i, m_j, ω_i (3), ω_j (3),
-# spring ξ (3), then the parameters (only when the species table has more than one entry)
+# input columns: branch d (3), r², a_i, a_j, v_i − v_j (3), m_i, m_j, ω_i (3), ω_j (3) (with equal
+# radii ω_i + ω_j in the ω_i columns), spring ξ (3), then the parameters (only when the species
+# table has more than one entry)
 I_D, I_R2, I_AI, I_AJ, I_V, I_MI, I_MJ, I_WI, I_WJ, I_X, I_P = 0, 3, 4, 5, 6, 9, 10, 11, 14, 17, 20
 NI = 27
 # output columns: force on i (3), torques on i and on j, (a_i − δ/2) q and (a_j − δ/2) q with
