@@ -488,15 +488,16 @@ def _pair_blocks(ptr, n, nt):
 
 
 @njit(**INLINE)
-def _gather_chunks(grows, per):
+def _gather_chunks(n, nt, per):
     """Row boundaries of the gather's chunks: per chunks of equal size in each thread's rows
-    [grows[t], grows[t+1]) (chunk c lies in thread c // per's rows)."""
-    nt = grows.shape[0] - 1
+    [t n // nt, (t+1) n // nt) (chunk c lies in thread c // per's rows)."""
     gch = np.empty(nt * per + 1, dtype=np.int64)
     for t in range(nt):
+        lo = t * n // nt
+        hi = (t + 1) * n // nt
         for r in range(per):
-            gch[t * per + r] = grows[t] + r * (grows[t + 1] - grows[t]) // per
-    gch[nt * per] = grows[nt]
+            gch[t * per + r] = lo + r * (hi - lo) // per
+    gch[nt * per] = n
     return gch
 
 
@@ -569,10 +570,7 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
     per = 8  # gather chunks per thread (measured: faster than one)
     cmax = np.zeros(nthreads * per)
     rows = _pair_blocks(ptr, n, nthreads)
-    grows = np.empty(nthreads + 1, dtype=np.int64)
-    for t in range(nthreads + 1):
-        grows[t] = t * n // nthreads
-    gch = _gather_chunks(grows, per)
+    gch = _gather_chunks(n, nthreads, per)
     mark = np.empty(n, dtype=np.uint8)
     use = np.empty((nthreads * per, nthreads), dtype=np.uint8)
     _mark_use(rows, gch, per, ptr, nbr, mark, use)

@@ -225,6 +225,17 @@ def _lin_block(nb, bi, bo, prm, mono, tang, dt):
 
 
 @njit(**INLINE)
+def _add_pair(f, i, j, F0, F1, F2):
+    """f_i += F, f_j −= F."""
+    f[i, 0] += F0
+    f[i, 1] += F1
+    f[i, 2] += F2
+    f[j, 0] -= F0
+    f[j, 1] -= F1
+    f[j, 2] -= F2
+
+
+@njit(**INLINE)
 def _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, mono, tang, hist, dt, f, tq):
     """Compute the staged block and scatter it: f_i += F, f_j −= F, τ_i += (a_i − δ/2) q,
     τ_j += (a_j − δ/2) q, ξ stored (pairs in staging order = increasing pair index)."""
@@ -233,15 +244,7 @@ def _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, mono, tang, hist, dt, f, tq):
         i = brow[k]
         p = bpair[k]
         j = nbr[p]
-        F0 = bo[k + _u(O_F)]
-        F1 = bo[k + _u(O_F + 1)]
-        F2 = bo[k + _u(O_F + 2)]
-        f[i, 0] += F0
-        f[i, 1] += F1
-        f[i, 2] += F2
-        f[j, 0] -= F0
-        f[j, 1] -= F1
-        f[j, 2] -= F2
+        _add_pair(f, i, j, bo[k + _u(O_F)], bo[k + _u(O_F + 1)], bo[k + _u(O_F + 2)])
         if tang is not None:
             tq[i, 0] += bo[k + _u(O_TI)]
             tq[i, 1] += bo[k + _u(O_TI + 1)]
@@ -371,15 +374,7 @@ def _one_normal(i, j, d0, d1, d2, r2, ai, aj, pk, species, pp, prm, mono, f):
     n0, n1, n2, delta, vn, fn = _normal(d0, d1, d2, r2, ai, aj, pk[i, 3] - pk[j, 3], pk[i, 4] - pk[j, 4],
                                         pk[i, 5] - pk[j, 5], mi, mj, row[K_ABS], row[K_PER], row[G_ABS],
                                         row[G_PER])
-    F0 = fn * n0
-    F1 = fn * n1
-    F2 = fn * n2
-    f[i, 0] += F0
-    f[i, 1] += F1
-    f[i, 2] += F2
-    f[j, 0] -= F0
-    f[j, 1] -= F1
-    f[j, 2] -= F2
+    _add_pair(f, i, j, fn * n0, fn * n1, fn * n2)
 
 
 @njit(**INLINE)
