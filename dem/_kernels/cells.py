@@ -125,15 +125,46 @@ def _wrapped(nc, periodic, off, a):
     return out
 
 
+@njit(**JIT)
+def _zsegments(nc, periodic):
+    """zs[c, k] = (lo, hi): the neighbour cells of cell coordinate c along z as at most two
+    ranges [lo, hi) of coordinates (the cells c − 1, c, c + 1, each once: wrapped on a periodic
+    axis, cut at the ends of an open one; lo = hi for an unused range)."""
+    n = nc[2]
+    zs = np.zeros((n, 2, 2), dtype=np.int64)
+    for c in range(n):
+        if n <= 2 and periodic[2] or n == 1:
+            zs[c, 0, 1] = n            # the whole column (every cell is a neighbour, once)
+        elif not periodic[2]:
+            zs[c, 0, 0] = max(c - 1, 0)
+            zs[c, 0, 1] = min(c + 2, n)
+        elif c == 0:
+            zs[c, 0, 0] = 0
+            zs[c, 0, 1] = 2
+            zs[c, 1, 0] = n - 1
+            zs[c, 1, 1] = n
+        elif c == n - 1:
+            zs[c, 0, 0] = n - 2
+            zs[c, 0, 1] = n
+            zs[c, 1, 0] = 0
+            zs[c, 1, 1] = 1
+        else:
+            zs[c, 0, 0] = c - 1
+            zs[c, 0, 1] = c + 2
+    return zs
+
+
 @njit(**INLINE)
-def _cell_pairs(cx0, cy0, cz0, nc, wx, wy, wz, cell_start, xs, rs, L, periodic, skin,
+def _cell_pairs(cx0, cy0, cz0, nc, wx, wy, zs, cell_start, xs, rs, L, periodic, skin,
                 out_a, out_b, out_s, m0, write):
-    """Pairs between the particles of cell c = (cx0, cy0, cz0) and of each neighbouring cell
-    cc ≥ c (each unordered pair of cells once; within c, q > p). Indices are positions in the
-    cell-sorted arrays xs, rs. Returns the number found; writes them from m0 on when write (as far
-    as the buffers reach). No integer division, modulo or wrap in the cell loop (the caller
-    walks the cell coordinates, the wraps come from the tables wx, wy, wz of :func:`_wrapped`):
-    with ~1 particle per cell they dominated the cost."""
+    """Pairs p < q (positions in the cell-sorted arrays xs, rs) with p in cell c = (cx0, cy0, cz0)
+    and q in c or any neighbouring cell: every pair of neighbouring particles once (the
+    neighbourhood is symmetric and holds each cell once). Returns the number found; writes them
+    from m0 on when write (as far as the buffers reach). The neighbour cells of one (x, y) column
+    are consecutive in the sorted arrays, so each column is one or two ranges of q (zs, from
+    :func:`_zsegments`): at most 18 ranges per cell, not 27 cells, with ~1 particle per cell the
+    count of ranges and their branches is the cost. No integer division, modulo or wrap here
+    (the wraps come from the tables wx, wy of :func:`_wrapped` and zs)."""
     c = (cx0 * nc[1] + cy0) * nc[2] + cz0
     p0 = cell_start[c]
     p1 = cell_start[c + 1]
@@ -147,19 +178,17 @@ def _cell_pairs(cx0, cy0, cz0, nc, wx, wy, wz, cell_start, xs, rs, L, periodic, 
             if cy < 0:
                 continue
             base = (cx * nc[1] + cy) * nc[2]
-            for kz in range(wz.shape[1]):
-                cz = wz[cz0, kz]
-                if cz < 0:
+            for ks in range(2):
+                za = zs[cz0, ks, 0]
+                zb = zs[cz0, ks, 1]
+                if za == zb:
                     continue
-                cc = base + cz
-                if cc < c:
-                    continue
-                q1 = cell_start[cc + 1]
-                if cc != c and q1 == cell_start[cc]:
+                q0 = cell_start[base + za]
+                q1 = cell_start[base + zb]
+                if q1 <= p0 + 1:
                     continue
                 for p in range(p0, p1):
-                    q0 = p + 1 if cc == c else cell_start[cc]
-                    for q in range(q0, q1):
+                    for q in range(max(q0, p + 1), q1):
                         m += _record_pair(p, q, xs, rs, L, periodic, skin, out_a, out_b, out_s, m0 + m, write)
     return m
 
@@ -233,7 +262,6 @@ def build_list(x, radius, skin, lo, L, periodic, cutoff, dimension):
     ncells = nc[0] * nc[1] * nc[2]
     offx = _offsets(nc, periodic, 0)
     offy = _offsets(nc, periodic, 1)
-    offz = _offsets(nc, periodic, 2)
     # one pass into a buffer sized for dense packings (8 pairs per particle); count first only
     # when that is not enough (very wide size distributions)
     cap = 8 * n + 64
@@ -242,14 +270,14 @@ def build_list(x, radius, skin, lo, L, periodic, cutoff, dimension):
     ps = np.empty((cap, 3))
     wx = _wrapped(nc, periodic, offx, 0)
     wy = _wrapped(nc, periodic, offy, 1)
-    wz = _wrapped(nc, periodic, offz, 2)
+    zs = _zsegments(nc, periodic)
     m = 0
     for cx in range(nc[0]):
         for cy in range(nc[1]):
             for cz in range(nc[2]):
                 c = (cx * nc[1] + cy) * nc[2] + cz
                 if cell_start[c + 1] > cell_start[c]:
-                    m += _cell_pairs(cx, cy, cz, nc, wx, wy, wz, cell_start, xs, rs, L, periodic, skin,
+                    m += _cell_pairs(cx, cy, cz, nc, wx, wy, zs, cell_start, xs, rs, L, periodic, skin,
                                      pa, pb, ps, m, True)
     if m > cap:
         total = m
@@ -260,7 +288,7 @@ def build_list(x, radius, skin, lo, L, periodic, cutoff, dimension):
         for cx in range(nc[0]):
             for cy in range(nc[1]):
                 for cz in range(nc[2]):
-                    m += _cell_pairs(cx, cy, cz, nc, wx, wy, wz, cell_start, xs, rs, L, periodic, skin,
+                    m += _cell_pairs(cx, cy, cz, nc, wx, wy, zs, cell_start, xs, rs, L, periodic, skin,
                                      pa, pb, ps, m, True)
     return _to_csr(n, cell_list, pa[:m], pb[:m], ps[:m])
 
@@ -279,10 +307,9 @@ def build_list_parallel(x, radius, skin, lo, L, periodic, cutoff, dimension):
     xs, rs = _sorted_copy(x, radius, cell_list)
     offx = _offsets(nc, periodic, 0)
     offy = _offsets(nc, periodic, 1)
-    offz = _offsets(nc, periodic, 2)
     wx = _wrapped(nc, periodic, offx, 0)
     wy = _wrapped(nc, periodic, offy, 1)
-    wz = _wrapped(nc, periodic, offz, 2)
+    zs = _zsegments(nc, periodic)
     nslab = min(16, nc[0])
     start = np.zeros(nslab + 1, dtype=np.int64)
     for k in range(nslab):
@@ -304,7 +331,7 @@ def build_list_parallel(x, radius, skin, lo, L, periodic, cutoff, dimension):
                 for cz in range(nc[2]):
                     c = (cx * nc[1] + cy) * nc[2] + cz
                     if cell_start[c + 1] > cell_start[c]:
-                        m += _cell_pairs(cx, cy, cz, nc, wx, wy, wz, cell_start, xs, rs, L, periodic, skin,
+                        m += _cell_pairs(cx, cy, cz, nc, wx, wy, zs, cell_start, xs, rs, L, periodic, skin,
                                          oa, ob, os_, m, True)
         found[k] = m
     total = 0
