@@ -74,6 +74,33 @@ def test_parallel_build_equals_serial():
         assert np.array_equal(u, v)
 
 
+def test_small_grids_equal_brute_force():
+    """Grids of 1, 2 and 3 cells along an axis, periodic or open (where the scan's neighbour
+    ranges along z wrap, cover the whole column or are cut): both builders list exactly the
+    brute-force pairs, with the minimum-image shift, unwrapped images included."""
+    rng = np.random.default_rng(11)
+    skin = 0.1
+    cutoff = 1.0 + skin
+    for dim in (2, 3):
+        for ncell in (1, 2, 3):
+            for per in ((True, True, True), (False, False, False), (True, False, True), (False, True, False)):
+                periodic = np.array([per[0], per[1], per[2] and dim == 3])
+                L = np.ones(3)
+                L[:dim] = cutoff * ncell * (1.0 + 0.3 * rng.random(dim))
+                n = 40
+                x = np.zeros((n, 3))
+                x[:, :dim] = rng.random((n, dim)) * L[:dim]
+                x[:, :dim] += rng.integers(-2, 3, (n, dim)) * np.where(periodic, L, 0.0)[:dim]
+                radius = rng.uniform(0.2, 0.5, n)
+                bp, bn = kc.brute_force_pairs(x, radius, skin, L, periodic)
+                for build in (kc.build_list, kc.build_list_parallel):
+                    ptr, nbr, shift = build(x, radius, skin, np.zeros(3), L, periodic, cutoff, dim)
+                    assert np.array_equal(ptr, bp) and np.array_equal(nbr, bn), (dim, ncell, per, build)
+                    rows = np.repeat(np.arange(n), np.diff(ptr))
+                    d = x[rows] - x[nbr] + shift
+                    assert np.all(np.einsum("ij,ij->i", d, d) < (radius[rows] + radius[nbr] + skin) ** 2)
+
+
 def test_history_transfer_keeps_common_pairs():
     old_ptr = np.array([0, 2, 3, 3])
     old_nbr = np.array([1, 2, 2])
