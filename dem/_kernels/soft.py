@@ -284,7 +284,7 @@ def pair_forces_scatter(lo, hi, ptr, nbr, shift, pk, wp, species, pp, mono, tang
 @njit(**INLINE)
 def gather_walls_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species,
                       gravity, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, last, wbuf,
-                      use):
+                      use, mono):
     """For lo ≤ i < hi: f = Σ_t fbuf[t, i] (the pair forces scattered by each thread t, summed in
     t order; the buffers are cleared) + wall forces; a = f/m + g, α = τ/I and the second
     half-kick; unless this is the chunk's last step, the next step's first half-kick, drift and
@@ -293,10 +293,19 @@ def gather_walls_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, speci
 
     use (threaded step; None: every buffer): fbuf[t] is read (and cleared) only where use[t] ≠ 0;
     the caller leaves out buffers that hold only exact zeros in these rows (x + 0 = x: the same
-    sums), so a thread reads its own buffer and others only near the blocks' borders."""
+    sums), so a thread reads its own buffer and others only near the blocks' borders.
+
+    mono = (a, m) when every particle has radius a and mass m (else None): 1/m is then computed
+    once, not per particle (the same value: the same bits; a division per particle was a third of
+    this loop's time)."""
+    if wpt.shape[0] == 0:
+        return _gather_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, gravity, tang, dt, last, use, mono)
     h = 0.5 * dt
     vmax2 = 0.0
-    nt = fbuf.shape[0]
+    minv_mono = 1.0 / mono[1] if mono is not None else 0.0
+    # serial callers (use None) pass one buffer: a constant trip count lets LLVM drop the loop
+    # over t (a loop of unknown count per particle cost its set-up code at every row)
+    nt = fbuf.shape[0] if use is not None else 1
     for i in range(lo, hi):
         f0 = f1 = f2 = 0.0
         t0 = t1 = t2 = 0.0
@@ -337,7 +346,7 @@ def gather_walls_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, speci
                         t0 += wbuf[0, 7]
                         t1 += wbuf[0, 8]
                         t2 += wbuf[0, 9]
-        minv = 1.0 / pk[i, 7]
+        minv = minv_mono if mono is not None else 1.0 / pk[i, 7]
         s2 = 0.0
         for c in range(3):
             fc = f0 if c == 0 else (f1 if c == 1 else f2)
@@ -367,6 +376,89 @@ def gather_walls_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, speci
                     wh = wc + h * al
                     w[i, c] = wh
                     wp[i, c] = wh + h * al
+    return vmax2
+
+
+@njit(**INLINE)
+def _gather_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, gravity, tang, dt, last, use, mono):
+    """:func:`gather_walls_kick` of a scene without walls, written out component by component
+    (the same arithmetic in the same order: the same bits). The general loop, with its wall loop
+    of run-time length and its per-component selects, compiled to a body that reloaded its array
+    pointers from the stack at every particle; this one keeps them in registers."""
+    h = 0.5 * dt
+    vmax2 = 0.0
+    minv_mono = 1.0 / mono[1] if mono is not None else 0.0
+    g0 = gravity[0]
+    g1 = gravity[1]
+    g2 = gravity[2]
+    nt = fbuf.shape[0] if use is not None else 1
+    for i in range(lo, hi):
+        f0 = f1 = f2 = 0.0
+        t0 = t1 = t2 = 0.0
+        for t in range(nt):
+            if use is None or use[t] != 0:
+                f0 += fbuf[t, i, 0]
+                f1 += fbuf[t, i, 1]
+                f2 += fbuf[t, i, 2]
+                fbuf[t, i, 0] = 0.0
+                fbuf[t, i, 1] = 0.0
+                fbuf[t, i, 2] = 0.0
+                if tang is not None:
+                    t0 += tbuf[t, i, 0]
+                    t1 += tbuf[t, i, 1]
+                    t2 += tbuf[t, i, 2]
+                    tbuf[t, i, 0] = 0.0
+                    tbuf[t, i, 1] = 0.0
+                    tbuf[t, i, 2] = 0.0
+        minv = minv_mono if mono is not None else 1.0 / pk[i, 7]
+        a0 = f0 * minv + g0
+        a1 = f1 * minv + g1
+        a2 = f2 * minv + g2
+        if last:
+            a[i, 0] = a0
+            a[i, 1] = a1
+            a[i, 2] = a2
+            v[i, 0] = v[i, 0] + h * a0
+            v[i, 1] = v[i, 1] + h * a1
+            v[i, 2] = v[i, 2] + h * a2
+        else:
+            vh0 = (v[i, 0] + h * a0) + h * a0
+            vh1 = (v[i, 1] + h * a1) + h * a1
+            vh2 = (v[i, 2] + h * a2) + h * a2
+            v[i, 0] = vh0
+            v[i, 1] = vh1
+            v[i, 2] = vh2
+            pk[i, 0] += dt * vh0
+            pk[i, 1] += dt * vh1
+            pk[i, 2] += dt * vh2
+            pk[i, 3] = vh0 + h * a0
+            pk[i, 4] = vh1 + h * a1
+            pk[i, 5] = vh2 + h * a2
+            s2 = vh0 * vh0 + vh1 * vh1 + vh2 * vh2
+            if s2 > vmax2:
+                vmax2 = s2
+        if tang is not None:
+            iinv = 1.0 / inertia[i]
+            al0 = t0 * iinv
+            al1 = t1 * iinv
+            al2 = t2 * iinv
+            if last:
+                alpha[i, 0] = al0
+                alpha[i, 1] = al1
+                alpha[i, 2] = al2
+                w[i, 0] = w[i, 0] + h * al0
+                w[i, 1] = w[i, 1] + h * al1
+                w[i, 2] = w[i, 2] + h * al2
+            else:
+                wh0 = (w[i, 0] + h * al0) + h * al0
+                wh1 = (w[i, 1] + h * al1) + h * al1
+                wh2 = (w[i, 2] + h * al2) + h * al2
+                w[i, 0] = wh0
+                w[i, 1] = wh1
+                w[i, 2] = wh2
+                wp[i, 0] = wh0 + h * al0
+                wp[i, 1] = wh1 + h * al1
+                wp[i, 2] = wh2 + h * al2
     return vmax2
 
 
@@ -459,7 +551,7 @@ def run_steps(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia, species,
                             tbuf[0], wbuf, (sbi[0], sbo[0], srow[0], spair[0]))
         vmax2 = gather_walls_kick(0, n, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity,
                                   wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, s == nsteps - 1, wbuf,
-                                  None)
+                                  None, mono)
     unpack(pk, x)
     return ptr, nbr, shift, hist, rebuilds
 
@@ -540,7 +632,7 @@ def _par_pairs(rows, ptr, nbr, shift, pk, wp, species, pp, mono, tang, hz, lu, r
 
 @njit(**JIT_PARALLEL)
 def _par_gather_kick(gch, use, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species,
-                     gravity, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, last, cmax):
+                     gravity, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, last, mono, cmax):
     """Chunk c: the rows [gch[c], gch[c+1]) (equal numbers of particles per thread: this phase
     costs per particle, the pair phase per pair), reading the buffers of the threads use[c] names
     (:func:`_mark_use`)."""
@@ -548,7 +640,7 @@ def _par_gather_kick(gch, use, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, spec
         wbuf = np.empty((1, OUTW))
         cmax[ch] = gather_walls_kick(gch[ch], gch[ch + 1], fbuf, tbuf, v, w, a,
                                      alpha, pk, wp, inertia, species, gravity, wpt, wnrm, wvel, wtab,
-                                     tang, hz, lu, roll, tors, mind, stat, whist, dt, last, wbuf, use[ch])
+                                     tang, hz, lu, roll, tors, mind, stat, whist, dt, last, wbuf, use[ch], mono)
 
 
 @njit(**JIT)
@@ -596,7 +688,7 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
         _par_pairs(rows, ptr, nbr, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat, hist, dt, fbuf, tbuf,
                    sbi, sbo, srow, spair)
         _par_gather_kick(gch, use, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity, wpt, wnrm,
-                         wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, s == nsteps - 1, cmax)
+                         wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, s == nsteps - 1, mono, cmax)
     unpack(pk, x)
     return ptr, nbr, shift, hist, rebuilds
 
@@ -629,7 +721,7 @@ def compute_forces(x, v, w, a, alpha, radius, mass, inertia, species, gravity, p
     # with dt = 0 the kick leaves v, ω and positions as they are and stores a, α
     gather_walls_kick(0, n, fbuf, tbuf, v.copy(), w.copy(), a, alpha, pk, w.copy(), inertia, species,
                       gravity, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist.copy(), 0.0, True, wbuf,
-                      None)
+                      None, mono)
 
 
 @njit(**JIT)
