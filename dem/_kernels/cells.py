@@ -73,6 +73,16 @@ def bin_particles(x, lo, cs, nc, periodic):
 
 
 @njit(**INLINE)
+def pair_rows(ptr):
+    """The row i of every listed pair p (ptr[i] ≤ p < ptr[i+1]), for loops over the pairs alone."""
+    n = ptr.shape[0] - 1
+    prow = np.empty(ptr[n], dtype=np.int64)
+    for i in range(n):
+        for p in range(ptr[i], ptr[i + 1]):
+            prow[p] = i
+    return prow
+
+@njit(**INLINE)
 def _wrap(c, n, per):
     """Neighbour cell coordinate along one axis: wrapped (periodic) or -1 when outside."""
     if c < 0:

@@ -34,7 +34,7 @@ rotational branch at compile time: a frictionless scene compiles and computes no
 import numpy as np
 
 from ._config import FORCE_INLINE, INLINE, JIT, JIT_PARALLEL, njit, prange
-from .cells import build_list, build_list_parallel, transfer_history
+from .cells import build_list, build_list_parallel, pair_rows, transfer_history
 from .hgrid import build_list_hgrid, build_list_hgrid_parallel
 from .staged import lin_pairs_staged, new_stage
 
@@ -241,7 +241,17 @@ def pair_forces(lo, hi, ptr, nbr, shift, pk, wp, species, pp, tang, hz, lu, roll
 
 
 @njit(**INLINE)
-def pair_forces_scatter(lo, hi, ptr, nbr, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat,
+def _pair_rows_for(ptr, tang, hz, lu, roll, tors, mind, stat):
+    """The row of each listed pair where the pair loop reads it (the frictionless linear loop,
+    :func:`.staged._direct`); an empty array for every other law."""
+    if hz is None and lu is None and roll is None and tors is None and mind is None and stat is None \
+            and tang is None:
+        return pair_rows(ptr)
+    return np.empty(0, dtype=np.int64)
+
+
+@njit(**INLINE)
+def pair_forces_scatter(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat,
                         hist, dt, f, tq, buf, stage):
     """Pair loop over the rows lo ≤ i < hi adding each pair's force to f[i] and −f to f[j] (and
     the torques to tq): contributions reach every particle in increasing pair order.
@@ -252,7 +262,7 @@ def pair_forces_scatter(lo, hi, ptr, nbr, shift, pk, wp, species, pp, mono, tang
     the same bits without friction; with friction it agrees to rounding, see :mod:`.staged`);
     any other law :func:`forces._pair_force_ext`, one pair at a time."""
     if hz is None and lu is None and roll is None and tors is None and mind is None and stat is None:
-        lin_pairs_staged(lo, hi, ptr, nbr, shift, pk, wp, species, pp, mono, tang, hist, dt, f, tq, stage)
+        lin_pairs_staged(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hist, dt, f, tq, stage)
         return
     for i in range(lo, hi):
         for p in range(ptr[i], ptr[i + 1]):
@@ -530,6 +540,7 @@ def run_steps(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia, species,
     fbuf = np.zeros((1, n, 3))
     tbuf = np.zeros((1, n if tang is not None else 0, 3))
     pack(x, radius, mass, pk)
+    prow = _pair_rows_for(ptr, tang, hz, lu, roll, tors, mind, stat)
     vmax2 = kick_drift(0, n, v, w, a, alpha, pk, wp, dt, tang)
     for s in range(nsteps):
         nlist[0] += dt * np.sqrt(vmax2)
@@ -545,9 +556,10 @@ def run_steps(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia, species,
             ptr = nptr
             nbr = nnbr
             shift = nshift
+            prow = _pair_rows_for(ptr, tang, hz, lu, roll, tors, mind, stat)
             nlist[0] = 0.0
             rebuilds += 1
-        pair_forces_scatter(0, n, ptr, nbr, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat, hist, dt, fbuf[0],
+        pair_forces_scatter(0, n, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat, hist, dt, fbuf[0],
                             tbuf[0], wbuf, (sbi[0], sbo[0], srow[0], spair[0]))
         vmax2 = gather_walls_kick(0, n, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity,
                                   wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, s == nsteps - 1, wbuf,
@@ -619,13 +631,13 @@ def _mark_use(rows, gch, per, ptr, nbr, mark, use):
 
 
 @njit(**JIT_PARALLEL)
-def _par_pairs(rows, ptr, nbr, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat, hist, dt, fbuf,
+def _par_pairs(rows, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat, hist, dt, fbuf,
                tbuf, sbi, sbo, srow, spair):
     """Thread t takes the rows [rows[t], rows[t+1]) (:func:`_pair_blocks`)."""
     nt = fbuf.shape[0]
     for t in prange(nt):
         buf = np.empty((1, OUTW))
-        pair_forces_scatter(rows[t], rows[t + 1], ptr, nbr, shift, pk, wp, species, pp, mono, tang,
+        pair_forces_scatter(rows[t], rows[t + 1], ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang,
                             hz, lu, roll, tors, mind, stat, hist, dt, fbuf[t], tbuf[t], buf,
                             (sbi[t], sbo[t], srow[t], spair[t]))
 
@@ -656,6 +668,7 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
     rebuilds = 0
     wpt = wpt0.copy()
     pack(x, radius, mass, pk)
+    prow = _pair_rows_for(ptr, tang, hz, lu, roll, tors, mind, stat)
     fbuf = np.zeros((nthreads, n, 3))
     tbuf = np.zeros((nthreads, n if tang is not None else 0, 3))
     sbi, sbo, srow, spair = new_stage(nthreads)
@@ -681,11 +694,12 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
             ptr = nptr
             nbr = nnbr
             shift = nshift
+            prow = _pair_rows_for(ptr, tang, hz, lu, roll, tors, mind, stat)
             nlist[0] = 0.0
             rebuilds += 1
             rows = _pair_blocks(ptr, n, nthreads)
             _mark_use(rows, gch, per, ptr, nbr, mark, use)
-        _par_pairs(rows, ptr, nbr, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat, hist, dt, fbuf, tbuf,
+        _par_pairs(rows, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat, hist, dt, fbuf, tbuf,
                    sbi, sbo, srow, spair)
         _par_gather_kick(gch, use, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity, wpt, wnrm,
                          wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, s == nsteps - 1, mono, cmax)
@@ -716,7 +730,8 @@ def compute_forces(x, v, w, a, alpha, radius, mass, inertia, species, gravity, p
     tbuf = np.zeros((1, n if tang is not None else 0, 3))
     wbuf = np.empty((1, OUTW))
     sbi, sbo, srow, spair = new_stage(1)
-    pair_forces_scatter(0, n, ptr, nbr, shift, pk, w, species, pp, mono, tang, hz, lu, roll, tors, mind, stat, hist.copy(), 0.0,
+    prow = _pair_rows_for(ptr, tang, hz, lu, roll, tors, mind, stat)
+    pair_forces_scatter(0, n, ptr, nbr, prow, shift, pk, w, species, pp, mono, tang, hz, lu, roll, tors, mind, stat, hist.copy(), 0.0,
                         fbuf[0], tbuf[0], wbuf, (sbi[0], sbo[0], srow[0], spair[0]))
     # with dt = 0 the kick leaves v, ω and positions as they are and stores a, α
     gather_walls_kick(0, n, fbuf, tbuf, v.copy(), w.copy(), a, alpha, pk, w.copy(), inertia, species,

@@ -266,46 +266,47 @@ def new_stage(nt):
 
 
 @njit(**INLINE)
-def lin_pairs_staged(lo, hi, ptr, nbr, shift, pk, wp, species, pp, mono, tang, hist, dt, f, tq, stage):
+def lin_pairs_staged(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hist, dt, f, tq, stage):
     """Linear pair forces (with the linear sliding spring when tang is not None) of the rows
     lo ≤ i < hi added to f (and τ to tq); apart pairs get their spring cleared. A table of one
     entry (every particle of one species) runs the loops with one parameter row; mono = (a, m)
     (or None) when every particle also has radius a and mass m. stage: the buffers of
     :func:`new_stage` (one set per thread, allocated once per run: fresh ones each step cost
-    their page faults, 16 µs per step)."""
+    their page faults, 16 µs per step). prow: the row of each listed pair
+    (:func:`.cells.pair_rows`; read by the frictionless loop only)."""
     bi, bo, brow, bpair = stage
     if tang is None:
         # frictionless: one pair at a time while the pairs are sparse (staging pays only where
         # many touch), the rest staged once a stretch of the list is dense
         if mono is not None:
-            i, dense = _direct(lo, hi, ptr, nbr, shift, pk, species, pp, pp[0, 0], mono, f)
+            i, dense = _direct(lo, hi, ptr, nbr, prow, shift, pk, species, pp, pp[0, 0], mono, f)
         elif pp.shape[0] == 1:
-            i, dense = _direct(lo, hi, ptr, nbr, shift, pk, species, pp, pp[0, 0], None, f)
+            i, dense = _direct(lo, hi, ptr, nbr, prow, shift, pk, species, pp, pp[0, 0], None, f)
         else:
-            i, dense = _direct(lo, hi, ptr, nbr, shift, pk, species, pp, None, None, f)
+            i, dense = _direct(lo, hi, ptr, nbr, prow, shift, pk, species, pp, None, None, f)
         if i == hi:
             return
         lo = i
     if mono is not None:
         # (Simulation passes mono only with a one-entry table)
-        _lin_pairs(lo, hi, ptr, nbr, shift, pk, wp, species, pp, pp[0, 0], mono, tang, hist, dt, f, tq,
+        _lin_pairs(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, pp[0, 0], mono, tang, hist, dt, f, tq,
                    bi, bo, brow, bpair)
     elif pp.shape[0] == 1:
-        _lin_pairs(lo, hi, ptr, nbr, shift, pk, wp, species, pp, pp[0, 0], None, tang, hist, dt, f, tq,
+        _lin_pairs(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, pp[0, 0], None, tang, hist, dt, f, tq,
                    bi, bo, brow, bpair)
     else:
-        _lin_pairs(lo, hi, ptr, nbr, shift, pk, wp, species, pp, None, None, tang, hist, dt, f, tq,
+        _lin_pairs(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, None, None, tang, hist, dt, f, tq,
                    bi, bo, brow, bpair)
 
 
 @njit(**INLINE)
-def _lin_pairs(lo, hi, ptr, nbr, shift, pk, wp, species, pp, prm, mono, tang, hist, dt, f, tq, bi, bo, brow, bpair):
+def _lin_pairs(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, prm, mono, tang, hist, dt, f, tq, bi, bo, brow, bpair):
     i = lo
     p = ptr[lo]
     dense = tang is None  # frictionless scenes get here only in a dense stretch
     while i < hi:
         if tang is None and not dense:
-            i, dense = _direct(i, hi, ptr, nbr, shift, pk, species, pp, prm, mono, f)
+            i, dense = _direct(i, hi, ptr, nbr, prow, shift, pk, species, pp, prm, mono, f)
             if i < hi:
                 p = ptr[i]
             continue
@@ -391,28 +392,41 @@ def _pair_test(xi0, xi1, xi2, ai, j, p, pk, shift, mono):
 
 
 @njit(**INLINE)
-def _direct(i, hi, ptr, nbr, shift, pk, species, pp, prm, mono, f):
+def _direct(i, hi, ptr, nbr, prow, shift, pk, species, pp, prm, mono, f):
     """Frictionless pairs of rows i, i+1, … one at a time (the same arithmetic as the block:
-    the same bits), until row hi or until a stretch of at least 3·BLK listed pairs was more than a
-    third touching; returns (next row, dense)."""
-    p0 = ptr[i]
-    touched = 0
-    while i < hi:
-        ai = pk[i, 6] if mono is None else mono[0]
-        for p in range(ptr[i], ptr[i + 1]):
-            j = nbr[p]
-            d0, d1, d2, aj, r2, keep = _pair_test(pk[i, 0], pk[i, 1], pk[i, 2], ai, j, p, pk, shift, mono)
+    the same bits), until row hi or until a window of 3·BLK listed pairs was more than a third
+    touching (the rest of that window's last row is then finished here); returns (next row,
+    dense). One flat loop over the listed pairs, the row of each from prow (:func:`.cells.pair_rows`):
+    in a dilute gas most rows hold 0, 1 or 2 pairs, and a loop over rows mispredicted its row
+    and pair-count branches at nearly every row. Indices are unsigned (no wrap-around select,
+    index < 0 → + n, at every access)."""
+    one = np.uint64(1)
+    q = np.uint64(ptr[i])
+    qend = np.uint64(ptr[hi])
+    win = np.uint64(3 * BLK)
+    while q < qend:
+        w1 = min(q + win, qend)
+        touched = 0
+        for p in range(q, w1):
+            ii = np.uint64(prow[p])
+            j = np.uint64(nbr[p])
+            ai = pk[ii, 6] if mono is None else mono[0]
+            d0, d1, d2, aj, r2, keep = _pair_test(pk[ii, 0], pk[ii, 1], pk[ii, 2], ai, j, p, pk, shift, mono)
             if keep:
-                _one_normal(i, j, d0, d1, d2, r2, ai, aj, pk, species, pp, prm, mono, f)
+                _one_normal(ii, j, d0, d1, d2, r2, ai, aj, pk, species, pp, prm, mono, f)
                 touched += 1
-        i += 1
-        listed = ptr[i] - p0
-        if listed >= 3 * BLK:
-            if 3 * touched > listed:
-                return i, True
-            p0 = ptr[i]
-            touched = 0
-    return i, False
+        q = w1
+        if q < qend and touched > BLK:
+            # more than a third of the window touches (dense): finish the row of the window's last pair, hand the next row to the block loop
+            ii = np.uint64(prow[q - one])
+            ai = pk[ii, 6] if mono is None else mono[0]
+            for p in range(q, np.uint64(ptr[ii + one])):
+                j = np.uint64(nbr[p])
+                d0, d1, d2, aj, r2, keep = _pair_test(pk[ii, 0], pk[ii, 1], pk[ii, 2], ai, j, p, pk, shift, mono)
+                if keep:
+                    _one_normal(ii, j, d0, d1, d2, r2, ai, aj, pk, species, pp, prm, mono, f)
+            return np.int64(ii) + 1, True
+    return hi, False
 
 
 @njit(**_VEC)
