@@ -313,27 +313,14 @@ def gather_walls_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, speci
     h = 0.5 * dt
     vmax2 = 0.0
     minv_mono = 1.0 / mono[1] if mono is not None else 0.0
+    g0 = gravity[0]
+    g1 = gravity[1]
+    g2 = gravity[2]
     # serial callers (use None) pass one buffer: a constant trip count lets LLVM drop the loop
     # over t (a loop of unknown count per particle cost its set-up code at every row)
     nt = fbuf.shape[0] if use is not None else 1
     for i in range(lo, hi):
-        f0 = f1 = f2 = 0.0
-        t0 = t1 = t2 = 0.0
-        for t in range(nt):
-            if use is None or use[t] != 0:
-                f0 += fbuf[t, i, 0]
-                f1 += fbuf[t, i, 1]
-                f2 += fbuf[t, i, 2]
-                fbuf[t, i, 0] = 0.0
-                fbuf[t, i, 1] = 0.0
-                fbuf[t, i, 2] = 0.0
-                if tang is not None:
-                    t0 += tbuf[t, i, 0]
-                    t1 += tbuf[t, i, 1]
-                    t2 += tbuf[t, i, 2]
-                    tbuf[t, i, 0] = 0.0
-                    tbuf[t, i, 1] = 0.0
-                    tbuf[t, i, 2] = 0.0
+        f0, f1, f2, t0, t1, t2 = _take_buffers(i, nt, fbuf, tbuf, use, tang)
         for wl in range(wpt.shape[0]):
             if hz is None and lu is None and roll is None and tors is None and mind is None and stat is None:
                 touching = _wall_force(i, wl, pk, wp, species, wpt, wnrm, wvel, wtab, tang, whist, dt, wbuf)
@@ -357,44 +344,17 @@ def gather_walls_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, speci
                         t1 += wbuf[0, 8]
                         t2 += wbuf[0, 9]
         minv = minv_mono if mono is not None else 1.0 / pk[i, 7]
-        s2 = 0.0
-        for c in range(3):
-            fc = f0 if c == 0 else (f1 if c == 1 else f2)
-            ac = fc * minv + gravity[c]
-            vc = v[i, c] + h * ac
-            if last:
-                a[i, c] = ac
-                v[i, c] = vc
-            else:
-                vh = vc + h * ac
-                v[i, c] = vh
-                pk[i, c] += dt * vh
-                pk[i, 3 + c] = vh + h * ac
-                s2 += vh * vh
+        s2 = _kick(i, f0, f1, f2, t0, t1, t2, minv, g0, g1, g2, v, w, a, alpha, pk, wp, inertia, tang, h, dt, last)
         if s2 > vmax2:
             vmax2 = s2
-        if tang is not None:
-            iinv = 1.0 / inertia[i]
-            for c in range(3):
-                tc = t0 if c == 0 else (t1 if c == 1 else t2)
-                al = tc * iinv
-                wc = w[i, c] + h * al
-                if last:
-                    alpha[i, c] = al
-                    w[i, c] = wc
-                else:
-                    wh = wc + h * al
-                    w[i, c] = wh
-                    wp[i, c] = wh + h * al
     return vmax2
 
 
 @njit(**INLINE)
 def _gather_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, gravity, tang, dt, last, use, mono):
-    """:func:`gather_walls_kick` of a scene without walls, written out component by component
-    (the same arithmetic in the same order: the same bits). The general loop, with its wall loop
-    of run-time length and its per-component selects, compiled to a body that reloaded its array
-    pointers from the stack at every particle; this one keeps them in registers."""
+    """:func:`gather_walls_kick` of a scene without walls (the same arithmetic in the same order:
+    the same bits). With the wall loop of run-time length in the body the compiled loop reloaded
+    its array pointers from the stack at every particle; without it they stay in registers."""
     h = 0.5 * dt
     vmax2 = 0.0
     minv_mono = 1.0 / mono[1] if mono is not None else 0.0
@@ -403,73 +363,92 @@ def _gather_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, gravity, t
     g2 = gravity[2]
     nt = fbuf.shape[0] if use is not None else 1
     for i in range(lo, hi):
-        f0 = f1 = f2 = 0.0
-        t0 = t1 = t2 = 0.0
-        for t in range(nt):
-            if use is None or use[t] != 0:
-                f0 += fbuf[t, i, 0]
-                f1 += fbuf[t, i, 1]
-                f2 += fbuf[t, i, 2]
-                fbuf[t, i, 0] = 0.0
-                fbuf[t, i, 1] = 0.0
-                fbuf[t, i, 2] = 0.0
-                if tang is not None:
-                    t0 += tbuf[t, i, 0]
-                    t1 += tbuf[t, i, 1]
-                    t2 += tbuf[t, i, 2]
-                    tbuf[t, i, 0] = 0.0
-                    tbuf[t, i, 1] = 0.0
-                    tbuf[t, i, 2] = 0.0
+        f0, f1, f2, t0, t1, t2 = _take_buffers(i, nt, fbuf, tbuf, use, tang)
         minv = minv_mono if mono is not None else 1.0 / pk[i, 7]
-        a0 = f0 * minv + g0
-        a1 = f1 * minv + g1
-        a2 = f2 * minv + g2
-        if last:
-            a[i, 0] = a0
-            a[i, 1] = a1
-            a[i, 2] = a2
-            v[i, 0] = v[i, 0] + h * a0
-            v[i, 1] = v[i, 1] + h * a1
-            v[i, 2] = v[i, 2] + h * a2
-        else:
-            vh0 = (v[i, 0] + h * a0) + h * a0
-            vh1 = (v[i, 1] + h * a1) + h * a1
-            vh2 = (v[i, 2] + h * a2) + h * a2
-            v[i, 0] = vh0
-            v[i, 1] = vh1
-            v[i, 2] = vh2
-            pk[i, 0] += dt * vh0
-            pk[i, 1] += dt * vh1
-            pk[i, 2] += dt * vh2
-            pk[i, 3] = vh0 + h * a0
-            pk[i, 4] = vh1 + h * a1
-            pk[i, 5] = vh2 + h * a2
-            s2 = vh0 * vh0 + vh1 * vh1 + vh2 * vh2
-            if s2 > vmax2:
-                vmax2 = s2
-        if tang is not None:
-            iinv = 1.0 / inertia[i]
-            al0 = t0 * iinv
-            al1 = t1 * iinv
-            al2 = t2 * iinv
-            if last:
-                alpha[i, 0] = al0
-                alpha[i, 1] = al1
-                alpha[i, 2] = al2
-                w[i, 0] = w[i, 0] + h * al0
-                w[i, 1] = w[i, 1] + h * al1
-                w[i, 2] = w[i, 2] + h * al2
-            else:
-                wh0 = (w[i, 0] + h * al0) + h * al0
-                wh1 = (w[i, 1] + h * al1) + h * al1
-                wh2 = (w[i, 2] + h * al2) + h * al2
-                w[i, 0] = wh0
-                w[i, 1] = wh1
-                w[i, 2] = wh2
-                wp[i, 0] = wh0 + h * al0
-                wp[i, 1] = wh1 + h * al1
-                wp[i, 2] = wh2 + h * al2
+        s2 = _kick(i, f0, f1, f2, t0, t1, t2, minv, g0, g1, g2, v, w, a, alpha, pk, wp, inertia, tang, h, dt, last)
+        if s2 > vmax2:
+            vmax2 = s2
     return vmax2
+
+
+@njit(**INLINE)
+def _take_buffers(i, nt, fbuf, tbuf, use, tang):
+    """Σ_t fbuf[t, i] and Σ_t tbuf[t, i], in t order over the buffers use names (None: all nt),
+    each cleared after it is read."""
+    f0 = f1 = f2 = 0.0
+    t0 = t1 = t2 = 0.0
+    for t in range(nt):
+        if use is None or use[t] != 0:
+            f0 += fbuf[t, i, 0]
+            f1 += fbuf[t, i, 1]
+            f2 += fbuf[t, i, 2]
+            fbuf[t, i, 0] = 0.0
+            fbuf[t, i, 1] = 0.0
+            fbuf[t, i, 2] = 0.0
+            if tang is not None:
+                t0 += tbuf[t, i, 0]
+                t1 += tbuf[t, i, 1]
+                t2 += tbuf[t, i, 2]
+                tbuf[t, i, 0] = 0.0
+                tbuf[t, i, 1] = 0.0
+                tbuf[t, i, 2] = 0.0
+    return f0, f1, f2, t0, t1, t2
+
+
+@njit(**INLINE)
+def _kick(i, f0, f1, f2, t0, t1, t2, minv, g0, g1, g2, v, w, a, alpha, pk, wp, inertia, tang, h, dt, last):
+    """Particle i with force f and torque t: a = f/m + g (minv = 1/m), α = τ/I, the second
+    half-kick; unless last, the next step's first half-kick, drift and prediction too (a, α
+    stored only when last). Written out component by component: a loop over the components with
+    selects of f0, f1, f2 compiled to slower code. Returns |v_half|² (0 when last)."""
+    a0 = f0 * minv + g0
+    a1 = f1 * minv + g1
+    a2 = f2 * minv + g2
+    s2 = 0.0
+    if last:
+        a[i, 0] = a0
+        a[i, 1] = a1
+        a[i, 2] = a2
+        v[i, 0] = v[i, 0] + h * a0
+        v[i, 1] = v[i, 1] + h * a1
+        v[i, 2] = v[i, 2] + h * a2
+    else:
+        vh0 = (v[i, 0] + h * a0) + h * a0
+        vh1 = (v[i, 1] + h * a1) + h * a1
+        vh2 = (v[i, 2] + h * a2) + h * a2
+        v[i, 0] = vh0
+        v[i, 1] = vh1
+        v[i, 2] = vh2
+        pk[i, 0] += dt * vh0
+        pk[i, 1] += dt * vh1
+        pk[i, 2] += dt * vh2
+        pk[i, 3] = vh0 + h * a0
+        pk[i, 4] = vh1 + h * a1
+        pk[i, 5] = vh2 + h * a2
+        s2 = vh0 * vh0 + vh1 * vh1 + vh2 * vh2
+    if tang is not None:
+        iinv = 1.0 / inertia[i]
+        al0 = t0 * iinv
+        al1 = t1 * iinv
+        al2 = t2 * iinv
+        if last:
+            alpha[i, 0] = al0
+            alpha[i, 1] = al1
+            alpha[i, 2] = al2
+            w[i, 0] = w[i, 0] + h * al0
+            w[i, 1] = w[i, 1] + h * al1
+            w[i, 2] = w[i, 2] + h * al2
+        else:
+            wh0 = (w[i, 0] + h * al0) + h * al0
+            wh1 = (w[i, 1] + h * al1) + h * al1
+            wh2 = (w[i, 2] + h * al2) + h * al2
+            w[i, 0] = wh0
+            w[i, 1] = wh1
+            w[i, 2] = wh2
+            wp[i, 0] = wh0 + h * al0
+            wp[i, 1] = wh1 + h * al1
+            wp[i, 2] = wh2 + h * al2
+    return s2
 
 
 @njit(**INLINE)
