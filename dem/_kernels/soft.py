@@ -396,58 +396,45 @@ def _take_buffers(i, nt, fbuf, tbuf, use, tang):
 
 
 @njit(**INLINE)
+def _half_kicks(i, acc, vel, pred, c0, a0, a1, a2, h, last):
+    """vel[i] += h acc (acc = (a0, a1, a2) stored when last); else a second h acc (v_half of the
+    next step, returned) and the prediction pred[i, c0:c0+3] = v_half + h acc. Written out per
+    component: a loop over the components with selects of a0, a1, a2 compiled to slower code."""
+    if last:
+        acc[i, 0] = a0
+        acc[i, 1] = a1
+        acc[i, 2] = a2
+        vel[i, 0] = vel[i, 0] + h * a0
+        vel[i, 1] = vel[i, 1] + h * a1
+        vel[i, 2] = vel[i, 2] + h * a2
+        return 0.0, 0.0, 0.0
+    vh0 = (vel[i, 0] + h * a0) + h * a0
+    vh1 = (vel[i, 1] + h * a1) + h * a1
+    vh2 = (vel[i, 2] + h * a2) + h * a2
+    vel[i, 0] = vh0
+    vel[i, 1] = vh1
+    vel[i, 2] = vh2
+    pred[i, c0] = vh0 + h * a0
+    pred[i, c0 + 1] = vh1 + h * a1
+    pred[i, c0 + 2] = vh2 + h * a2
+    return vh0, vh1, vh2
+
+
+@njit(**INLINE)
 def _kick(i, f0, f1, f2, t0, t1, t2, minv, g0, g1, g2, v, w, a, alpha, pk, wp, inertia, tang, h, dt, last):
     """Particle i with force f and torque t: a = f/m + g (minv = 1/m), α = τ/I, the second
     half-kick; unless last, the next step's first half-kick, drift and prediction too (a, α
-    stored only when last). Written out component by component: a loop over the components with
-    selects of f0, f1, f2 compiled to slower code. Returns |v_half|² (0 when last)."""
-    a0 = f0 * minv + g0
-    a1 = f1 * minv + g1
-    a2 = f2 * minv + g2
+    stored only when last). Returns |v_half|² (0 when last)."""
+    vh0, vh1, vh2 = _half_kicks(i, a, v, pk, 3, f0 * minv + g0, f1 * minv + g1, f2 * minv + g2, h, last)
     s2 = 0.0
-    if last:
-        a[i, 0] = a0
-        a[i, 1] = a1
-        a[i, 2] = a2
-        v[i, 0] = v[i, 0] + h * a0
-        v[i, 1] = v[i, 1] + h * a1
-        v[i, 2] = v[i, 2] + h * a2
-    else:
-        vh0 = (v[i, 0] + h * a0) + h * a0
-        vh1 = (v[i, 1] + h * a1) + h * a1
-        vh2 = (v[i, 2] + h * a2) + h * a2
-        v[i, 0] = vh0
-        v[i, 1] = vh1
-        v[i, 2] = vh2
+    if not last:
         pk[i, 0] += dt * vh0
         pk[i, 1] += dt * vh1
         pk[i, 2] += dt * vh2
-        pk[i, 3] = vh0 + h * a0
-        pk[i, 4] = vh1 + h * a1
-        pk[i, 5] = vh2 + h * a2
         s2 = vh0 * vh0 + vh1 * vh1 + vh2 * vh2
     if tang is not None:
         iinv = 1.0 / inertia[i]
-        al0 = t0 * iinv
-        al1 = t1 * iinv
-        al2 = t2 * iinv
-        if last:
-            alpha[i, 0] = al0
-            alpha[i, 1] = al1
-            alpha[i, 2] = al2
-            w[i, 0] = w[i, 0] + h * al0
-            w[i, 1] = w[i, 1] + h * al1
-            w[i, 2] = w[i, 2] + h * al2
-        else:
-            wh0 = (w[i, 0] + h * al0) + h * al0
-            wh1 = (w[i, 1] + h * al1) + h * al1
-            wh2 = (w[i, 2] + h * al2) + h * al2
-            w[i, 0] = wh0
-            w[i, 1] = wh1
-            w[i, 2] = wh2
-            wp[i, 0] = wh0 + h * al0
-            wp[i, 1] = wh1 + h * al1
-            wp[i, 2] = wh2 + h * al2
+        _half_kicks(i, alpha, w, wp, 0, t0 * iinv, t1 * iinv, t2 * iinv, h, last)
     return s2
 
 

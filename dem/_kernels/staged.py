@@ -392,6 +392,19 @@ def _pair_test(xi0, xi1, xi2, ai, j, p, pk, shift, mono):
 
 
 @njit(**INLINE)
+def _one_listed(i, p, nbr, shift, pk, species, pp, prm, mono, f):
+    """Listed pair p of row i (unsigned indices): its frictionless force scattered to f if it
+    touches; returns 1 if it did, else 0."""
+    j = np.uint64(nbr[p])
+    ai = pk[i, 6] if mono is None else mono[0]
+    d0, d1, d2, aj, r2, keep = _pair_test(pk[i, 0], pk[i, 1], pk[i, 2], ai, j, p, pk, shift, mono)
+    if keep:
+        _one_normal(i, j, d0, d1, d2, r2, ai, aj, pk, species, pp, prm, mono, f)
+        return 1
+    return 0
+
+
+@njit(**INLINE)
 def _direct(i, hi, ptr, nbr, prow, shift, pk, species, pp, prm, mono, f):
     """Frictionless pairs of rows i, i+1, … one at a time (the same arithmetic as the block:
     the same bits), until row hi or until a window of 3·BLK listed pairs was more than a third
@@ -408,23 +421,14 @@ def _direct(i, hi, ptr, nbr, prow, shift, pk, species, pp, prm, mono, f):
         w1 = min(q + win, qend)
         touched = 0
         for p in range(q, w1):
-            ii = np.uint64(prow[p])
-            j = np.uint64(nbr[p])
-            ai = pk[ii, 6] if mono is None else mono[0]
-            d0, d1, d2, aj, r2, keep = _pair_test(pk[ii, 0], pk[ii, 1], pk[ii, 2], ai, j, p, pk, shift, mono)
-            if keep:
-                _one_normal(ii, j, d0, d1, d2, r2, ai, aj, pk, species, pp, prm, mono, f)
-                touched += 1
+            touched += _one_listed(np.uint64(prow[p]), p, nbr, shift, pk, species, pp, prm, mono, f)
         q = w1
         if q < qend and touched > BLK:
-            # more than a third of the window touches (dense): finish the row of the window's last pair, hand the next row to the block loop
+            # more than a third of the window touches (dense): finish the row of the window's
+            # last pair, hand the next row to the block loop
             ii = np.uint64(prow[q - one])
-            ai = pk[ii, 6] if mono is None else mono[0]
             for p in range(q, np.uint64(ptr[ii + one])):
-                j = np.uint64(nbr[p])
-                d0, d1, d2, aj, r2, keep = _pair_test(pk[ii, 0], pk[ii, 1], pk[ii, 2], ai, j, p, pk, shift, mono)
-                if keep:
-                    _one_normal(ii, j, d0, d1, d2, r2, ai, aj, pk, species, pp, prm, mono, f)
+                _one_listed(ii, p, nbr, shift, pk, species, pp, prm, mono, f)
             return np.int64(ii) + 1, True
     return hi, False
 
