@@ -128,6 +128,9 @@ class Simulation:
             _config.prefer_short_spin()
         self.scene = scene
         self.threads = threads
+        # the threaded steps run as one team between list rebuilds (one parallel region, spin
+        # barriers); False once the threading layer could not start the threads at once
+        self._team = True
         self.sort_every = sort_every
         self._sorted_at = None
         self.dt = float(scene.run.dt)
@@ -238,7 +241,12 @@ class Simulation:
                 self._tang, *self._laws, self._whist, self._nlist, self._ptr, self._nbr, self._shift, self._hist,
                 self._pk, self._wp)
         if self.threads > 1:
-            out = ksoft.run_steps_parallel(*args, numba.get_num_threads())
+            *out, team = ksoft.run_steps_parallel(*args, numba.get_num_threads(), self._team)
+            if self._team and not team:
+                self._team = False
+                log.warning("threads = %d: the %s threading layer did not run the threads at the same "
+                               "time; each phase of a step now opens its own parallel region (slower, "
+                               "same results)", self.threads, numba.threading_layer())
         else:
             out = ksoft.run_steps(*args)
         self._ptr, self._nbr, self._shift, self._hist, nreb = out

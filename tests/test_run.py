@@ -69,12 +69,31 @@ def test_threads_are_deterministic_and_agree():
     sums are added in another order, so the last bits differ)."""
     sc = load_scene(reference_scene("settle_n10000"))
     a, b, c = Simulation(sc, threads=1), Simulation(sc, threads=2), Simulation(sc, threads=2)
-    for s in (a, b, c):
+    d = Simulation(sc, threads=2)
+    d._team = False  # each phase its own parallel region
+    for s in (a, b, c, d):
         s.advance(300)
     assert np.array_equal(b.state.x, c.state.x) and np.array_equal(b.state.omega, c.state.omega)
+    assert np.array_equal(b.state.x, d.state.x) and np.array_equal(b.state.omega, d.state.omega)
+    assert b._team and not d._team
     assert np.array_equal(a.state.ids, b.state.ids)
     assert np.allclose(a.state.x, b.state.x, rtol=0, atol=1e-9)
     assert np.allclose(a.state.v, b.state.v, rtol=0, atol=1e-9)
+
+
+def test_threaded_team_across_list_rebuilds():
+    """The threaded steps run as one team between list rebuilds (sync.barrier): across rebuilds,
+    in chunks of any length, the bits of one parallel region per phase."""
+    sc = load_scene(reference_scene("cooling_n2000"))
+    a, b = Simulation(sc, threads=2), Simulation(sc, threads=2)
+    b._team = False
+    a.advance(650)
+    for n in (1, 2, 247, 600):
+        a.advance(n)
+    b.advance(1500)
+    assert a.rebuilds == b.rebuilds >= 5
+    assert a._team and not b._team
+    assert np.array_equal(a.state.x, b.state.x) and np.array_equal(a.state.v, b.state.v)
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])

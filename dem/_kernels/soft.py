@@ -16,11 +16,13 @@ velocity, half a step behind, which for strong damping (r = 0.1) is an O(dt) res
 Pair forces are scattered (``pair_forces_scatter``; linear laws by the staged SIMD loop of
 :mod:`.staged`) into one force buffer per thread (each thread takes a block of rows holding an
 equal share of the listed pairs), then every particle sums the buffers, adds its walls, and is kicked and
-drifted (``gather_walls_kick``; each thread an equal share of the particles in 8 chunks, and a
-chunk reads another thread's buffer only when that thread's pairs can have written there, marked
-at each list rebuild). The serial and the threaded loop run the same two functions; with
-no atomics and a fixed partition, a run gives the same bits every time for a given number of
-threads (one thread: the serial result).
+drifted (``gather_walls_kick``; each thread an equal share of the particles in 8 chunks; a
+chunk first adds into one buffer the other threads' buffers whose pairs can have written there,
+marked at each list rebuild, ``merge_buffers``). The serial and the threaded loop run the same
+two functions; with no atomics on the physics and a fixed partition, a run gives the same bits
+every time for a given number of threads (one thread: the serial result). The threads run the
+steps between two list rebuilds as one team in one parallel region, meeting at a spin barrier
+after each phase (:mod:`.sync`; opening a region per phase cost a thread wake-up per phase).
 
 Contact parameters come as tables indexed by species: ``pp[s_i, s_j]`` for pairs and
 ``wp[w, s_i]`` for walls, each a row PARAM_* below; the normal law is f = k δ + γ δ̇ with
@@ -37,6 +39,7 @@ from ._config import FORCE_INLINE, INLINE, JIT, JIT_PARALLEL, njit, prange
 from .cells import build_list, build_list_parallel, pair_rows, transfer_history
 from .hgrid import build_list_hgrid, build_list_hgrid_parallel
 from .staged import lin_pairs_staged, new_stage
+from .sync import BAR_SIZE, barrier, join
 
 from .forces import _apart, _clear_row, _clear_wall_row, _pair_force_ext, _wall_apart, _wall_force_ext
 from .laws import _width
@@ -294,33 +297,26 @@ def pair_forces_scatter(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, mono
 @njit(**INLINE)
 def gather_walls_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species,
                       gravity, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, last, wbuf,
-                      use, mono):
-    """For lo ≤ i < hi: f = Σ_t fbuf[t, i] (the pair forces scattered by each thread t, summed in
-    t order; the buffers are cleared) + wall forces; a = f/m + g, α = τ/I and the second
+                      mono):
+    """For lo ≤ i < hi: f = fbuf[0, i], τ = tbuf[0, i] (the pair forces, scattered into one buffer
+    or merged into it by :func:`merge_buffers`; cleared here) + wall forces; a = f/m + g, α = τ/I and the second
     half-kick; unless this is the chunk's last step, the next step's first half-kick, drift and
     prediction too (a, α are stored only on the last step, the only time they are needed).
     Returns max |v_half|² of the next step (0 on the last step).
-
-    use (threaded step; None: every buffer): fbuf[t] is read (and cleared) only where use[t] ≠ 0;
-    the caller leaves out buffers that hold only exact zeros in these rows (x + 0 = x: the same
-    sums), so a thread reads its own buffer and others only near the blocks' borders.
 
     mono = (a, m) when every particle has radius a and mass m (else None): 1/m is then computed
     once, not per particle (the same value: the same bits; a division per particle was a third of
     this loop's time)."""
     if wpt.shape[0] == 0:
-        return _gather_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, gravity, tang, dt, last, use, mono)
+        return _gather_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, gravity, tang, dt, last, mono)
     h = 0.5 * dt
     vmax2 = 0.0
     minv_mono = 1.0 / mono[1] if mono is not None else 0.0
     g0 = gravity[0]
     g1 = gravity[1]
     g2 = gravity[2]
-    # serial callers (use None) pass one buffer: a constant trip count lets LLVM drop the loop
-    # over t (a loop of unknown count per particle cost its set-up code at every row)
-    nt = fbuf.shape[0] if use is not None else 1
     for i in range(lo, hi):
-        f0, f1, f2, t0, t1, t2 = _take_buffers(i, nt, fbuf, tbuf, use, tang)
+        f0, f1, f2, t0, t1, t2 = _take_buffer(i, fbuf, tbuf, tang)
         for wl in range(wpt.shape[0]):
             if hz is None and lu is None and roll is None and tors is None and mind is None and stat is None:
                 touching = _wall_force(i, wl, pk, wp, species, wpt, wnrm, wvel, wtab, tang, whist, dt, wbuf)
@@ -351,7 +347,7 @@ def gather_walls_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, speci
 
 
 @njit(**INLINE)
-def _gather_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, gravity, tang, dt, last, use, mono):
+def _gather_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, gravity, tang, dt, last, mono):
     """:func:`gather_walls_kick` of a scene without walls (the same arithmetic in the same order:
     the same bits). With the wall loop of run-time length in the body the compiled loop reloaded
     its array pointers from the stack at every particle; without it they stay in registers."""
@@ -361,9 +357,8 @@ def _gather_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, gravity, t
     g0 = gravity[0]
     g1 = gravity[1]
     g2 = gravity[2]
-    nt = fbuf.shape[0] if use is not None else 1
     for i in range(lo, hi):
-        f0, f1, f2, t0, t1, t2 = _take_buffers(i, nt, fbuf, tbuf, use, tang)
+        f0, f1, f2, t0, t1, t2 = _take_buffer(i, fbuf, tbuf, tang)
         minv = minv_mono if mono is not None else 1.0 / pk[i, 7]
         s2 = _kick(i, f0, f1, f2, t0, t1, t2, minv, g0, g1, g2, v, w, a, alpha, pk, wp, inertia, tang, h, dt, last)
         if s2 > vmax2:
@@ -372,27 +367,50 @@ def _gather_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, gravity, t
 
 
 @njit(**INLINE)
-def _take_buffers(i, nt, fbuf, tbuf, use, tang):
-    """Σ_t fbuf[t, i] and Σ_t tbuf[t, i], in t order over the buffers use names (None: all nt),
-    each cleared after it is read."""
-    f0 = f1 = f2 = 0.0
+def _take_buffer(i, fbuf, tbuf, tang):
+    """fbuf[0, i] and tbuf[0, i] (zeros without tang), each cleared after it is read."""
+    f0 = fbuf[0, i, 0]
+    f1 = fbuf[0, i, 1]
+    f2 = fbuf[0, i, 2]
+    fbuf[0, i, 0] = 0.0
+    fbuf[0, i, 1] = 0.0
+    fbuf[0, i, 2] = 0.0
     t0 = t1 = t2 = 0.0
-    for t in range(nt):
-        if use is None or use[t] != 0:
-            f0 += fbuf[t, i, 0]
-            f1 += fbuf[t, i, 1]
-            f2 += fbuf[t, i, 2]
-            fbuf[t, i, 0] = 0.0
-            fbuf[t, i, 1] = 0.0
-            fbuf[t, i, 2] = 0.0
-            if tang is not None:
-                t0 += tbuf[t, i, 0]
-                t1 += tbuf[t, i, 1]
-                t2 += tbuf[t, i, 2]
-                tbuf[t, i, 0] = 0.0
-                tbuf[t, i, 1] = 0.0
-                tbuf[t, i, 2] = 0.0
+    if tang is not None:
+        t0 = tbuf[0, i, 0]
+        t1 = tbuf[0, i, 1]
+        t2 = tbuf[0, i, 2]
+        tbuf[0, i, 0] = 0.0
+        tbuf[0, i, 1] = 0.0
+        tbuf[0, i, 2] = 0.0
     return f0, f1, f2, t0, t1, t2
+
+
+@njit(**INLINE)
+def merge_buffers(lo, hi, fbuf, tbuf, use, tang):
+    """Threaded step, before the gather of rows [lo, hi): adds, in t order, every thread buffer
+    that use marks (use[t] ≠ 0) into the first one marked, clearing the ones added; returns that
+    buffer's index. The buffers use leaves out hold only exact zeros in these rows (x + 0 = x),
+    so the sums are those of all nt buffers in t order: the same bits for any partition. One
+    pass per extra buffer keeps the gather a loop over one buffer (reading nt buffers per
+    particle under a test of use[t] compiled to a loop three times slower)."""
+    nt = fbuf.shape[0]
+    first = -1
+    for t in range(nt):
+        if use[t] == 0:
+            continue
+        if first < 0:
+            first = t
+            continue
+        for i in range(lo, hi):
+            for c in range(3):
+                fbuf[first, i, c] += fbuf[t, i, c]
+                fbuf[t, i, c] = 0.0
+            if tang is not None:
+                for c in range(3):
+                    tbuf[first, i, c] += tbuf[t, i, c]
+                    tbuf[t, i, c] = 0.0
+    return first
 
 
 @njit(**INLINE)
@@ -529,7 +547,7 @@ def run_steps(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia, species,
                             tbuf[0], wbuf, (sbi[0], sbo[0], srow[0], spair[0]))
         vmax2 = gather_walls_kick(0, n, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity,
                                   wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, s == nsteps - 1, wbuf,
-                                  None, mono)
+                                  mono)
     unpack(pk, x)
     return ptr, nbr, shift, hist, rebuilds
 
@@ -616,20 +634,71 @@ def _par_gather_kick(gch, use, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, spec
     (:func:`_mark_use`)."""
     for ch in prange(cmax.shape[0]):
         wbuf = np.empty((1, OUTW))
-        cmax[ch] = gather_walls_kick(gch[ch], gch[ch + 1], fbuf, tbuf, v, w, a,
+        f = merge_buffers(gch[ch], gch[ch + 1], fbuf, tbuf, use[ch], tang)
+        cmax[ch] = gather_walls_kick(gch[ch], gch[ch + 1], fbuf[f:f + 1], tbuf[f:f + 1], v, w, a,
                                      alpha, pk, wp, inertia, species, gravity, wpt, wnrm, wvel, wtab,
-                                     tang, hz, lu, roll, tors, mind, stat, whist, dt, last, wbuf, use[ch], mono)
+                                     tang, hz, lu, roll, tors, mind, stat, whist, dt, last, wbuf, mono)
+
+
+@njit(**JIT_PARALLEL)
+def _team_steps(s0, nsteps, check, acc0, dt, t0, skin, rows, gch, use, ptr, nbr, prow, shift, pk, wp, v, w,
+                a, alpha, inertia, species, gravity, pp, mono, wpt0, wnrm, wvel, wtab, tang, hz, lu, roll, tors,
+                mind, stat, hist, whist, fbuf, tbuf, sbi, sbo, srow, spair, cmax, bar, out):
+    """Steps s0, s0 + 1, ... in one parallel region: thread t scatters the pairs of its rows
+    [rows[t], rows[t+1]), meets the team at a barrier, gathers and kicks its chunks (the same two
+    calls and partitions as _par_pairs / _par_gather_kick), and meets it again. Every thread
+    adds the displacement bound itself (the same sum in the same order) and so stops at the same
+    step: the first whose Verlet list is due for a rebuild (not checked at s0 unless check), or
+    nsteps. out = (bound, that step, 1.0); out[2] = 0.0 when the team could not run at once
+    (:func:`.sync.join`) and no step was taken."""
+    nt = fbuf.shape[0]
+    per = cmax.shape[0] // nt
+    for t in prange(nt):
+        if not join(bar, nt):
+            out[2] = 0.0
+            continue
+        buf = np.empty((1, OUTW))
+        wbuf = np.empty((1, OUTW))
+        wpt = wpt0.copy()
+        acc = acc0
+        s = s0
+        while s < nsteps:
+            if check or s > s0:
+                acc += dt * np.sqrt(cmax.max())
+                if acc > 0.5 * skin:
+                    break
+            _move_walls(wpt, wpt0, wvel, t0 + (s + 1) * dt)
+            pair_forces_scatter(rows[t], rows[t + 1], ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang,
+                                hz, lu, roll, tors, mind, stat, hist, dt, fbuf[t], tbuf[t], buf,
+                                (sbi[t], sbo[t], srow[t], spair[t]))
+            barrier(bar, nt)
+            for ch in range(t * per, (t + 1) * per):
+                f = merge_buffers(gch[ch], gch[ch + 1], fbuf, tbuf, use[ch], tang)
+                cmax[ch] = gather_walls_kick(gch[ch], gch[ch + 1], fbuf[f:f + 1], tbuf[f:f + 1], v, w, a, alpha,
+                                             pk, wp, inertia, species, gravity, wpt, wnrm, wvel, wtab, tang, hz,
+                                             lu, roll, tors, mind, stat, whist, dt, s == nsteps - 1, wbuf, mono)
+            barrier(bar, nt)
+            s += 1
+        if t == 0:
+            out[0] = acc
+            out[1] = s
+            out[2] = 1.0
 
 
 @njit(**JIT)
 def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia, species, gravity,
                        lo, L, periodic, skin, cutoff, hgrid, dimension, pp, mono,
                        wpt0, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist,
-                       nlist, ptr, nbr, shift, hist, pk, wp, nthreads):
+                       nlist, ptr, nbr, shift, hist, pk, wp, nthreads, team):
     """:func:`run_steps` on nthreads threads: thread t scatters the pairs of its block of rows
     into its own force buffer; then every particle sums the buffers in t order, adds its walls
-    and integrates. No atomics, no races; for a given number of threads the result is the same
-    every time (with one thread it is the serial result, bit for bit)."""
+    and integrates. No atomics on the physics, no races; for a given number of threads the result
+    is the same every time (with one thread it is the serial result, bit for bit).
+
+    With team, the steps between two list rebuilds run in one parallel region
+    (:func:`_team_steps`, a spin barrier between the phases); else, or when the threads could not
+    run as a team, each phase is its own region (_par_pairs, _par_gather_kick). Both give the same
+    bits. Returns (ptr, nbr, shift, hist, rebuilds, whether the team ran)."""
     n = x.shape[0]
     rebuilds = 0
     wpt = wpt0.copy()
@@ -645,11 +714,36 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
     mark = np.empty(n, dtype=np.uint8)
     use = np.empty((nthreads * per, nthreads), dtype=np.uint8)
     _mark_use(rows, gch, per, ptr, nbr, mark, use)
+    bar = np.zeros(BAR_SIZE, dtype=np.int64)
+    out = np.zeros(3)
     _par_kick_drift(n, v, w, a, alpha, pk, wp, dt, tang, cmax)
-    for s in range(nsteps):
-        nlist[0] += dt * np.sqrt(cmax.max())
-        _move_walls(wpt, wpt0, wvel, t0 + (s + 1) * dt)
-        if nlist[0] > 0.5 * skin:
+    s = 0
+    check = True  # the list bound is added at step s (False: the list was just rebuilt for s)
+    while s < nsteps:
+        if team:
+            bar[:] = 0
+            _team_steps(s, nsteps, check, nlist[0], dt, t0, skin, rows, gch, use, ptr, nbr, prow, shift, pk, wp,
+                        v, w, a, alpha, inertia, species, gravity, pp, mono, wpt0, wnrm, wvel, wtab, tang, hz, lu,
+                        roll, tors, mind, stat, hist, whist, fbuf, tbuf, sbi, sbo, srow, spair, cmax, bar, out)
+            if out[2] == 0.0:
+                team = False
+                continue
+            nlist[0] = out[0]
+            s = int(out[1])
+        else:
+            if check:
+                nlist[0] += dt * np.sqrt(cmax.max())
+            if not check or nlist[0] <= 0.5 * skin:
+                _move_walls(wpt, wpt0, wvel, t0 + (s + 1) * dt)
+                _par_pairs(rows, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind,
+                           stat, hist, dt, fbuf, tbuf, sbi, sbo, srow, spair)
+                _par_gather_kick(gch, use, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity, wpt,
+                                 wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, s == nsteps - 1,
+                                 mono, cmax)
+                s += 1
+                check = True
+                continue
+        if s < nsteps:  # the list is due at step s
             if hgrid is None:
                 nptr, nnbr, nshift = build_list_parallel(pk, radius, skin, lo, L, periodic, cutoff, dimension)
             else:
@@ -665,12 +759,9 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
             rebuilds += 1
             rows = _pair_blocks(ptr, n, nthreads)
             _mark_use(rows, gch, per, ptr, nbr, mark, use)
-        _par_pairs(rows, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat, hist, dt, fbuf, tbuf,
-                   sbi, sbo, srow, spair)
-        _par_gather_kick(gch, use, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity, wpt, wnrm,
-                         wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, s == nsteps - 1, mono, cmax)
+            check = False
     unpack(pk, x)
-    return ptr, nbr, shift, hist, rebuilds
+    return ptr, nbr, shift, hist, rebuilds, team
 
 
 @njit(**JIT)
@@ -702,7 +793,7 @@ def compute_forces(x, v, w, a, alpha, radius, mass, inertia, species, gravity, p
     # with dt = 0 the kick leaves v, ω and positions as they are and stores a, α
     gather_walls_kick(0, n, fbuf, tbuf, v.copy(), w.copy(), a, alpha, pk, w.copy(), inertia, species,
                       gravity, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist.copy(), 0.0, True, wbuf,
-                      None, mono)
+                      mono)
 
 
 @njit(**JIT)
