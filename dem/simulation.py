@@ -163,12 +163,14 @@ class Simulation:
         if n_species_used(p.species) == 1 and tables.pair.shape[0] > 1:
             s0 = int(p.species[0])
             self._pp_step = np.ascontiguousarray(tables.pair[s0:s0 + 1, s0:s0 + 1])
-        # (a, m) when every particle also has the same radius and mass: the linear force loop then
-        # stages no radii and masses per pair (the same arithmetic: the same bits)
+        # (a, m, I) when every particle also has the same radius, mass and moment of inertia: the
+        # linear force loop then stages no radii and masses per pair, the kick divides once (the
+        # same arithmetic: the same bits)
         self._mono = None
         if (self._pp_step.shape[0] == 1 and n_species_used(p.species) == 1
-                and np.all(p.radius == p.radius[0]) and np.all(p.mass == p.mass[0])):
-            self._mono = np.array([p.radius[0], p.mass[0]])
+                and np.all(p.radius == p.radius[0]) and np.all(p.mass == p.mass[0])
+                and np.all(p.inertia == p.inertia[0])):
+            self._mono = np.array([p.radius[0], p.mass[0], p.inertia[0]])
         n = p.n
         hw = tables.history_width if tables.has_history else 3
         self._hw = hw
@@ -244,9 +246,9 @@ class Simulation:
             *out, team = ksoft.run_steps_parallel(*args, numba.get_num_threads(), self._team)
             if self._team and not team:
                 self._team = False
-                log.warning("threads = %d: the %s threading layer did not run the threads at the same "
-                               "time; each phase of a step now opens its own parallel region (slower, "
-                               "same results)", self.threads, numba.threading_layer())
+                log.warning("threads = %d: the %s threading layer did not start the threads at the same "
+                            "time; the threads' shares now run one after another on one thread (the same "
+                            "results, at the speed of one thread)", self.threads, numba.threading_layer())
         else:
             out = ksoft.run_steps(*args)
         self._ptr, self._nbr, self._shift, self._hist, nreb = out

@@ -70,7 +70,7 @@ def test_threads_are_deterministic_and_agree():
     sc = load_scene(reference_scene("settle_n10000"))
     a, b, c = Simulation(sc, threads=1), Simulation(sc, threads=2), Simulation(sc, threads=2)
     d = Simulation(sc, threads=2)
-    d._team = False  # each phase its own parallel region
+    d._team = False  # the threads' shares one after another on one thread
     for s in (a, b, c, d):
         s.advance(300)
     assert np.array_equal(b.state.x, c.state.x) and np.array_equal(b.state.omega, c.state.omega)
@@ -83,7 +83,7 @@ def test_threads_are_deterministic_and_agree():
 
 def test_threaded_team_across_list_rebuilds():
     """The threaded steps run as one team between list rebuilds (sync.barrier): across rebuilds,
-    in chunks of any length, the bits of one parallel region per phase."""
+    in chunks of any length, the bits of the same shares run one after another."""
     sc = load_scene(reference_scene("cooling_n2000"))
     a, b = Simulation(sc, threads=2), Simulation(sc, threads=2)
     b._team = False

@@ -298,69 +298,71 @@ def pair_forces_scatter(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, mono
 def gather_walls_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species,
                       gravity, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, last, wbuf,
                       mono):
-    """For lo ≤ i < hi: f = fbuf[0, i], τ = tbuf[0, i] (the pair forces, scattered into one buffer
-    or merged into it by :func:`merge_buffers`; cleared here) + wall forces; a = f/m + g, α = τ/I and the second
-    half-kick; unless this is the chunk's last step, the next step's first half-kick, drift and
-    prediction too (a, α are stored only on the last step, the only time they are needed).
-    Returns max |v_half|² of the next step (0 on the last step).
+    """For lo ≤ i < hi: f = fbuf[0, i] + the wall forces, τ = tbuf[0, i] + the wall torques (the
+    pair forces, scattered into one buffer or merged into it by :func:`merge_buffers`; cleared
+    here); a = f/m + g, α = τ/I and the second half-kick; unless this is the chunk's last step,
+    the next step's first half-kick, drift and prediction too (a, α are stored only on the last
+    step, the only time they are needed). Returns max |v_half|² of the next step (0 on the last
+    step).
 
-    mono = (a, m) when every particle has radius a and mass m (else None): 1/m is then computed
-    once, not per particle (the same value: the same bits; a division per particle was a third of
-    this loop's time)."""
-    if wpt.shape[0] == 0:
-        return _gather_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, gravity, tang, dt, last, mono)
-    h = 0.5 * dt
-    vmax2 = 0.0
-    minv_mono = 1.0 / mono[1] if mono is not None else 0.0
-    g0 = gravity[0]
-    g1 = gravity[1]
-    g2 = gravity[2]
+    Each wall is added to the buffer in its own pass over the rows (:func:`_add_wall`; the sums
+    of the per-particle wall loop, in the same order: the same bits), so the kick runs the
+    wall-free loop :func:`_gather_kick`: with the wall loop and its contact law in the body, the
+    compiled particle loop reloaded its array pointers from the stack at every particle."""
+    for wl in range(wpt.shape[0]):
+        _add_wall(lo, hi, wl, fbuf, tbuf, pk, wp, species, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind,
+                  stat, whist, dt, wbuf)
+    return _gather_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, gravity, tang, dt, last, mono)
+
+
+@njit(**INLINE)
+def _add_wall(lo, hi, wl, fbuf, tbuf, pk, wp, species, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat,
+              whist, dt, wbuf):
+    """The force (torque) of plane wl on each particle lo ≤ i < hi added to fbuf[0, i] (tbuf[0, i]);
+    the wall's contact history updated, or cleared where the particle does not touch it."""
     for i in range(lo, hi):
-        f0, f1, f2, t0, t1, t2 = _take_buffer(i, fbuf, tbuf, tang)
-        for wl in range(wpt.shape[0]):
-            if hz is None and lu is None and roll is None and tors is None and mind is None and stat is None:
-                touching = _wall_force(i, wl, pk, wp, species, wpt, wnrm, wvel, wtab, tang, whist, dt, wbuf)
-            elif _wall_apart(i, wl, pk, wpt, wnrm):
-                if tang is not None or lu is not None:
-                    _clear_wall_row(whist, wl, i, _width(tang, lu, roll, tors, stat))
-                touching = False
-            else:
-                touching = _wall_force_ext(i, wl, pk, wp, species, wpt, wnrm, wvel, wtab, tang, hz, lu, roll,
-                                           tors, mind, stat, whist, dt, wbuf)
-            if touching:
-                f0 += wbuf[0, 0]
-                f1 += wbuf[0, 1]
-                f2 += wbuf[0, 2]
-                if tang is not None:
-                    t0 += (pk[i, 6] - wbuf[0, 6]) * wbuf[0, 3]
-                    t1 += (pk[i, 6] - wbuf[0, 6]) * wbuf[0, 4]
-                    t2 += (pk[i, 6] - wbuf[0, 6]) * wbuf[0, 5]
-                    if roll is not None or tors is not None:
-                        t0 += wbuf[0, 7]
-                        t1 += wbuf[0, 8]
-                        t2 += wbuf[0, 9]
-        minv = minv_mono if mono is not None else 1.0 / pk[i, 7]
-        s2 = _kick(i, f0, f1, f2, t0, t1, t2, minv, g0, g1, g2, v, w, a, alpha, pk, wp, inertia, tang, h, dt, last)
-        if s2 > vmax2:
-            vmax2 = s2
-    return vmax2
+        if hz is None and lu is None and roll is None and tors is None and mind is None and stat is None:
+            touching = _wall_force(i, wl, pk, wp, species, wpt, wnrm, wvel, wtab, tang, whist, dt, wbuf)
+        elif _wall_apart(i, wl, pk, wpt, wnrm):
+            if tang is not None or lu is not None:
+                _clear_wall_row(whist, wl, i, _width(tang, lu, roll, tors, stat))
+            touching = False
+        else:
+            touching = _wall_force_ext(i, wl, pk, wp, species, wpt, wnrm, wvel, wtab, tang, hz, lu, roll,
+                                       tors, mind, stat, whist, dt, wbuf)
+        if touching:
+            fbuf[0, i, 0] += wbuf[0, 0]
+            fbuf[0, i, 1] += wbuf[0, 1]
+            fbuf[0, i, 2] += wbuf[0, 2]
+            if tang is not None:
+                tbuf[0, i, 0] += (pk[i, 6] - wbuf[0, 6]) * wbuf[0, 3]
+                tbuf[0, i, 1] += (pk[i, 6] - wbuf[0, 6]) * wbuf[0, 4]
+                tbuf[0, i, 2] += (pk[i, 6] - wbuf[0, 6]) * wbuf[0, 5]
+                if roll is not None or tors is not None:
+                    tbuf[0, i, 0] += wbuf[0, 7]
+                    tbuf[0, i, 1] += wbuf[0, 8]
+                    tbuf[0, i, 2] += wbuf[0, 9]
 
 
 @njit(**INLINE)
 def _gather_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, gravity, tang, dt, last, mono):
-    """:func:`gather_walls_kick` of a scene without walls (the same arithmetic in the same order:
-    the same bits). With the wall loop of run-time length in the body the compiled loop reloaded
-    its array pointers from the stack at every particle; without it they stay in registers."""
+    """The kick of :func:`gather_walls_kick` once the walls are in the buffers.
+
+    mono = (a, m, I) when every particle has radius a, mass m and moment of inertia I (else
+    None): 1/m and 1/I are then computed once, not per particle (the same values: the same bits;
+    a division per particle was a third of this loop's time)."""
     h = 0.5 * dt
     vmax2 = 0.0
     minv_mono = 1.0 / mono[1] if mono is not None else 0.0
+    iinv_mono = 1.0 / mono[2] if mono is not None and tang is not None else 0.0
     g0 = gravity[0]
     g1 = gravity[1]
     g2 = gravity[2]
     for i in range(lo, hi):
         f0, f1, f2, t0, t1, t2 = _take_buffer(i, fbuf, tbuf, tang)
         minv = minv_mono if mono is not None else 1.0 / pk[i, 7]
-        s2 = _kick(i, f0, f1, f2, t0, t1, t2, minv, g0, g1, g2, v, w, a, alpha, pk, wp, inertia, tang, h, dt, last)
+        s2 = _kick(i, f0, f1, f2, t0, t1, t2, minv, iinv_mono, g0, g1, g2, v, w, a, alpha, pk, wp, inertia, tang,
+                   h, dt, last, mono)
         if s2 > vmax2:
             vmax2 = s2
     return vmax2
@@ -439,8 +441,9 @@ def _half_kicks(i, acc, vel, pred, c0, a0, a1, a2, h, last):
 
 
 @njit(**INLINE)
-def _kick(i, f0, f1, f2, t0, t1, t2, minv, g0, g1, g2, v, w, a, alpha, pk, wp, inertia, tang, h, dt, last):
-    """Particle i with force f and torque t: a = f/m + g (minv = 1/m), α = τ/I, the second
+def _kick(i, f0, f1, f2, t0, t1, t2, minv, iinv_mono, g0, g1, g2, v, w, a, alpha, pk, wp, inertia, tang, h, dt,
+          last, mono):
+    """Particle i with force f and torque t: a = f/m + g (minv = 1/m; 1/I is iinv_mono when mono), α = τ/I, the second
     half-kick; unless last, the next step's first half-kick, drift and prediction too (a, α
     stored only when last). Returns |v_half|² (0 when last)."""
     vh0, vh1, vh2 = _half_kicks(i, a, v, pk, 3, f0 * minv + g0, f1 * minv + g1, f2 * minv + g2, h, last)
@@ -451,7 +454,7 @@ def _kick(i, f0, f1, f2, t0, t1, t2, minv, g0, g1, g2, v, w, a, alpha, pk, wp, i
         pk[i, 2] += dt * vh2
         s2 = vh0 * vh0 + vh1 * vh1 + vh2 * vh2
     if tang is not None:
-        iinv = 1.0 / inertia[i]
+        iinv = iinv_mono if mono is not None else 1.0 / inertia[i]
         _half_kicks(i, alpha, w, wp, 0, t0 * iinv, t1 * iinv, t2 * iinv, h, last)
     return s2
 
@@ -614,30 +617,27 @@ def _mark_use(rows, gch, per, ptr, nbr, mark, use):
                         break
 
 
-@njit(**JIT_PARALLEL)
-def _par_pairs(rows, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat, hist, dt, fbuf,
-               tbuf, sbi, sbo, srow, spair):
-    """Thread t takes the rows [rows[t], rows[t+1]) (:func:`_pair_blocks`)."""
-    nt = fbuf.shape[0]
-    for t in prange(nt):
-        buf = np.empty((1, OUTW))
-        pair_forces_scatter(rows[t], rows[t + 1], ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang,
-                            hz, lu, roll, tors, mind, stat, hist, dt, fbuf[t], tbuf[t], buf,
-                            (sbi[t], sbo[t], srow[t], spair[t]))
+@njit(**INLINE)
+def _thread_pairs(t, rows, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat,
+                  hist, dt, fbuf, tbuf, buf, sbi, sbo, srow, spair):
+    """Thread t's pair phase: the rows [rows[t], rows[t+1]) (:func:`_pair_blocks`) into fbuf[t]."""
+    pair_forces_scatter(rows[t], rows[t + 1], ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang,
+                        hz, lu, roll, tors, mind, stat, hist, dt, fbuf[t], tbuf[t], buf,
+                        (sbi[t], sbo[t], srow[t], spair[t]))
 
 
-@njit(**JIT_PARALLEL)
-def _par_gather_kick(gch, use, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species,
-                     gravity, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, last, mono, cmax):
-    """Chunk c: the rows [gch[c], gch[c+1]) (equal numbers of particles per thread: this phase
-    costs per particle, the pair phase per pair), reading the buffers of the threads use[c] names
-    (:func:`_mark_use`)."""
-    for ch in prange(cmax.shape[0]):
-        wbuf = np.empty((1, OUTW))
+@njit(**INLINE)
+def _thread_gather(t, gch, use, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity, wpt, wnrm, wvel,
+                   wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, last, wbuf, mono, cmax):
+    """Thread t's gather phase: its chunks c (rows [gch[c], gch[c+1]): equal numbers of particles
+    per thread, this phase costs per particle, the pair phase per pair), each first merging the
+    buffers use[c] names (:func:`_mark_use`); cmax[c] = the chunk's max |v_half|²."""
+    per = cmax.shape[0] // fbuf.shape[0]
+    for ch in range(t * per, (t + 1) * per):
         f = merge_buffers(gch[ch], gch[ch + 1], fbuf, tbuf, use[ch], tang)
-        cmax[ch] = gather_walls_kick(gch[ch], gch[ch + 1], fbuf[f:f + 1], tbuf[f:f + 1], v, w, a,
-                                     alpha, pk, wp, inertia, species, gravity, wpt, wnrm, wvel, wtab,
-                                     tang, hz, lu, roll, tors, mind, stat, whist, dt, last, wbuf, mono)
+        cmax[ch] = gather_walls_kick(gch[ch], gch[ch + 1], fbuf[f:f + 1], tbuf[f:f + 1], v, w, a, alpha, pk, wp,
+                                     inertia, species, gravity, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors,
+                                     mind, stat, whist, dt, last, wbuf, mono)
 
 
 @njit(**JIT_PARALLEL)
@@ -646,13 +646,12 @@ def _team_steps(s0, nsteps, check, acc0, dt, t0, skin, rows, gch, use, ptr, nbr,
                 mind, stat, hist, whist, fbuf, tbuf, sbi, sbo, srow, spair, cmax, bar, out):
     """Steps s0, s0 + 1, ... in one parallel region: thread t scatters the pairs of its rows
     [rows[t], rows[t+1]), meets the team at a barrier, gathers and kicks its chunks (the same two
-    calls and partitions as _par_pairs / _par_gather_kick), and meets it again. Every thread
+    calls as the serial fallback of run_steps_parallel), and meets it again. Every thread
     adds the displacement bound itself (the same sum in the same order) and so stops at the same
     step: the first whose Verlet list is due for a rebuild (not checked at s0 unless check), or
     nsteps. out = (bound, that step, 1.0); out[2] = 0.0 when the team could not run at once
     (:func:`.sync.join`) and no step was taken."""
     nt = fbuf.shape[0]
-    per = cmax.shape[0] // nt
     for t in prange(nt):
         if not join(bar, nt):
             out[2] = 0.0
@@ -668,15 +667,12 @@ def _team_steps(s0, nsteps, check, acc0, dt, t0, skin, rows, gch, use, ptr, nbr,
                 if acc > 0.5 * skin:
                     break
             _move_walls(wpt, wpt0, wvel, t0 + (s + 1) * dt)
-            pair_forces_scatter(rows[t], rows[t + 1], ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang,
-                                hz, lu, roll, tors, mind, stat, hist, dt, fbuf[t], tbuf[t], buf,
-                                (sbi[t], sbo[t], srow[t], spair[t]))
+            _thread_pairs(t, rows, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind,
+                          stat, hist, dt, fbuf, tbuf, buf, sbi, sbo, srow, spair)
             barrier(bar, nt)
-            for ch in range(t * per, (t + 1) * per):
-                f = merge_buffers(gch[ch], gch[ch + 1], fbuf, tbuf, use[ch], tang)
-                cmax[ch] = gather_walls_kick(gch[ch], gch[ch + 1], fbuf[f:f + 1], tbuf[f:f + 1], v, w, a, alpha,
-                                             pk, wp, inertia, species, gravity, wpt, wnrm, wvel, wtab, tang, hz,
-                                             lu, roll, tors, mind, stat, whist, dt, s == nsteps - 1, wbuf, mono)
+            _thread_gather(t, gch, use, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity, wpt, wnrm,
+                           wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, s == nsteps - 1, wbuf, mono,
+                           cmax)
             barrier(bar, nt)
             s += 1
         if t == 0:
@@ -696,9 +692,10 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
     is the same every time (with one thread it is the serial result, bit for bit).
 
     With team, the steps between two list rebuilds run in one parallel region
-    (:func:`_team_steps`, a spin barrier between the phases); else, or when the threads could not
-    run as a team, each phase is its own region (_par_pairs, _par_gather_kick). Both give the same
-    bits. Returns (ptr, nbr, shift, hist, rebuilds, whether the team ran)."""
+    (:func:`_team_steps`, a spin barrier between the phases). Else, or once the threads could not
+    run as a team (a threading layer that queued them on one thread), the threads' shares run one
+    after another on this thread: the same bits, at the speed of one thread. Returns (ptr, nbr,
+    shift, hist, rebuilds, whether the team ran)."""
     n = x.shape[0]
     rebuilds = 0
     wpt = wpt0.copy()
@@ -716,6 +713,7 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
     _mark_use(rows, gch, per, ptr, nbr, mark, use)
     bar = np.zeros(BAR_SIZE, dtype=np.int64)
     out = np.zeros(3)
+    buf = np.empty((1, OUTW))
     _par_kick_drift(n, v, w, a, alpha, pk, wp, dt, tang, cmax)
     s = 0
     check = True  # the list bound is added at step s (False: the list was just rebuilt for s)
@@ -735,11 +733,13 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
                 nlist[0] += dt * np.sqrt(cmax.max())
             if not check or nlist[0] <= 0.5 * skin:
                 _move_walls(wpt, wpt0, wvel, t0 + (s + 1) * dt)
-                _par_pairs(rows, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind,
-                           stat, hist, dt, fbuf, tbuf, sbi, sbo, srow, spair)
-                _par_gather_kick(gch, use, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity, wpt,
-                                 wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, s == nsteps - 1,
-                                 mono, cmax)
+                for t in range(nthreads):
+                    _thread_pairs(t, rows, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hz, lu, roll,
+                                  tors, mind, stat, hist, dt, fbuf, tbuf, buf, sbi, sbo, srow, spair)
+                for t in range(nthreads):
+                    _thread_gather(t, gch, use, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity,
+                                   wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt,
+                                   s == nsteps - 1, buf, mono, cmax)
                 s += 1
                 check = True
                 continue
