@@ -29,10 +29,12 @@ njit = numba.njit
 prange = numba.prange
 
 #: GNU OpenMP spins this many times at a barrier before it sleeps (its default, 300000, is
-#: milliseconds): the threaded step meets 2–3 barriers per step, and on a machine shared with
-#: other processes a spinning thread held its core for whole time slices while the thread it waited
-#: for sat preempted. Measured (cooling N = 20000, 2 threads, one competing CPU-bound process):
-#: 1000 steps 3.0–5.2 s with the default, 0.33 s with 1000; on an idle machine the same (0.44 s).
+#: milliseconds): on a machine shared with other processes a spinning thread held its core for
+#: whole time slices while the thread it waited for sat preempted. Measured (cooling N = 20000,
+#: 2 threads, one competing CPU-bound process, when the step opened 2 regions per step): 1000 steps
+#: 3.0–5.2 s with the default, 0.33 s with 1000; on an idle machine the same (0.44 s). The step now
+#: meets OpenMP's barriers only at the list rebuilds (the steps in between wait at
+#: :func:`.sync.barrier`, which spins briefly and then yields).
 GOMP_SPINCOUNT = "1000"
 
 
