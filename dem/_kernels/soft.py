@@ -443,9 +443,9 @@ def _half_kicks(i, acc, vel, pred, c0, a0, a1, a2, h, last):
 @njit(**INLINE)
 def _kick(i, f0, f1, f2, t0, t1, t2, minv, iinv_mono, g0, g1, g2, v, w, a, alpha, pk, wp, inertia, tang, h, dt,
           last, mono):
-    """Particle i with force f and torque t: a = f/m + g (minv = 1/m; 1/I is iinv_mono when mono), α = τ/I, the second
-    half-kick; unless last, the next step's first half-kick, drift and prediction too (a, α
-    stored only when last). Returns |v_half|² (0 when last)."""
+    """Particle i with force f and torque t: a = f/m + g (minv = 1/m), α = τ/I (1/I = iinv_mono
+    when mono), the second half-kick; unless last, the next step's first half-kick, drift and
+    prediction too (a, α stored only when last). Returns |v_half|² (0 when last)."""
     vh0, vh1, vh2 = _half_kicks(i, a, v, pk, 3, f0 * minv + g0, f1 * minv + g1, f2 * minv + g2, h, last)
     s2 = 0.0
     if not last:

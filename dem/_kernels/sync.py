@@ -44,67 +44,49 @@ _PAUSE = {"x86_64": ("llvm.x86.sse2.pause", []), "AMD64": ("llvm.x86.sse2.pause"
           }.get(platform.machine())
 
 
-def _item_ptr(context, builder, aryty, ary, idx):
-    a = context.make_array(aryty)(context, builder, ary)
-    return cgutils.get_item_pointer(context, builder, aryty, a, [idx])
+def _int64_vector(ary):
+    return isinstance(ary, types.Array) and ary.dtype == types.int64 and ary.ndim == 1
+
+
+def _on_item(emit, void=False):
+    """Codegen of an intrinsic f(ary, idx, *values): emit(builder, pointer to ary[idx], *values)."""
+    def codegen(context, builder, signature, args):
+        a = context.make_array(signature.args[0])(context, builder, args[0])
+        ptr = cgutils.get_item_pointer(context, builder, signature.args[0], a, [args[1]])
+        res = emit(builder, ptr, *args[2:])
+        return context.get_dummy_value() if void else res
+    return codegen
 
 
 @intrinsic
 def atomic_add(typingctx, ary, idx, val):
     """ary[idx] += val atomically; the old value."""
-    if not (isinstance(ary, types.Array) and ary.dtype == types.int64 and ary.ndim == 1):
-        return None
-    sig = types.int64(ary, types.intp, types.int64)
-
-    def codegen(context, builder, signature, args):
-        aryv, idxv, valv = args
-        ptr = _item_ptr(context, builder, signature.args[0], aryv, idxv)
-        return builder.atomic_rmw("add", ptr, valv, "seq_cst")
-    return sig, codegen
+    if _int64_vector(ary):
+        return (types.int64(ary, types.intp, types.int64),
+                _on_item(lambda b, ptr, v: b.atomic_rmw("add", ptr, v, "seq_cst")))
 
 
 @intrinsic
 def atomic_load(typingctx, ary, idx):
     """ary[idx], read atomically."""
-    if not (isinstance(ary, types.Array) and ary.dtype == types.int64 and ary.ndim == 1):
-        return None
-    sig = types.int64(ary, types.intp)
-
-    def codegen(context, builder, signature, args):
-        aryv, idxv = args
-        ptr = _item_ptr(context, builder, signature.args[0], aryv, idxv)
-        return builder.load_atomic(ptr, "seq_cst", 8)
-    return sig, codegen
+    if _int64_vector(ary):
+        return types.int64(ary, types.intp), _on_item(lambda b, ptr: b.load_atomic(ptr, "seq_cst", 8))
 
 
 @intrinsic
 def atomic_store(typingctx, ary, idx, val):
     """ary[idx] = val atomically."""
-    if not (isinstance(ary, types.Array) and ary.dtype == types.int64 and ary.ndim == 1):
-        return None
-    sig = types.void(ary, types.intp, types.int64)
-
-    def codegen(context, builder, signature, args):
-        aryv, idxv, valv = args
-        ptr = _item_ptr(context, builder, signature.args[0], aryv, idxv)
-        builder.store_atomic(valv, ptr, "seq_cst", 8)
-        return context.get_dummy_value()
-    return sig, codegen
+    if _int64_vector(ary):
+        return (types.void(ary, types.intp, types.int64),
+                _on_item(lambda b, ptr, v: b.store_atomic(v, ptr, "seq_cst", 8), void=True))
 
 
 @intrinsic
 def atomic_cas(typingctx, ary, idx, expect, val):
     """If ary[idx] == expect: ary[idx] = val and True; else False (atomically)."""
-    if not (isinstance(ary, types.Array) and ary.dtype == types.int64 and ary.ndim == 1):
-        return None
-    sig = types.boolean(ary, types.intp, types.int64, types.int64)
-
-    def codegen(context, builder, signature, args):
-        aryv, idxv, expv, valv = args
-        ptr = _item_ptr(context, builder, signature.args[0], aryv, idxv)
-        res = builder.cmpxchg(ptr, expv, valv, "seq_cst", "seq_cst")
-        return builder.extract_value(res, 1)
-    return sig, codegen
+    if _int64_vector(ary):
+        return (types.boolean(ary, types.intp, types.int64, types.int64),
+                _on_item(lambda b, ptr, e, v: b.extract_value(b.cmpxchg(ptr, e, v, "seq_cst", "seq_cst"), 1)))
 
 
 @intrinsic
