@@ -82,6 +82,7 @@ def pair_rows(ptr):
             prow[p] = i
     return prow
 
+
 @njit(**INLINE)
 def _wrap(c, n, per):
     """Neighbour cell coordinate along one axis: wrapped (periodic) or -1 when outside."""

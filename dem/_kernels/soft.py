@@ -371,21 +371,23 @@ def _gather_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, gravity, t
 @njit(**INLINE)
 def _take_buffer(i, fbuf, tbuf, tang):
     """fbuf[0, i] and tbuf[0, i] (zeros without tang), each cleared after it is read."""
-    f0 = fbuf[0, i, 0]
-    f1 = fbuf[0, i, 1]
-    f2 = fbuf[0, i, 2]
-    fbuf[0, i, 0] = 0.0
-    fbuf[0, i, 1] = 0.0
-    fbuf[0, i, 2] = 0.0
+    f0, f1, f2 = _take_row(fbuf, i)
     t0 = t1 = t2 = 0.0
     if tang is not None:
-        t0 = tbuf[0, i, 0]
-        t1 = tbuf[0, i, 1]
-        t2 = tbuf[0, i, 2]
-        tbuf[0, i, 0] = 0.0
-        tbuf[0, i, 1] = 0.0
-        tbuf[0, i, 2] = 0.0
+        t0, t1, t2 = _take_row(tbuf, i)
     return f0, f1, f2, t0, t1, t2
+
+
+@njit(**INLINE)
+def _take_row(buf, i):
+    """buf[0, i, 0:3], cleared after it is read."""
+    b0 = buf[0, i, 0]
+    b1 = buf[0, i, 1]
+    b2 = buf[0, i, 2]
+    buf[0, i, 0] = 0.0
+    buf[0, i, 1] = 0.0
+    buf[0, i, 2] = 0.0
+    return b0, b1, b2
 
 
 @njit(**INLINE)

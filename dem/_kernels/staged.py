@@ -97,8 +97,8 @@ def _lin_block(nb, bi, bo, prm, mono, tang, dt):
     """Forces of the nb staged pairs (columns of bi) into the columns of bo: with the parameter
     row prm for all pairs, or (prm None) each pair's row from bi's parameter columns. None is a
     type to Numba: each case compiles its own loop without the other's branch (the vectoriser
-    gives up on a loop with a run-time branch around loads). mono = (a, m): every particle has
-    radius a and mass m (bi then has no radius and mass columns)."""
+    gives up on a loop with a run-time branch around loads). mono = (a, m, I): every particle has
+    radius a and mass m (bi then has no radius and mass columns; I is the kick's)."""
     kna = knp = gna = gnp = kt = gt = mu = 0.0
     if prm is not None:
         kna = prm[K_ABS]
@@ -269,8 +269,8 @@ def new_stage(nt):
 def lin_pairs_staged(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hist, dt, f, tq, stage):
     """Linear pair forces (with the linear sliding spring when tang is not None) of the rows
     lo ≤ i < hi added to f (and τ to tq); apart pairs get their spring cleared. A table of one
-    entry (every particle of one species) runs the loops with one parameter row; mono = (a, m)
-    (or None) when every particle also has radius a and mass m. stage: the buffers of
+    entry (every particle of one species) runs the loops with one parameter row; mono = (a, m, I)
+    (or None) when every particle also has radius a, mass m (and inertia I, read by the kick). stage: the buffers of
     :func:`new_stage` (one set per thread, allocated once per run: fresh ones each step cost
     their page faults, 16 µs per step). prow: the row of each listed pair
     (:func:`.cells.pair_rows`; read by the frictionless loop only)."""
