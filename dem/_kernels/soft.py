@@ -245,10 +245,10 @@ def pair_forces(lo, hi, ptr, nbr, shift, pk, wp, species, pp, tang, hz, lu, roll
 
 @njit(**INLINE)
 def _pair_rows_for(ptr, tang, hz, lu, roll, tors, mind, stat):
-    """The row of each listed pair where the pair loop reads it (the frictionless linear loop,
-    :func:`.staged._direct`); an empty array for every other law."""
-    if hz is None and lu is None and roll is None and tors is None and mind is None and stat is None \
-            and tang is None:
+    """The row of each listed pair where the pair loop reads it (the linear law's loops over the
+    pairs alone, with or without the sliding spring: :func:`.staged._direct`,
+    :func:`.staged._stage`); an empty array for every other law."""
+    if hz is None and lu is None and roll is None and tors is None and mind is None and stat is None:
         return pair_rows(ptr)
     return np.empty(0, dtype=np.int64)
 

@@ -241,9 +241,9 @@ def _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, mono, tang, hist, dt, f, tq):
     τ_j += (a_j − δ/2) q, ξ stored (pairs in staging order = increasing pair index)."""
     _lin_block(nb, bi, bo, prm, mono, tang, dt)
     for k in range(np.uint64(0), np.uint64(nb)):
-        i = brow[k]
-        p = bpair[k]
-        j = nbr[p]
+        i = np.uint64(brow[k])
+        p = np.uint64(bpair[k])
+        j = np.uint64(nbr[p])
         _add_pair(f, i, j, bo[k + _u(O_F)], bo[k + _u(O_F + 1)], bo[k + _u(O_F + 2)])
         if tang is not None:
             tq[i, 0] += bo[k + _u(O_TI)]
@@ -273,7 +273,7 @@ def lin_pairs_staged(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, mono, t
     (or None) when every particle also has radius a, mass m (and inertia I, read by the kick). stage: the buffers of
     :func:`new_stage` (one set per thread, allocated once per run: fresh ones each step cost
     their page faults, 16 µs per step). prow: the row of each listed pair
-    (:func:`.cells.pair_rows`; read by the frictionless loop only)."""
+    (:func:`.cells.pair_rows`; read by the loops over the pairs alone)."""
     bi, bo, brow, bpair = stage
     if tang is None:
         # frictionless: one pair at a time while the pairs are sparse (staging pays only where
@@ -310,7 +310,7 @@ def _lin_pairs(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, prm, mono, ta
             if i < hi:
                 p = ptr[i]
             continue
-        nb, i, p, dense = _stage(i, p, hi, dense, ptr, nbr, shift, pk, wp, species, pp, prm, mono, tang, hist,
+        nb, i, p, dense = _stage(i, p, hi, dense, ptr, nbr, prow, shift, pk, wp, species, pp, prm, mono, tang, hist,
                                  bi, brow, bpair)
         if nb > np.uint64(0):
             _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, mono, tang, hist, dt, f, tq)
@@ -434,54 +434,65 @@ def _direct(i, hi, ptr, nbr, prow, shift, pk, species, pp, prm, mono, f):
 
 
 @njit(**_VEC)
-def _stage(i, p, hi, dense, ptr, nbr, shift, pk, wp, species, pp, prm, mono, tang, hist, bi, brow, bpair):
+def _stage(i, p, hi, dense, ptr, nbr, prow, shift, pk, wp, species, pp, prm, mono, tang, hist, bi, brow, bpair):
     """Stage the touching pairs from pair p of row i on until the buffer is full or row hi is
     reached; returns (staged count, row and pair to resume at, dense). Dense (the pairs of the
     last full buffer were more than a third touching: the touch test then mispredicts often):
     every pair is written and the count advances only for touching ones, no branch on the test;
     else only touching pairs are written. Compiled with noalias (the buffers are distinct from the
     particle data, which is only read; prm is a row of pp, both read-only), so the row's data
-    stay in registers across the stores."""
+    stay in registers across the stores.
+
+    The dense loop runs over the pairs alone, the row of each from prow (:func:`.cells.pair_rows`),
+    like :func:`_direct`: a loop over rows (3.8 pairs each in a settled pile) mispredicted its exit
+    at most rows, and staging is half of the pair phase (settled pile of 10⁴ frictional spheres,
+    frozen state: the pair phase 13 % faster, the same bits). Indices are unsigned (no
+    wrap-around select, index < 0 → + n, at every access: 4 % of the pair phase)."""
     nb = np.uint64(0)
     p0 = p
     am = mono[0] if mono is not None else 0.0
+    if dense and prow.shape[0] > 0:
+        pall = ptr[hi]
+        while p < pall:
+            up = np.uint64(p)
+            ii = np.uint64(prow[up])
+            ai = pk[ii, 6] if mono is None else am
+            j = np.uint64(nbr[up])
+            d0, d1, d2, aj, r2, keep = _pair_test(pk[ii, 0], pk[ii, 1], pk[ii, 2], ai, j, up, pk, shift, mono)
+            _put(nb, ii, j, up, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, mono, tang, hist, bi, brow, bpair)
+            nb += np.uint64(keep)
+            p += 1
+            if nb == _B:
+                return nb, np.int64(ii), p, 3 * BLK > p - p0
+            if p - p0 > 6 * BLK and (p == pall or prow[p] != prow[p - 1]):
+                # fewer than one pair in six touches since the start: sparse from the next row
+                return nb, np.int64(ii) + 1, p, False
+        return nb, hi, p, dense
     while i < hi:
         pend = ptr[i + 1]
         if p == pend:
             # an empty row (most rows of a dilute system)
             i += 1
             continue
-        xi0 = pk[i, 0]
-        xi1 = pk[i, 1]
-        xi2 = pk[i, 2]
-        ai = pk[i, 6] if mono is None else am
-        if dense:
-            while p < pend:
-                j = nbr[p]
-                d0, d1, d2, aj, r2, keep = _pair_test(xi0, xi1, xi2, ai, j, p, pk, shift, mono)
-                _put(nb, i, j, p, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, mono, tang, hist, bi, brow,
+        ui = np.uint64(i)
+        xi0 = pk[ui, 0]
+        xi1 = pk[ui, 1]
+        xi2 = pk[ui, 2]
+        ai = pk[ui, 6] if mono is None else am
+        for q in range(p, pend):
+            uq = np.uint64(q)
+            j = np.uint64(nbr[uq])
+            d0, d1, d2, aj, r2, keep = _pair_test(xi0, xi1, xi2, ai, j, uq, pk, shift, mono)
+            if keep:
+                _put(nb, ui, j, uq, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, mono, tang, hist, bi, brow,
                      bpair)
-                nb += np.uint64(keep)
-                p += 1
+                nb += np.uint64(1)
                 if nb == _B:
-                    return nb, i, p, 3 * BLK > p - p0
-            if p - p0 > 6 * BLK:
-                # fewer than one pair in six touches since the start: sparse from the next row
-                return nb, i + 1, p, False
-        else:
-            for q in range(p, pend):
-                j = nbr[q]
-                d0, d1, d2, aj, r2, keep = _pair_test(xi0, xi1, xi2, ai, j, q, pk, shift, mono)
-                if keep:
-                    _put(nb, i, j, q, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, mono, tang, hist, bi, brow,
-                         bpair)
-                    nb += np.uint64(1)
-                    if nb == _B:
-                        return nb, i, q + 1, 3 * BLK > q + 1 - p0
-                elif tang is not None:
-                    hist[q, 0] = 0.0
-                    hist[q, 1] = 0.0
-                    hist[q, 2] = 0.0
-            p = pend
+                    return nb, i, q + 1, 3 * BLK > q + 1 - p0
+            elif tang is not None:
+                hist[uq, 0] = 0.0
+                hist[uq, 1] = 0.0
+                hist[uq, 2] = 0.0
+        p = pend
         i += 1
     return nb, i, p, dense
