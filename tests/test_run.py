@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 import pytest
 
@@ -64,36 +65,59 @@ def test_chunking_changes_nothing():
     assert np.array_equal(a.state.omega, b.state.omega)
 
 
-def test_threads_are_deterministic_and_agree():
-    """Two threads: the same bits every time; against one thread, the same physics (the force
-    sums are added in another order, so the last bits differ)."""
+def _same_state(a, b):
+    return (np.array_equal(a.state.x, b.state.x) and np.array_equal(a.state.v, b.state.v)
+            and np.array_equal(a.state.omega, b.state.omega) and np.array_equal(a.state.ids, b.state.ids))
+
+
+def test_threads_give_the_serial_bits():
+    """Each thread computes every force on the particles of its block (the pairs that cross into
+    it a second time, as ghosts) and adds them in the one-thread order: two threads as a team, and
+    their shares run one after another, give the serial bits."""
     sc = load_scene(reference_scene("settle_n10000"))
     a, b, c = Simulation(sc, threads=1), Simulation(sc, threads=2), Simulation(sc, threads=2)
     d = Simulation(sc, threads=2)
     d._team = False  # the threads' shares one after another on one thread
     for s in (a, b, c, d):
         s.advance(300)
-    assert np.array_equal(b.state.x, c.state.x) and np.array_equal(b.state.omega, c.state.omega)
-    assert np.array_equal(b.state.x, d.state.x) and np.array_equal(b.state.omega, d.state.omega)
     assert b._team and not d._team
-    assert np.array_equal(a.state.ids, b.state.ids)
-    assert np.allclose(a.state.x, b.state.x, rtol=0, atol=1e-9)
-    assert np.allclose(a.state.v, b.state.v, rtol=0, atol=1e-9)
+    assert _same_state(a, b) and _same_state(a, c) and _same_state(a, d)
+
+
+def test_blocks_and_ghosts_give_the_serial_bits(tmp_path, monkeypatch):
+    """A packed periodic lattice of frictional spheres (every pair of one half touching, random
+    spins: sliding contacts), ghost pairs across the periodic wrap and between blocks: two
+    threads, and five blocks run one after another, give the serial bits, contact history
+    included (a ghost's copy of the spring must stay equal to the pair's own)."""
+    from test_staged import scene as lattice_scene
+
+    sc = lattice_scene(tmp_path, "mono", True)
+    a, b = Simulation(sc, threads=1), Simulation(sc, threads=2)
+    a.advance(200)
+    b.advance(200)
+    assert _same_state(a, b) and np.array_equal(a._hist, b._hist)
+    c = Simulation(sc, threads=2)
+    c._team = False
+    monkeypatch.setattr(numba, "get_num_threads", lambda: 5)
+    c.advance(200)
+    assert _same_state(a, c) and np.array_equal(a._hist, c._hist)
 
 
 def test_threaded_team_across_list_rebuilds():
     """The threaded steps run as one team between list rebuilds (sync.barrier): across rebuilds,
-    in chunks of any length, the bits of the same shares run one after another."""
+    in chunks of any length, the bits of the same shares run one after another, and of one
+    thread."""
     sc = load_scene(reference_scene("cooling_n2000"))
-    a, b = Simulation(sc, threads=2), Simulation(sc, threads=2)
+    a, b, c = Simulation(sc, threads=2), Simulation(sc, threads=2), Simulation(sc, threads=1)
     b._team = False
     a.advance(650)
     for n in (1, 2, 247, 600):
         a.advance(n)
     b.advance(1500)
-    assert a.rebuilds == b.rebuilds >= 5
+    c.advance(1500)
+    assert a.rebuilds == b.rebuilds == c.rebuilds >= 5
     assert a._team and not b._team
-    assert np.array_equal(a.state.x, b.state.x) and np.array_equal(a.state.v, b.state.v)
+    assert _same_state(a, b) and _same_state(a, c)
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])

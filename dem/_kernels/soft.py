@@ -14,15 +14,16 @@ The dashpots use the velocity predicted at the full step; LAMMPS ``gran/hooke`` 
 velocity, half a step behind, which for strong damping (r = 0.1) is an O(dt) restitution error.
 
 Pair forces are scattered (``pair_forces_scatter``; linear laws by the staged SIMD loop of
-:mod:`.staged`) into one force buffer per thread (each thread takes a block of rows holding an
-equal share of the listed pairs), then every particle sums the buffers, adds its walls, and is kicked and
-drifted (``gather_walls_kick``; each thread an equal share of the particles in 8 chunks; a
-chunk first adds into one buffer the other threads' buffers whose pairs can have written there,
-marked at each list rebuild, ``merge_buffers``). The serial and the threaded loop run the same
-two functions; with no atomics on the physics and a fixed partition, a run gives the same bits
-every time for a given number of threads (one thread: the serial result). The threads run the
-steps between two list rebuilds as one team in one parallel region, meeting at a spin barrier
-after each phase (:mod:`.sync`; opening a region per phase cost a thread wake-up per phase).
+:mod:`.staged`) into a force buffer, then every particle adds its walls and is kicked and drifted
+(``gather_walls_kick``). On several threads the rows are cut into one block per thread (equal
+shares of the listed pairs), and each thread computes every force on the particles of its block:
+first its ghost pairs (the pairs from rows below the block into it, computed a second time, as
+LAMMPS does across subdomains with newton off), then its own rows, writing only its own
+particles, into a buffer of its own; then it kicks them (in 8 chunks). Every particle so receives
+its contributions in the order of the one-thread loop: with no atomics and no merging, a run
+gives the same bits on any number of threads. The threads run the steps between two list
+rebuilds as one team in one parallel region, meeting at a spin barrier after each phase
+(:mod:`.sync`; opening a region per phase cost a thread wake-up per phase).
 
 Contact parameters come as tables indexed by species: ``pp[s_i, s_j]`` for pairs and
 ``wp[w, s_i]`` for walls, each a row PARAM_* below; the normal law is f = k δ + γ δ̇ with
@@ -38,7 +39,7 @@ import numpy as np
 from ._config import FORCE_INLINE, INLINE, JIT, JIT_PARALLEL, njit, prange
 from .cells import build_list, build_list_parallel, pair_rows, transfer_history
 from .hgrid import build_list_hgrid, build_list_hgrid_parallel
-from .staged import lin_pairs_staged, new_stage
+from .staged import lin_pairs_staged, new_stage, owns_i, owns_j
 from .sync import BAR_SIZE, barrier, join
 
 from .forces import _apart, _clear_row, _clear_wall_row, _pair_force_ext, _wall_apart, _wall_force_ext
@@ -255,7 +256,7 @@ def _pair_rows_for(ptr, tang, hz, lu, roll, tors, mind, stat):
 
 @njit(**INLINE)
 def pair_forces_scatter(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat,
-                        hist, dt, f, tq, buf, stage):
+                        hist, dt, f, tq, buf, stage, own):
     """Pair loop over the rows lo ≤ i < hi adding each pair's force to f[i] and −f to f[j] (and
     the torques to tq): contributions reach every particle in increasing pair order.
 
@@ -265,7 +266,7 @@ def pair_forces_scatter(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, mono
     the same bits without friction; with friction it agrees to rounding, see :mod:`.staged`);
     any other law :func:`forces._pair_force_ext`, one pair at a time."""
     if hz is None and lu is None and roll is None and tors is None and mind is None and stat is None:
-        lin_pairs_staged(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hist, dt, f, tq, stage)
+        lin_pairs_staged(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hist, dt, f, tq, stage, own)
         return
     for i in range(lo, hi):
         for p in range(ptr[i], ptr[i + 1]):
@@ -278,20 +279,26 @@ def pair_forces_scatter(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, mono
                 touching = _pair_force_ext(i, j, shift[p, 0], shift[p, 1], shift[p, 2], pk, wp, species, pp,
                                            tang, hz, lu, roll, tors, mind, stat, hist, p, dt, buf, 0)
             if touching:
-                f[i, 0] += buf[0, 0]
-                f[i, 1] += buf[0, 1]
-                f[i, 2] += buf[0, 2]
-                f[j, 0] -= buf[0, 0]
-                f[j, 1] -= buf[0, 1]
-                f[j, 2] -= buf[0, 2]
-                if tang is not None:
-                    for c in range(3):
-                        tq[i, c] += (pk[i, 6] - buf[0, 6]) * buf[0, 3 + c]
-                        tq[j, c] += (pk[j, 6] - buf[0, 6]) * buf[0, 3 + c]
-                    if roll is not None or tors is not None:
+                if owns_i(np.uint64(i), own):
+                    f[i, 0] += buf[0, 0]
+                    f[i, 1] += buf[0, 1]
+                    f[i, 2] += buf[0, 2]
+                    if tang is not None:
                         for c in range(3):
-                            tq[i, c] += buf[0, 7 + c]
-                            tq[j, c] -= buf[0, 7 + c]
+                            tq[i, c] += (pk[i, 6] - buf[0, 6]) * buf[0, 3 + c]
+                        if roll is not None or tors is not None:
+                            for c in range(3):
+                                tq[i, c] += buf[0, 7 + c]
+                if owns_j(np.uint64(j), own):
+                    f[j, 0] -= buf[0, 0]
+                    f[j, 1] -= buf[0, 1]
+                    f[j, 2] -= buf[0, 2]
+                    if tang is not None:
+                        for c in range(3):
+                            tq[j, c] += (pk[j, 6] - buf[0, 6]) * buf[0, 3 + c]
+                        if roll is not None or tors is not None:
+                            for c in range(3):
+                                tq[j, c] -= buf[0, 7 + c]
 
 
 @njit(**INLINE)
@@ -299,8 +306,7 @@ def gather_walls_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, speci
                       gravity, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, last, wbuf,
                       mono):
     """For lo ≤ i < hi: f = fbuf[0, i] + the wall forces, τ = tbuf[0, i] + the wall torques (the
-    pair forces, scattered into one buffer or merged into it by :func:`merge_buffers`; cleared
-    here); a = f/m + g, α = τ/I and the second half-kick; unless this is the chunk's last step,
+    pair forces, scattered into the buffer; cleared here); a = f/m + g, α = τ/I and the second half-kick; unless this is the chunk's last step,
     the next step's first half-kick, drift and prediction too (a, α are stored only on the last
     step, the only time they are needed). Returns max |v_half|² of the next step (0 on the last
     step).
@@ -388,33 +394,6 @@ def _take_row(buf, i):
     buf[0, i, 1] = 0.0
     buf[0, i, 2] = 0.0
     return b0, b1, b2
-
-
-@njit(**INLINE)
-def merge_buffers(lo, hi, fbuf, tbuf, use, tang):
-    """Threaded step, before the gather of rows [lo, hi): adds, in t order, every thread buffer
-    that use marks (use[t] ≠ 0) into the first one marked, clearing the ones added; returns that
-    buffer's index. The buffers use leaves out hold only exact zeros in these rows (x + 0 = x),
-    so the sums are those of all nt buffers in t order: the same bits for any partition. One
-    pass per extra buffer keeps the gather a loop over one buffer (reading nt buffers per
-    particle under a test of use[t] compiled to a loop three times slower)."""
-    nt = fbuf.shape[0]
-    first = -1
-    for t in range(nt):
-        if use[t] == 0:
-            continue
-        if first < 0:
-            first = t
-            continue
-        for i in range(lo, hi):
-            for c in range(3):
-                fbuf[first, i, c] += fbuf[t, i, c]
-                fbuf[t, i, c] = 0.0
-            if tang is not None:
-                for c in range(3):
-                    tbuf[first, i, c] += tbuf[t, i, c]
-                    tbuf[t, i, c] = 0.0
-    return first
 
 
 @njit(**INLINE)
@@ -549,7 +528,7 @@ def run_steps(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia, species,
             nlist[0] = 0.0
             rebuilds += 1
         pair_forces_scatter(0, n, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat, hist, dt, fbuf[0],
-                            tbuf[0], wbuf, (sbi[0], sbo[0], srow[0], spair[0]))
+                            tbuf[0], wbuf, (sbi[0], sbo[0], srow[0], spair[0]), None)
         vmax2 = gather_walls_kick(0, n, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity,
                                   wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, s == nsteps - 1, wbuf,
                                   mono)
@@ -581,78 +560,127 @@ def _pair_blocks(ptr, n, nt):
 
 
 @njit(**INLINE)
-def _gather_chunks(n, nt, per):
-    """Row boundaries of the gather's chunks: per chunks of equal size in each thread's rows
-    [t n // nt, (t+1) n // nt) (chunk c lies in thread c // per's rows)."""
+def _gather_chunks(rows, per):
+    """Row boundaries of the gather's chunks: per chunks of equal size in each thread's block
+    [rows[t], rows[t+1]) (chunk c lies in thread c // per's block)."""
+    nt = rows.shape[0] - 1
     gch = np.empty(nt * per + 1, dtype=np.int64)
     for t in range(nt):
-        lo = t * n // nt
-        hi = (t + 1) * n // nt
+        lo = rows[t]
+        hi = rows[t + 1]
         for r in range(per):
             gch[t * per + r] = lo + r * (hi - lo) // per
-    gch[nt * per] = n
+    gch[nt * per] = rows[nt]
     return gch
 
 
 @njit(**INLINE)
-def _mark_use(rows, gch, per, ptr, nbr, mark, use):
-    """use[c, t] = 1 when thread t's pairs (rows [rows[t], rows[t+1])) can write the force of a
-    particle in gather chunk c: always for the chunks of thread t's own gather rows, else when a
-    row or a partner j of those pairs lies in the chunk. mark: scratch (n,) array."""
+def _ghosts(ptr, nbr, shift, hist, rows):
+    """The ghost pairs of every thread's block [lo, hi) = [rows[t], rows[t+1]): the listed pairs
+    (i, j) with i < lo and lo ≤ j < hi, whose force on j that thread computes again (as LAMMPS
+    does with newton off across subdomains) instead of receiving it from the thread of i.
+    Returns (gptr, gnbr, gprow, gshift, ghist, gfirst): per thread t a list over the rows
+    0..n-1 (gptr[t], offsets into the shared gnbr, gprow (the row of each), gshift), each ghost's
+    own copy of its pair's contact history (ghist: the ghost is computed with the arithmetic of
+    the pair itself, so the copy stays equal to hist[p], bit for bit, until the next rebuild), and
+    the first row holding a ghost of t (gfirst[t]; rows[t] when none)."""
     nt = rows.shape[0] - 1
-    nchunk = gch.shape[0] - 1
-    use[:] = 0
+    n = ptr.shape[0] - 1
+    gptr = np.zeros((nt, n + 1), dtype=np.int64)
+    gfirst = np.empty(nt, dtype=np.int64)
+    tot = 0
     for t in range(nt):
-        mark[:] = 0
-        for i in range(rows[t], rows[t + 1]):
-            if ptr[i + 1] > ptr[i]:
-                mark[i] = 1
+        lo = rows[t]
+        hi = rows[t + 1]
+        gfirst[t] = lo
+        gptr[t, 0] = tot
+        for i in range(lo):
             for p in range(ptr[i], ptr[i + 1]):
-                mark[nbr[p]] = 1
-        for c in range(nchunk):
-            if c // per == t:
-                use[c, t] = 1
-            else:
-                for i in range(gch[c], gch[c + 1]):
-                    if mark[i] != 0:
-                        use[c, t] = 1
-                        break
+                if lo <= nbr[p] < hi:
+                    if gfirst[t] == lo:
+                        gfirst[t] = i
+                    tot += 1
+            gptr[t, i + 1] = tot
+        for i in range(lo, n):
+            gptr[t, i + 1] = tot
+    gnbr = np.empty(tot, dtype=np.int64)
+    gprow = np.empty(tot, dtype=np.int64)
+    gshift = np.empty((tot, 3))
+    ghist = np.empty((tot, hist.shape[1]))
+    for t in range(nt):
+        lo = rows[t]
+        hi = rows[t + 1]
+        for i in range(lo):
+            q = gptr[t, i]
+            for p in range(ptr[i], ptr[i + 1]):
+                j = nbr[p]
+                if lo <= j < hi:
+                    gnbr[q] = j
+                    gprow[q] = i
+                    for c in range(3):
+                        gshift[q, c] = shift[p, c]
+                    for c in range(hist.shape[1]):
+                        ghist[q, c] = hist[p, c]
+                    q += 1
+    return gptr, gnbr, gprow, gshift, ghist, gfirst
 
 
 @njit(**INLINE)
-def _thread_pairs(t, rows, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat,
-                  hist, dt, fbuf, tbuf, buf, sbi, sbo, srow, spair):
-    """Thread t's pair phase: the rows [rows[t], rows[t+1]) (:func:`_pair_blocks`) into fbuf[t]."""
-    pair_forces_scatter(rows[t], rows[t + 1], ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang,
-                        hz, lu, roll, tors, mind, stat, hist, dt, fbuf[t], tbuf[t], buf,
-                        (sbi[t], sbo[t], srow[t], spair[t]))
+def _thread_pairs(t, rows, ptr, nbr, prow, shift, ghosts, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind,
+                  stat, hist, dt, fbuf, tbuf, buf, sbi, sbo, srow, spair):
+    """Thread t's pair phase into fbuf[t], written only for the particles of its block
+    [rows[t], rows[t+1]) (:func:`_pair_blocks`): first its ghost pairs (:func:`_ghosts`; rows
+    below the block, forces on j only), then the rows of the block (forces on j only where j
+    lies in the block). Every particle's contributions so arrive in increasing pair order, the
+    order of the one-thread loop: the same sums, the same bits, for any number of threads and
+    any blocks. One call site for both passes (the same compiled arithmetic for a pair and its
+    ghost)."""
+    gptr, gnbr, gprow, gshift, ghist, gfirst = ghosts
+    own = (np.uint64(rows[t]), np.uint64(rows[t + 1]))
+    for part in range(2):
+        if part == 0:
+            lo = gfirst[t]
+            hi = rows[t]
+            lptr = gptr[t]
+            lnbr = gnbr
+            lrow = gprow
+            lshift = gshift
+            lhist = ghist
+        else:
+            lo = rows[t]
+            hi = rows[t + 1]
+            lptr = ptr
+            lnbr = nbr
+            lrow = prow
+            lshift = shift
+            lhist = hist
+        pair_forces_scatter(lo, hi, lptr, lnbr, lrow, lshift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors,
+                            mind, stat, lhist, dt, fbuf[t], tbuf[t], buf, (sbi[t], sbo[t], srow[t], spair[t]), own)
 
 
 @njit(**INLINE)
-def _thread_gather(t, gch, use, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity, wpt, wnrm, wvel,
+def _thread_gather(t, gch, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity, wpt, wnrm, wvel,
                    wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, last, wbuf, mono, cmax):
-    """Thread t's gather phase: its chunks c (rows [gch[c], gch[c+1]): equal numbers of particles
-    per thread, this phase costs per particle, the pair phase per pair), each first merging the
-    buffers use[c] names (:func:`_mark_use`); cmax[c] = the chunk's max |v_half|²."""
+    """Thread t's gather phase: the chunks c of its block (rows [gch[c], gch[c+1]), whose pair
+    forces are all in fbuf[t]); cmax[c] = the chunk's max |v_half|²."""
     per = cmax.shape[0] // fbuf.shape[0]
     for ch in range(t * per, (t + 1) * per):
-        f = merge_buffers(gch[ch], gch[ch + 1], fbuf, tbuf, use[ch], tang)
-        cmax[ch] = gather_walls_kick(gch[ch], gch[ch + 1], fbuf[f:f + 1], tbuf[f:f + 1], v, w, a, alpha, pk, wp,
+        cmax[ch] = gather_walls_kick(gch[ch], gch[ch + 1], fbuf[t:t + 1], tbuf[t:t + 1], v, w, a, alpha, pk, wp,
                                      inertia, species, gravity, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors,
                                      mind, stat, whist, dt, last, wbuf, mono)
 
 
 @njit(**JIT_PARALLEL)
-def _team_steps(s0, nsteps, check, acc0, dt, t0, skin, rows, gch, use, ptr, nbr, prow, shift, pk, wp, v, w,
+def _team_steps(s0, nsteps, check, acc0, dt, t0, skin, rows, gch, ghosts, ptr, nbr, prow, shift, pk, wp, v, w,
                 a, alpha, inertia, species, gravity, pp, mono, wpt0, wnrm, wvel, wtab, tang, hz, lu, roll, tors,
                 mind, stat, hist, whist, fbuf, tbuf, sbi, sbo, srow, spair, cmax, bar, out):
-    """Steps s0, s0 + 1, ... in one parallel region: thread t scatters the pairs of its rows
-    [rows[t], rows[t+1]), meets the team at a barrier, gathers and kicks its chunks (the same two
-    calls as the serial fallback of run_steps_parallel), and meets it again. Every thread
-    adds the displacement bound itself (the same sum in the same order) and so stops at the same
-    step: the first whose Verlet list is due for a rebuild (not checked at s0 unless check), or
-    nsteps. out = (bound, that step, 1.0); out[2] = 0.0 when the team could not run at once
-    (:func:`.sync.join`) and no step was taken."""
+    """Steps s0, s0 + 1, ... in one parallel region: thread t computes the pairs of its block
+    (:func:`_thread_pairs`), meets the team at a barrier, gathers and kicks its block's chunks
+    (the same two calls as the serial fallback of run_steps_parallel), and meets it again. Every
+    thread adds the displacement bound itself (the same sum in the same order) and so stops at
+    the same step: the first whose Verlet list is due for a rebuild (not checked at s0 unless
+    check), or nsteps. out = (bound, that step, 1.0); out[2] = 0.0 when the team could not run
+    at once (:func:`.sync.join`) and no step was taken."""
     nt = fbuf.shape[0]
     for t in prange(nt):
         if not join(bar, nt):
@@ -669,10 +697,10 @@ def _team_steps(s0, nsteps, check, acc0, dt, t0, skin, rows, gch, use, ptr, nbr,
                 if acc > 0.5 * skin:
                     break
             _move_walls(wpt, wpt0, wvel, t0 + (s + 1) * dt)
-            _thread_pairs(t, rows, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind,
-                          stat, hist, dt, fbuf, tbuf, buf, sbi, sbo, srow, spair)
+            _thread_pairs(t, rows, ptr, nbr, prow, shift, ghosts, pk, wp, species, pp, mono, tang, hz, lu, roll,
+                          tors, mind, stat, hist, dt, fbuf, tbuf, buf, sbi, sbo, srow, spair)
             barrier(bar, nt)
-            _thread_gather(t, gch, use, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity, wpt, wnrm,
+            _thread_gather(t, gch, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity, wpt, wnrm,
                            wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, s == nsteps - 1, wbuf, mono,
                            cmax)
             barrier(bar, nt)
@@ -688,10 +716,12 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
                        lo, L, periodic, skin, cutoff, hgrid, dimension, pp, mono,
                        wpt0, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist,
                        nlist, ptr, nbr, shift, hist, pk, wp, nthreads, team):
-    """:func:`run_steps` on nthreads threads: thread t scatters the pairs of its block of rows
-    into its own force buffer; then every particle sums the buffers in t order, adds its walls
-    and integrates. No atomics on the physics, no races; for a given number of threads the result
-    is the same every time (with one thread it is the serial result, bit for bit).
+    """:func:`run_steps` on nthreads threads: the rows are cut into one block per thread, and
+    thread t computes every force on the particles of its block, the pairs that cross into it
+    from the rows below a second time (:func:`_ghosts`), into its own force buffer, then
+    integrates them. No atomics, no races, no merging of buffers, and every particle sums its
+    contributions in the one-thread order: the result is that of :func:`run_steps`, bit for bit,
+    on any number of threads.
 
     With team, the steps between two list rebuilds run in one parallel region
     (:func:`_team_steps`, a spin barrier between the phases). Else, or once the threads could not
@@ -709,10 +739,8 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
     per = 8  # gather chunks per thread (measured: faster than one)
     cmax = np.zeros(nthreads * per)
     rows = _pair_blocks(ptr, n, nthreads)
-    gch = _gather_chunks(n, nthreads, per)
-    mark = np.empty(n, dtype=np.uint8)
-    use = np.empty((nthreads * per, nthreads), dtype=np.uint8)
-    _mark_use(rows, gch, per, ptr, nbr, mark, use)
+    gch = _gather_chunks(rows, per)
+    ghosts = _ghosts(ptr, nbr, shift, hist, rows)
     bar = np.zeros(BAR_SIZE, dtype=np.int64)
     out = np.zeros(3)
     buf = np.empty((1, OUTW))
@@ -722,7 +750,7 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
     while s < nsteps:
         if team:
             bar[:] = 0
-            _team_steps(s, nsteps, check, nlist[0], dt, t0, skin, rows, gch, use, ptr, nbr, prow, shift, pk, wp,
+            _team_steps(s, nsteps, check, nlist[0], dt, t0, skin, rows, gch, ghosts, ptr, nbr, prow, shift, pk, wp,
                         v, w, a, alpha, inertia, species, gravity, pp, mono, wpt0, wnrm, wvel, wtab, tang, hz, lu,
                         roll, tors, mind, stat, hist, whist, fbuf, tbuf, sbi, sbo, srow, spair, cmax, bar, out)
             if out[2] == 0.0:
@@ -736,10 +764,10 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
             if not check or nlist[0] <= 0.5 * skin:
                 _move_walls(wpt, wpt0, wvel, t0 + (s + 1) * dt)
                 for t in range(nthreads):
-                    _thread_pairs(t, rows, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hz, lu, roll,
-                                  tors, mind, stat, hist, dt, fbuf, tbuf, buf, sbi, sbo, srow, spair)
+                    _thread_pairs(t, rows, ptr, nbr, prow, shift, ghosts, pk, wp, species, pp, mono, tang, hz, lu,
+                                  roll, tors, mind, stat, hist, dt, fbuf, tbuf, buf, sbi, sbo, srow, spair)
                 for t in range(nthreads):
-                    _thread_gather(t, gch, use, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity,
+                    _thread_gather(t, gch, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity,
                                    wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt,
                                    s == nsteps - 1, buf, mono, cmax)
                 s += 1
@@ -760,7 +788,8 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
             nlist[0] = 0.0
             rebuilds += 1
             rows = _pair_blocks(ptr, n, nthreads)
-            _mark_use(rows, gch, per, ptr, nbr, mark, use)
+            gch = _gather_chunks(rows, per)
+            ghosts = _ghosts(ptr, nbr, shift, hist, rows)
             check = False
     unpack(pk, x)
     return ptr, nbr, shift, hist, rebuilds, team
@@ -791,7 +820,7 @@ def compute_forces(x, v, w, a, alpha, radius, mass, inertia, species, gravity, p
     sbi, sbo, srow, spair = new_stage(1)
     prow = _pair_rows_for(ptr, tang, hz, lu, roll, tors, mind, stat)
     pair_forces_scatter(0, n, ptr, nbr, prow, shift, pk, w, species, pp, mono, tang, hz, lu, roll, tors, mind, stat, hist.copy(), 0.0,
-                        fbuf[0], tbuf[0], wbuf, (sbi[0], sbo[0], srow[0], spair[0]))
+                        fbuf[0], tbuf[0], wbuf, (sbi[0], sbo[0], srow[0], spair[0]), None)
     # with dt = 0 the kick leaves v, ω and positions as they are and stores a, α
     gather_walls_kick(0, n, fbuf, tbuf, v.copy(), w.copy(), a, alpha, pk, w.copy(), inertia, species,
                       gravity, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist.copy(), 0.0, True, wbuf,

@@ -225,33 +225,57 @@ def _lin_block(nb, bi, bo, prm, mono, tang, dt):
 
 
 @njit(**INLINE)
-def _add_pair(f, i, j, F0, F1, F2):
-    """f_i += F, f_j −= F."""
-    f[i, 0] += F0
-    f[i, 1] += F1
-    f[i, 2] += F2
-    f[j, 0] -= F0
-    f[j, 1] -= F1
-    f[j, 2] -= F2
+def owns_i(i, own):
+    """Whether this pass writes to particle i as the first particle of a pair: always when own is
+    None (one thread), else when own = (lo, hi) (unsigned; the threaded step's block of rows) has
+    lo ≤ i (the rows of a pass are below hi; a ghost pass's rows are below lo)."""
+    if own is None:
+        return True
+    return i >= own[0]
 
 
 @njit(**INLINE)
-def _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, mono, tang, hist, dt, f, tq):
+def owns_j(j, own):
+    """Whether this pass writes to particle j as the second particle of a pair: always when own is
+    None, else when j < hi (j > i ≥ lo in the block's own rows; ≥ lo in its ghost pass)."""
+    if own is None:
+        return True
+    return j < own[1]
+
+
+@njit(**INLINE)
+def _add_pair(f, i, j, F0, F1, F2, own):
+    """f_i += F, f_j −= F (each only where own lets this pass write: :func:`owns_i`)."""
+    if owns_i(i, own):
+        f[i, 0] += F0
+        f[i, 1] += F1
+        f[i, 2] += F2
+    if owns_j(j, own):
+        f[j, 0] -= F0
+        f[j, 1] -= F1
+        f[j, 2] -= F2
+
+
+@njit(**INLINE)
+def _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, mono, tang, hist, dt, f, tq, own):
     """Compute the staged block and scatter it: f_i += F, f_j −= F, τ_i += (a_i − δ/2) q,
-    τ_j += (a_j − δ/2) q, ξ stored (pairs in staging order = increasing pair index)."""
+    τ_j += (a_j − δ/2) q (each where own lets this pass write), ξ stored (pairs in staging order
+    = increasing pair index)."""
     _lin_block(nb, bi, bo, prm, mono, tang, dt)
     for k in range(np.uint64(0), np.uint64(nb)):
         i = np.uint64(brow[k])
         p = np.uint64(bpair[k])
         j = np.uint64(nbr[p])
-        _add_pair(f, i, j, bo[k + _u(O_F)], bo[k + _u(O_F + 1)], bo[k + _u(O_F + 2)])
+        _add_pair(f, i, j, bo[k + _u(O_F)], bo[k + _u(O_F + 1)], bo[k + _u(O_F + 2)], own)
         if tang is not None:
-            tq[i, 0] += bo[k + _u(O_TI)]
-            tq[i, 1] += bo[k + _u(O_TI + 1)]
-            tq[i, 2] += bo[k + _u(O_TI + 2)]
-            tq[j, 0] += bo[k + _u(O_TJ)]
-            tq[j, 1] += bo[k + _u(O_TJ + 1)]
-            tq[j, 2] += bo[k + _u(O_TJ + 2)]
+            if owns_i(i, own):
+                tq[i, 0] += bo[k + _u(O_TI)]
+                tq[i, 1] += bo[k + _u(O_TI + 1)]
+                tq[i, 2] += bo[k + _u(O_TI + 2)]
+            if owns_j(j, own):
+                tq[j, 0] += bo[k + _u(O_TJ)]
+                tq[j, 1] += bo[k + _u(O_TJ + 1)]
+                tq[j, 2] += bo[k + _u(O_TJ + 2)]
             hist[p, 0] = bo[k + _u(O_X)]
             hist[p, 1] = bo[k + _u(O_X + 1)]
             hist[p, 2] = bo[k + _u(O_X + 2)]
@@ -266,54 +290,56 @@ def new_stage(nt):
 
 
 @njit(**INLINE)
-def lin_pairs_staged(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hist, dt, f, tq, stage):
+def lin_pairs_staged(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hist, dt, f, tq, stage, own):
     """Linear pair forces (with the linear sliding spring when tang is not None) of the rows
     lo ≤ i < hi added to f (and τ to tq); apart pairs get their spring cleared. A table of one
     entry (every particle of one species) runs the loops with one parameter row; mono = (a, m, I)
     (or None) when every particle also has radius a, mass m (and inertia I, read by the kick). stage: the buffers of
     :func:`new_stage` (one set per thread, allocated once per run: fresh ones each step cost
     their page faults, 16 µs per step). prow: the row of each listed pair
-    (:func:`.cells.pair_rows`; read by the loops over the pairs alone)."""
+    (:func:`.cells.pair_rows`; read by the loops over the pairs alone). own: None, or the
+    threaded step's block (:func:`owns_i`)."""
     bi, bo, brow, bpair = stage
     if tang is None:
         # frictionless: one pair at a time while the pairs are sparse (staging pays only where
         # many touch), the rest staged once a stretch of the list is dense
         if mono is not None:
-            i, dense = _direct(lo, hi, ptr, nbr, prow, shift, pk, species, pp, pp[0, 0], mono, f)
+            i, dense = _direct(lo, hi, ptr, nbr, prow, shift, pk, species, pp, pp[0, 0], mono, f, own)
         elif pp.shape[0] == 1:
-            i, dense = _direct(lo, hi, ptr, nbr, prow, shift, pk, species, pp, pp[0, 0], None, f)
+            i, dense = _direct(lo, hi, ptr, nbr, prow, shift, pk, species, pp, pp[0, 0], None, f, own)
         else:
-            i, dense = _direct(lo, hi, ptr, nbr, prow, shift, pk, species, pp, None, None, f)
+            i, dense = _direct(lo, hi, ptr, nbr, prow, shift, pk, species, pp, None, None, f, own)
         if i == hi:
             return
         lo = i
     if mono is not None:
         # (Simulation passes mono only with a one-entry table)
         _lin_pairs(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, pp[0, 0], mono, tang, hist, dt, f, tq,
-                   bi, bo, brow, bpair)
+                   bi, bo, brow, bpair, own)
     elif pp.shape[0] == 1:
         _lin_pairs(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, pp[0, 0], None, tang, hist, dt, f, tq,
-                   bi, bo, brow, bpair)
+                   bi, bo, brow, bpair, own)
     else:
         _lin_pairs(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, None, None, tang, hist, dt, f, tq,
-                   bi, bo, brow, bpair)
+                   bi, bo, brow, bpair, own)
 
 
 @njit(**INLINE)
-def _lin_pairs(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, prm, mono, tang, hist, dt, f, tq, bi, bo, brow, bpair):
+def _lin_pairs(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, prm, mono, tang, hist, dt, f, tq, bi, bo, brow, bpair,
+               own):
     i = lo
     p = ptr[lo]
     dense = tang is None  # frictionless scenes get here only in a dense stretch
     while i < hi:
         if tang is None and not dense:
-            i, dense = _direct(i, hi, ptr, nbr, prow, shift, pk, species, pp, prm, mono, f)
+            i, dense = _direct(i, hi, ptr, nbr, prow, shift, pk, species, pp, prm, mono, f, own)
             if i < hi:
                 p = ptr[i]
             continue
         nb, i, p, dense = _stage(i, p, hi, dense, ptr, nbr, prow, shift, pk, wp, species, pp, prm, mono, tang, hist,
                                  bi, brow, bpair)
         if nb > np.uint64(0):
-            _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, mono, tang, hist, dt, f, tq)
+            _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, mono, tang, hist, dt, f, tq, own)
 
 
 @njit(**INLINE)
@@ -360,7 +386,7 @@ def _put(nb, i, j, p, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, mono, ta
 
 
 @njit(**INLINE)
-def _one_normal(i, j, d0, d1, d2, r2, ai, aj, pk, species, pp, prm, mono, f):
+def _one_normal(i, j, d0, d1, d2, r2, ai, aj, pk, species, pp, prm, mono, f, own):
     """The linear normal force of one touching pair scattered to f (frictionless scenes)."""
     if prm is None:
         row = pp[species[i], species[j]]
@@ -375,7 +401,7 @@ def _one_normal(i, j, d0, d1, d2, r2, ai, aj, pk, species, pp, prm, mono, f):
     n0, n1, n2, delta, vn, fn = _normal(d0, d1, d2, r2, ai, aj, pk[i, 3] - pk[j, 3], pk[i, 4] - pk[j, 4],
                                         pk[i, 5] - pk[j, 5], mi, mj, row[K_ABS], row[K_PER], row[G_ABS],
                                         row[G_PER])
-    _add_pair(f, i, j, fn * n0, fn * n1, fn * n2)
+    _add_pair(f, i, j, fn * n0, fn * n1, fn * n2, own)
 
 
 @njit(**INLINE)
@@ -392,20 +418,20 @@ def _pair_test(xi0, xi1, xi2, ai, j, p, pk, shift, mono):
 
 
 @njit(**INLINE)
-def _one_listed(i, p, nbr, shift, pk, species, pp, prm, mono, f):
+def _one_listed(i, p, nbr, shift, pk, species, pp, prm, mono, f, own):
     """Listed pair p of row i (unsigned indices): its frictionless force scattered to f if it
     touches; returns 1 if it did, else 0."""
     j = np.uint64(nbr[p])
     ai = pk[i, 6] if mono is None else mono[0]
     d0, d1, d2, aj, r2, keep = _pair_test(pk[i, 0], pk[i, 1], pk[i, 2], ai, j, p, pk, shift, mono)
     if keep:
-        _one_normal(i, j, d0, d1, d2, r2, ai, aj, pk, species, pp, prm, mono, f)
+        _one_normal(i, j, d0, d1, d2, r2, ai, aj, pk, species, pp, prm, mono, f, own)
         return 1
     return 0
 
 
 @njit(**INLINE)
-def _direct(i, hi, ptr, nbr, prow, shift, pk, species, pp, prm, mono, f):
+def _direct(i, hi, ptr, nbr, prow, shift, pk, species, pp, prm, mono, f, own):
     """Frictionless pairs of rows i, i+1, … one at a time (the same arithmetic as the block:
     the same bits), until row hi or until a window of 3·BLK listed pairs was more than a third
     touching (the rest of that window's last row is then finished here); returns (next row,
@@ -421,14 +447,14 @@ def _direct(i, hi, ptr, nbr, prow, shift, pk, species, pp, prm, mono, f):
         w1 = min(q + win, qend)
         touched = 0
         for p in range(q, w1):
-            touched += _one_listed(np.uint64(prow[p]), p, nbr, shift, pk, species, pp, prm, mono, f)
+            touched += _one_listed(np.uint64(prow[p]), p, nbr, shift, pk, species, pp, prm, mono, f, own)
         q = w1
         if q < qend and touched > BLK:
             # more than a third of the window touches (dense): finish the row of the window's
             # last pair, hand the next row to the block loop
             ii = np.uint64(prow[q - one])
             for p in range(q, np.uint64(ptr[ii + one])):
-                _one_listed(ii, p, nbr, shift, pk, species, pp, prm, mono, f)
+                _one_listed(ii, p, nbr, shift, pk, species, pp, prm, mono, f, own)
             return np.int64(ii) + 1, True
     return hi, False
 
