@@ -131,6 +131,7 @@ class Simulation:
         # the threaded steps run as one team between list rebuilds (one parallel region, spin
         # barriers); False once the threading layer could not start the threads at once
         self._team = True
+        self._share = None  # the threaded kernel's work shares of the pairs (soft._rebalance)
         self.sort_every = sort_every
         self._sorted_at = None
         self.dt = float(scene.run.dt)
@@ -243,7 +244,10 @@ class Simulation:
                 self._tang, *self._laws, self._whist, self._nlist, self._ptr, self._nbr, self._shift, self._hist,
                 self._pk, self._wp)
         if self.threads > 1:
-            *out, team = ksoft.run_steps_parallel(*args, numba.get_num_threads(), self._team)
+            nt = numba.get_num_threads()
+            if self._share is None or self._share.size != nt:
+                self._share = np.full(nt, 1.0 / nt)  # the threads' shares of the pairs, rebalanced
+            *out, team = ksoft.run_steps_parallel(*args, self._team, self._share)
             if self._team and not team:
                 self._team = False
                 log.warning("threads = %d: the %s threading layer did not start the threads at the same "

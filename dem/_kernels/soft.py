@@ -40,7 +40,7 @@ from ._config import FORCE_INLINE, INLINE, JIT, JIT_PARALLEL, njit, prange
 from .cells import build_list, build_list_parallel, pair_rows, transfer_history
 from .hgrid import build_list_hgrid, build_list_hgrid_parallel
 from .staged import lin_pairs_staged, new_stage, owns_i, owns_j
-from .sync import BAR_SIZE, barrier, join
+from .sync import BAR_SIZE, barrier, join, monotonic
 
 from .forces import _apart, _clear_row, _clear_wall_row, _pair_force_ext, _wall_apart, _wall_force_ext
 from .laws import _width
@@ -544,19 +544,51 @@ def _par_kick_drift(n, v, w, a, alpha, pk, wp, dt, tang, cmax):
 
 
 @njit(**INLINE)
-def _pair_blocks(ptr, n, nt):
-    """Row boundaries of nt blocks of about equal numbers of listed pairs (rows[0] = 0, rows[nt] = n)."""
+def _pair_blocks(ptr, n, share):
+    """Row boundaries of one block per thread, block t holding about the fraction share[t] of the
+    listed pairs (rows[0] = 0, rows[nt] = n)."""
+    nt = share.shape[0]
     rows = np.empty(nt + 1, dtype=np.int64)
     m = ptr[n]
     r = 0
     rows[0] = 0
+    acc = 0.0
     for t in range(1, nt):
-        target = t * m // nt
+        acc += share[t - 1]
+        target = int(acc * m)
         while r < n and ptr[r] < target:
             r += 1
         rows[t] = r
     rows[nt] = n
     return rows
+
+
+#: the threads' work shares move at most this far from equal (a fraction of 1/nt)
+SHARE_SPREAD = 0.5
+
+
+@njit(**INLINE)
+def _rebalance(share, busy):
+    """New work shares from the busy time busy[t] (s) thread t took for its share[t] of the pairs
+    over the last list interval: halfway to the shares that would have made the busy times equal,
+    each kept within (1 ± SHARE_SPREAD)/nt. The blocks so follow the ghosts' extra work, the gather's
+    unequal particle counts, and cores that run at different speeds (on the 2-vCPU test guest the
+    threads' pair phases differed by up to 40 %). The cut of the blocks changes no bit
+    (:func:`_thread_pairs`), so measured times may steer it."""
+    nt = share.shape[0]
+    tot = 0.0
+    for t in range(nt):
+        if not busy[t] > 0.0:
+            return
+        tot += share[t] / busy[t]
+    lo = (1.0 - SHARE_SPREAD) / nt
+    hi = (1.0 + SHARE_SPREAD) / nt
+    norm = 0.0
+    for t in range(nt):
+        share[t] = min(max(0.5 * share[t] + 0.5 * (share[t] / busy[t]) / tot, lo), hi)
+        norm += share[t]
+    for t in range(nt):
+        share[t] /= norm
 
 
 @njit(**INLINE)
@@ -673,14 +705,15 @@ def _thread_gather(t, gch, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species,
 @njit(**JIT_PARALLEL)
 def _team_steps(s0, nsteps, check, acc0, dt, t0, skin, rows, gch, ghosts, ptr, nbr, prow, shift, pk, wp, v, w,
                 a, alpha, inertia, species, gravity, pp, mono, wpt0, wnrm, wvel, wtab, tang, hz, lu, roll, tors,
-                mind, stat, hist, whist, fbuf, tbuf, sbi, sbo, srow, spair, cmax, bar, out):
+                mind, stat, hist, whist, fbuf, tbuf, sbi, sbo, srow, spair, cmax, bar, out, busy):
     """Steps s0, s0 + 1, ... in one parallel region: thread t computes the pairs of its block
     (:func:`_thread_pairs`), meets the team at a barrier, gathers and kicks its block's chunks
     (the same two calls as the serial fallback of run_steps_parallel), and meets it again. Every
     thread adds the displacement bound itself (the same sum in the same order) and so stops at
     the same step: the first whose Verlet list is due for a rebuild (not checked at s0 unless
     check), or nsteps. out = (bound, that step, 1.0); out[2] = 0.0 when the team could not run
-    at once (:func:`.sync.join`) and no step was taken."""
+    at once (:func:`.sync.join`) and no step was taken. busy[t] = the seconds thread t spent in
+    its two phases, barriers excluded (:func:`_rebalance`)."""
     nt = fbuf.shape[0]
     for t in prange(nt):
         if not join(bar, nt):
@@ -691,20 +724,26 @@ def _team_steps(s0, nsteps, check, acc0, dt, t0, skin, rows, gch, ghosts, ptr, n
         wpt = wpt0.copy()
         acc = acc0
         s = s0
+        spent = 0.0
         while s < nsteps:
             if check or s > s0:
                 acc += dt * np.sqrt(cmax.max())
                 if acc > 0.5 * skin:
                     break
             _move_walls(wpt, wpt0, wvel, t0 + (s + 1) * dt)
+            c0 = monotonic()
             _thread_pairs(t, rows, ptr, nbr, prow, shift, ghosts, pk, wp, species, pp, mono, tang, hz, lu, roll,
                           tors, mind, stat, hist, dt, fbuf, tbuf, buf, sbi, sbo, srow, spair)
+            spent += monotonic() - c0
             barrier(bar, nt)
+            c0 = monotonic()
             _thread_gather(t, gch, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity, wpt, wnrm,
                            wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, s == nsteps - 1, wbuf, mono,
                            cmax)
+            spent += monotonic() - c0
             barrier(bar, nt)
             s += 1
+        busy[t] = spent
         if t == 0:
             out[0] = acc
             out[1] = s
@@ -715,7 +754,7 @@ def _team_steps(s0, nsteps, check, acc0, dt, t0, skin, rows, gch, ghosts, ptr, n
 def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia, species, gravity,
                        lo, L, periodic, skin, cutoff, hgrid, dimension, pp, mono,
                        wpt0, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist,
-                       nlist, ptr, nbr, shift, hist, pk, wp, nthreads, team):
+                       nlist, ptr, nbr, shift, hist, pk, wp, team, share):
     """:func:`run_steps` on nthreads threads: the rows are cut into one block per thread, and
     thread t computes every force on the particles of its block, the pairs that cross into it
     from the rows below a second time (:func:`_ghosts`), into its own force buffer, then
@@ -727,8 +766,13 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
     (:func:`_team_steps`, a spin barrier between the phases). Else, or once the threads could not
     run as a team (a threading layer that queued them on one thread), the threads' shares run one
     after another on this thread: the same bits, at the speed of one thread. Returns (ptr, nbr,
-    shift, hist, rebuilds, whether the team ran)."""
+    shift, hist, rebuilds, whether the team ran).
+
+    share: the threads' fractions of the listed pairs (nthreads = its length), updated from the
+    team's measured busy times after each list interval (:func:`_rebalance`; the caller keeps
+    it from one call to the next)."""
     n = x.shape[0]
+    nthreads = share.shape[0]
     rebuilds = 0
     wpt = wpt0.copy()
     pack(x, radius, mass, pk)
@@ -738,11 +782,12 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
     sbi, sbo, srow, spair = new_stage(nthreads)
     per = 8  # gather chunks per thread (measured: faster than one)
     cmax = np.zeros(nthreads * per)
-    rows = _pair_blocks(ptr, n, nthreads)
+    rows = _pair_blocks(ptr, n, share)
     gch = _gather_chunks(rows, per)
     ghosts = _ghosts(ptr, nbr, shift, hist, rows)
     bar = np.zeros(BAR_SIZE, dtype=np.int64)
     out = np.zeros(3)
+    busy = np.zeros(nthreads)
     buf = np.empty((1, OUTW))
     _par_kick_drift(n, v, w, a, alpha, pk, wp, dt, tang, cmax)
     s = 0
@@ -752,11 +797,13 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
             bar[:] = 0
             _team_steps(s, nsteps, check, nlist[0], dt, t0, skin, rows, gch, ghosts, ptr, nbr, prow, shift, pk, wp,
                         v, w, a, alpha, inertia, species, gravity, pp, mono, wpt0, wnrm, wvel, wtab, tang, hz, lu,
-                        roll, tors, mind, stat, hist, whist, fbuf, tbuf, sbi, sbo, srow, spair, cmax, bar, out)
+                        roll, tors, mind, stat, hist, whist, fbuf, tbuf, sbi, sbo, srow, spair, cmax, bar, out, busy)
             if out[2] == 0.0:
                 team = False
                 continue
             nlist[0] = out[0]
+            if int(out[1]) - s >= 10:
+                _rebalance(share, busy)
             s = int(out[1])
         else:
             if check:
@@ -787,7 +834,7 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
             prow = _pair_rows_for(ptr, tang, hz, lu, roll, tors, mind, stat)
             nlist[0] = 0.0
             rebuilds += 1
-            rows = _pair_blocks(ptr, n, nthreads)
+            rows = _pair_blocks(ptr, n, share)
             gch = _gather_chunks(rows, per)
             ghosts = _ghosts(ptr, nbr, shift, hist, rows)
             check = False

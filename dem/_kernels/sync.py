@@ -21,6 +21,7 @@ Atomics are LLVM ``atomicrmw`` / ``cmpxchg`` / atomic loads on an int64 array (s
 consistent: every write before a barrier is seen by every thread after it).
 """
 import platform
+import sys
 
 from llvmlite import ir
 from numba import types
@@ -115,6 +116,33 @@ def sched_yield(typingctx):
         fn = cgutils.get_or_insert_function(builder.module, fnty, "sched_yield")
         builder.call(fn, [])
         return context.get_dummy_value()
+    return sig, codegen
+
+
+#: CLOCK_MONOTONIC of clock_gettime (no clock elsewhere: :func:`monotonic` then returns 0)
+_MONOTONIC = {"linux": 1, "darwin": 6}.get(sys.platform)
+
+
+@intrinsic
+def monotonic(typingctx):
+    """Seconds of POSIX ``clock_gettime(CLOCK_MONOTONIC)`` (a vDSO call, tens of ns); 0.0 on a
+    system without it. For the threads' load balance only, never for a result."""
+    sig = types.float64()
+
+    def codegen(context, builder, signature, args):
+        f64 = ir.DoubleType()
+        if _MONOTONIC is None:
+            return ir.Constant(f64, 0.0)
+        i64 = ir.IntType(64)
+        i32 = ir.IntType(32)
+        spec = cgutils.alloca_once(builder, ir.ArrayType(i64, 2))
+        fnty = ir.FunctionType(i32, [i32, spec.type])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "clock_gettime")
+        builder.call(fn, [ir.Constant(i32, _MONOTONIC), spec])
+        zero = ir.Constant(i32, 0)
+        sec = builder.load(builder.gep(spec, [zero, zero]))
+        nsec = builder.load(builder.gep(spec, [zero, ir.Constant(i32, 1)]))
+        return builder.fadd(builder.sitofp(sec, f64), builder.fmul(builder.sitofp(nsec, f64), ir.Constant(f64, 1e-9)))
     return sig, codegen
 
 
