@@ -15,15 +15,16 @@ velocity, half a step behind, which for strong damping (r = 0.1) is an O(dt) res
 
 Pair forces are scattered (``pair_forces_scatter``; linear laws by the staged SIMD loop of
 :mod:`.staged`) into a force buffer, then every particle adds its walls and is kicked and drifted
-(``gather_walls_kick``). On several threads the rows are cut into one block per thread (equal
-shares of the listed pairs), and each thread computes every force on the particles of its block:
-first its ghost pairs (the pairs from rows below the block into it, computed a second time, as
-LAMMPS does across subdomains with newton off), then its own rows, writing only its own
-particles, into a buffer of its own; then it kicks them (in 8 chunks). Every particle so receives
-its contributions in the order of the one-thread loop: with no atomics and no merging, a run
-gives the same bits on any number of threads. The threads run the steps between two list
-rebuilds as one team in one parallel region, meeting at a spin barrier after each phase
-(:mod:`.sync`; opening a region per phase cost a thread wake-up per phase).
+(``gather_walls_kick``). On several threads the rows are cut into one block per thread (shares
+of the listed pairs, rebalanced from the threads' measured times, ``_rebalance``), and each
+thread computes every force on the particles of its block: first its ghost pairs (the pairs from
+rows below the block into it, computed a second time, as LAMMPS does across subdomains with
+newton off), then its own rows, writing only its own particles, into a buffer of its own; then
+it kicks them (in 8 chunks). Every particle so receives its contributions in the order of the
+one-thread loop: with no atomics and no merging, a run gives the same bits on any number of
+threads. The threads run the steps between two list rebuilds as one team in one parallel region,
+meeting at a spin barrier after each phase (:mod:`.sync`; opening a region per phase cost a
+thread wake-up per phase).
 
 Contact parameters come as tables indexed by species: ``pp[s_i, s_j]`` for pairs and
 ``wp[w, s_i]`` for walls, each a row PARAM_* below; the normal law is f = k δ + γ δ̇ with
@@ -258,7 +259,9 @@ def _pair_rows_for(ptr, tang, hz, lu, roll, tors, mind, stat):
 def pair_forces_scatter(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hz, lu, roll, tors, mind, stat,
                         hist, dt, f, tq, buf, stage, own):
     """Pair loop over the rows lo ≤ i < hi adding each pair's force to f[i] and −f to f[j] (and
-    the torques to tq): contributions reach every particle in increasing pair order.
+    the torques to tq): contributions reach every particle in increasing pair order. own: None
+    (one thread: every particle), or the threaded step's block (lo, hi) as unsigned integers,
+    the only particles this call writes (:func:`.staged.owns_i`, :func:`_thread_pairs`).
 
     The force function is chosen before Numba inlines it (the branch on the laws' markers is
     pruned first): linear scenes, with or without the linear sliding spring, run the staged SIMD
@@ -306,10 +309,10 @@ def gather_walls_kick(lo, hi, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, speci
                       gravity, wpt, wnrm, wvel, wtab, tang, hz, lu, roll, tors, mind, stat, whist, dt, last, wbuf,
                       mono):
     """For lo ≤ i < hi: f = fbuf[0, i] + the wall forces, τ = tbuf[0, i] + the wall torques (the
-    pair forces, scattered into the buffer; cleared here); a = f/m + g, α = τ/I and the second half-kick; unless this is the chunk's last step,
-    the next step's first half-kick, drift and prediction too (a, α are stored only on the last
-    step, the only time they are needed). Returns max |v_half|² of the next step (0 on the last
-    step).
+    pair forces, scattered into the buffer; cleared here); a = f/m + g, α = τ/I and the second
+    half-kick; unless this is the chunk's last step, the next step's first half-kick, drift and
+    prediction too (a, α are stored only on the last step, the only time they are needed).
+    Returns max |v_half|² of the next step (0 on the last step).
 
     Each wall is added to the buffer in its own pass over the rows (:func:`_add_wall`; the sums
     of the per-particle wall loop, in the same order: the same bits), so the kick runs the

@@ -325,8 +325,8 @@ def lin_pairs_staged(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, mono, t
 
 
 @njit(**INLINE)
-def _lin_pairs(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, prm, mono, tang, hist, dt, f, tq, bi, bo, brow, bpair,
-               own):
+def _lin_pairs(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, prm, mono, tang, hist, dt, f, tq, bi, bo, brow,
+               bpair, own):
     i = lo
     p = ptr[lo]
     dense = tang is None  # frictionless scenes get here only in a dense stretch
