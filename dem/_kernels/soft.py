@@ -22,9 +22,9 @@ rows below the block into it, computed a second time, as LAMMPS does across subd
 newton off), then its own rows, writing only its own particles, into a buffer of its own; then
 it kicks them (in 8 chunks). Every particle so receives its contributions in the order of the
 one-thread loop: with no atomics and no merging, a run gives the same bits on any number of
-threads. The threads run the steps between two list rebuilds as one team in one parallel region,
-meeting at a spin barrier after each phase (:mod:`.sync`; opening a region per phase cost a
-thread wake-up per phase).
+threads. The threads run the steps between two list rebuilds (at most ``REBALANCE_EVERY`` of
+them) as one team in one parallel region, meeting at a spin barrier after each phase
+(:mod:`.sync`; opening a region per phase cost a thread wake-up per phase).
 
 Contact parameters come as tables indexed by species: ``pp[s_i, s_j]`` for pairs and
 ``wp[w, s_i]`` for walls, each a row PARAM_* below; the normal law is f = k δ + γ δ̇ with
@@ -568,6 +568,8 @@ def _pair_blocks(ptr, n, share):
 
 #: the threads' work shares move at most this far from equal (a fraction of 1/nt)
 SHARE_SPREAD = 0.5
+#: the team stops to rebalance its blocks at least every this many steps (also at every list rebuild)
+REBALANCE_EVERY = 100
 
 
 @njit(**INLINE)
@@ -706,7 +708,7 @@ def _thread_gather(t, gch, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species,
 
 
 @njit(**JIT_PARALLEL)
-def _team_steps(s0, nsteps, check, acc0, dt, t0, skin, rows, gch, ghosts, ptr, nbr, prow, shift, pk, wp, v, w,
+def _team_steps(s0, nsteps, stop, check, acc0, dt, t0, skin, rows, gch, ghosts, ptr, nbr, prow, shift, pk, wp, v, w,
                 a, alpha, inertia, species, gravity, pp, mono, wpt0, wnrm, wvel, wtab, tang, hz, lu, roll, tors,
                 mind, stat, hist, whist, fbuf, tbuf, sbi, sbo, srow, spair, cmax, bar, out, busy):
     """Steps s0, s0 + 1, ... in one parallel region: thread t computes the pairs of its block
@@ -715,8 +717,9 @@ def _team_steps(s0, nsteps, check, acc0, dt, t0, skin, rows, gch, ghosts, ptr, n
     thread adds the displacement bound itself (the same sum in the same order) and so stops at
     the same step: the first whose Verlet list is due for a rebuild (not checked at s0 unless
     check), or nsteps. out = (bound, that step, 1.0); out[2] = 0.0 when the team could not run
-    at once (:func:`.sync.join`) and no step was taken. busy[t] = the seconds thread t spent in
-    its two phases, barriers excluded (:func:`_rebalance`)."""
+    at once (:func:`.sync.join`) and no step was taken. The team also stops before step stop (so
+    that the caller can cut the blocks anew, :data:`REBALANCE_EVERY`). busy[t] = the seconds thread t
+    spent in its two phases, barriers excluded (:func:`_rebalance`)."""
     nt = fbuf.shape[0]
     for t in prange(nt):
         if not join(bar, nt):
@@ -728,7 +731,7 @@ def _team_steps(s0, nsteps, check, acc0, dt, t0, skin, rows, gch, ghosts, ptr, n
         acc = acc0
         s = s0
         spent = 0.0
-        while s < nsteps:
+        while s < stop:
             if check or s > s0:
                 acc += dt * np.sqrt(cmax.max())
                 if acc > 0.5 * skin:
@@ -772,8 +775,10 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
     shift, hist, rebuilds, whether the team ran).
 
     share: the threads' fractions of the listed pairs (nthreads = its length), updated from the
-    team's measured busy times after each list interval (:func:`_rebalance`; the caller keeps
-    it from one call to the next)."""
+    team's measured busy times after each list interval, and at least every
+    :data:`REBALANCE_EVERY` steps within one (a settled packing can go 10⁴ steps without a
+    rebuild; the blocks and their ghosts are then cut anew from the same list) (:func:`_rebalance`;
+    the caller keeps it from one call to the next)."""
     n = x.shape[0]
     nthreads = share.shape[0]
     rebuilds = 0
@@ -798,9 +803,11 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
     while s < nsteps:
         if team:
             bar[:] = 0
-            _team_steps(s, nsteps, check, nlist[0], dt, t0, skin, rows, gch, ghosts, ptr, nbr, prow, shift, pk, wp,
-                        v, w, a, alpha, inertia, species, gravity, pp, mono, wpt0, wnrm, wvel, wtab, tang, hz, lu,
-                        roll, tors, mind, stat, hist, whist, fbuf, tbuf, sbi, sbo, srow, spair, cmax, bar, out, busy)
+            stop = min(nsteps, s + REBALANCE_EVERY)
+            _team_steps(s, nsteps, stop, check, nlist[0], dt, t0, skin, rows, gch, ghosts, ptr, nbr, prow, shift,
+                        pk, wp, v, w, a, alpha, inertia, species, gravity, pp, mono, wpt0, wnrm, wvel, wtab, tang,
+                        hz, lu, roll, tors, mind, stat, hist, whist, fbuf, tbuf, sbi, sbo, srow, spair, cmax, bar,
+                        out, busy)
             if out[2] == 0.0:
                 team = False
                 continue
@@ -808,6 +815,14 @@ def run_steps_parallel(nsteps, dt, t0, x, v, w, a, alpha, radius, mass, inertia,
             if int(out[1]) - s >= 10:
                 _rebalance(share, busy)
             s = int(out[1])
+            if s == stop and s < nsteps:  # not due for a rebuild: cut the blocks anew and go on
+                nrows = _pair_blocks(ptr, n, share)
+                if not np.array_equal(nrows, rows):
+                    rows = nrows
+                    gch = _gather_chunks(rows, per)
+                    ghosts = _ghosts(ptr, nbr, shift, hist, rows)
+                check = True
+                continue
         else:
             if check:
                 nlist[0] += dt * np.sqrt(cmax.max())
