@@ -267,8 +267,9 @@ class Simulation:
         the same bits. Arrays keep the particles' ids: ``state.ids[k]`` is particle k's id."""
         p = self.state
         if self._hgrid is None:
+            slow = kcells.slab_axis(p.x, self._L, self._periodic, self.scene.dimension)
             order = kcells.cell_order(p.x, self._lo, self._L, self._periodic, self._cutoff,
-                                      self.scene.dimension)
+                                      self.scene.dimension, slow)
         else:
             # (level, cell) order of the hierarchical grid: the small particles, which a cell of
             # edge 2 a_max + skin would hold by the hundred in arbitrary order, follow their own

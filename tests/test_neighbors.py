@@ -109,3 +109,53 @@ def test_history_transfer_keeps_common_pairs():
     new_nbr = np.array([2, 2])
     h = kc.transfer_history(old_ptr, old_nbr, old_h, new_ptr, new_nbr, 3)
     assert h[:, 0].tolist() == [2.0, 3.0]
+
+
+def _grid_keys(x, lo, L, periodic, cutoff, dim, slow):
+    """Cell coordinates of each particle, as a key tuple with axis slow first, then the others."""
+    nc, cs = kc.grid_shape(L, periodic, cutoff, dim)
+    c = np.floor((x - lo) / cs).astype(np.int64)
+    c = np.where(np.asarray(periodic)[None, :], c % nc, np.clip(c, 0, nc - 1))
+    rest = [a for a in range(3) if a != slow]
+    return c[:, slow], c[:, rest[0]], c[:, rest[1]]
+
+
+@pytest.mark.parametrize("slow", [0, 1, 2])
+def test_cell_order_sorts_along_the_slab_axis(slow):
+    """cell_order(.., slow): a stable permutation whose cells run with axis slow slowest, the other
+    two in increasing order (np.lexsort of the cell coordinates, particle index last); slow = 0 is
+    the order bin_particles fills its cells in."""
+    rng = np.random.default_rng(5)
+    lo = np.array([-1.0, 0.0, 2.0])
+    L = np.array([6.0, 9.0, 5.0])
+    periodic = np.array([True, False, True])
+    x = lo + rng.random((700, 3)) * L
+    order = kc.cell_order(x, lo, L, periodic, 1.1, 3, slow)
+    k0, k1, k2 = _grid_keys(x, lo, L, periodic, 1.1, 3, slow)
+    ref = np.lexsort((np.arange(x.shape[0]), k2, k1, k0))
+    assert np.array_equal(order, ref)
+    if slow == 0:
+        nc, cs = kc.grid_shape(L, periodic, 1.1, 3)
+        assert np.array_equal(order, kc.bin_particles(x, lo, cs, nc, periodic)[1])
+
+
+def test_slab_axis_picks_the_smallest_faces():
+    """A pile on a floor in an x-y periodic box is cut across z (one face of 20 x 20 against two of
+    20 x 22 across x); a cube filled alike is cut across x whatever the last digits of its extents;
+    a tall 2D channel periodic in x with walls in y is cut across y; an axis needs at most 3/4 of
+    the faces of x to be chosen."""
+    rng = np.random.default_rng(2)
+    L = np.array([20.0, 20.0, 50.0])
+    pile = rng.random((2000, 3)) * [20.0, 20.0, 22.0]
+    assert kc.slab_axis(pile, L, np.array([True, True, False]), 3) == 2
+    gas = rng.random((2000, 3)) * 20.0
+    gas[0, 1] = 0.0
+    gas[1, 1] = 20.0  # y spans a little more than x and z: still x
+    assert kc.slab_axis(gas, np.full(3, 20.0), np.array([True, True, True]), 3) == 0
+    tall = np.column_stack([rng.random(500) * 10.0, rng.random(500) * 100.0, np.zeros(500)])
+    assert kc.slab_axis(tall, np.array([10.0, 100.0, 1.0]), np.array([True, False, False]), 2) == 1
+    # x periodic (2 faces of 10) against y walls (1 face of 16): 20 vs 16 > 3/4 * 20, so x
+    flat = np.column_stack([rng.random(500) * 16.0, rng.random(500) * 10.0, np.zeros(500)])
+    flat[0, 0], flat[1, 0], flat[0, 1], flat[1, 1] = 0.0, 16.0, 0.0, 10.0
+    assert kc.slab_axis(flat, np.array([16.0, 10.0, 1.0]), np.array([True, False, False]), 2) == 0
+    assert kc.slab_axis(np.empty((0, 3)), L, np.array([True, True, False]), 3) == 0

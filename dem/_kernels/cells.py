@@ -408,8 +408,56 @@ def brute_force_pairs(x, radius, skin, L, periodic):
 
 
 @njit(**JIT)
-def cell_order(x, lo, L, periodic, cutoff, dimension):
-    """A permutation that puts the particles in the order of their cells (stable within a cell)."""
+def cell_order(x, lo, L, periodic, cutoff, dimension, slow=0):
+    """A permutation that puts the particles in the order of their cells (stable within a cell),
+    the cells ordered with axis slow varying slowest and the other axes in increasing order, the
+    last fastest. slow = 0 is the order of :func:`bin_particles`; a block of consecutive rows is
+    then a slab across axis slow (:func:`slab_axis`)."""
     nc, cs = grid_shape(L, periodic, cutoff, dimension)
-    cell_start, cell_list, cell_of = bin_particles(x, lo, cs, nc, periodic)
-    return cell_list
+    if slow == 0:
+        cell_start, cell_list, cell_of = bin_particles(x, lo, cs, nc, periodic)
+        return cell_list
+    a1 = 1 if slow == 0 else 0
+    a2 = 2 if slow != 2 else 1
+    n = x.shape[0]
+    key = np.empty(n, dtype=np.int64)
+    count = np.zeros(nc[0] * nc[1] * nc[2] + 1, dtype=np.int64)
+    for i in range(n):
+        c0 = _cell_coord(x[i, slow], lo[slow], cs[slow], nc[slow], periodic[slow])
+        c1 = _cell_coord(x[i, a1], lo[a1], cs[a1], nc[a1], periodic[a1])
+        c2 = _cell_coord(x[i, a2], lo[a2], cs[a2], nc[a2], periodic[a2])
+        k = (c0 * nc[a1] + c1) * nc[a2] + c2
+        key[i] = k
+        count[k + 1] += 1
+    for k in range(count.shape[0] - 1):
+        count[k + 1] += count[k]
+    order = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        order[count[key[i]]] = i
+        count[key[i]] += 1
+    return order
+
+
+def slab_axis(x, L, periodic, dimension):
+    """The axis that the particles' sort order varies slowest along (:func:`cell_order`): the one
+    across which a slab of consecutive rows has the smallest faces. The threaded step cuts the rows
+    into one block per thread and computes the pairs across each face twice (``soft._ghosts``), and
+    the threads exchange the particles next to the faces every step; LAMMPS likewise cuts its
+    domain where the faces are smallest. A cut across axis a has 2 faces when a is periodic, else
+    1, each of the area the particles' bounding box spans across the other axes. Axis 0 unless
+    another one has at most 3/4 of its faces (so that the near-ties of a box filled alike in
+    every direction keep one order). The same axis for any number of threads: the order, and so
+    the bits, do not depend on it."""
+    if x.shape[0] == 0:
+        return 0
+    ext = np.minimum(x.max(axis=0) - x.min(axis=0), np.asarray(L, dtype=float))
+    ext = np.maximum(ext, 1e-12 * np.max(L))
+    faces = []
+    for a in range(dimension):
+        area = 1.0
+        for b in range(dimension):
+            if b != a:
+                area *= ext[b]
+        faces.append((2.0 if periodic[a] else 1.0) * area)
+    best = min(range(dimension), key=lambda a: (faces[a], a))
+    return best if faces[best] <= 0.75 * faces[0] else 0
