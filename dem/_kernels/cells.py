@@ -417,8 +417,8 @@ def cell_order(x, lo, L, periodic, cutoff, dimension, slow=0):
     if slow == 0:
         cell_start, cell_list, cell_of = bin_particles(x, lo, cs, nc, periodic)
         return cell_list
-    a1 = 1 if slow == 0 else 0
-    a2 = 2 if slow != 2 else 1
+    a1 = 0  # the other two axes in increasing order (slow is 1 or 2 here)
+    a2 = 2 if slow == 1 else 1
     n = x.shape[0]
     key = np.empty(n, dtype=np.int64)
     count = np.zeros(nc[0] * nc[1] * nc[2] + 1, dtype=np.int64)
