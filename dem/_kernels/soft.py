@@ -716,10 +716,10 @@ def _team_steps(s0, nsteps, stop, check, acc0, dt, t0, skin, rows, gch, ghosts, 
     (the same two calls as the serial fallback of run_steps_parallel), and meets it again. Every
     thread adds the displacement bound itself (the same sum in the same order) and so stops at
     the same step: the first whose Verlet list is due for a rebuild (not checked at s0 unless
-    check), or nsteps. out = (bound, that step, 1.0); out[2] = 0.0 when the team could not run
-    at once (:func:`.sync.join`) and no step was taken. The team also stops before step stop (so
-    that the caller can cut the blocks anew, :data:`REBALANCE_EVERY`). busy[t] = the seconds thread t
-    spent in its two phases, barriers excluded (:func:`_rebalance`)."""
+    check), or stop ≤ nsteps (the caller then cuts the blocks anew, :data:`REBALANCE_EVERY`;
+    nsteps only marks the run's last step). out = (bound, that step, 1.0); out[2] = 0.0 when the
+    team could not run at once (:func:`.sync.join`) and no step was taken. busy[t] = the seconds
+    thread t spent in its two phases, barriers excluded (:func:`_rebalance`)."""
     nt = fbuf.shape[0]
     for t in prange(nt):
         if not join(bar, nt):
