@@ -40,18 +40,22 @@ kernel at their midpoint, the limit of the line integral.
 Periodic axes use minimum images: for a contact, of the segment's midpoint (the caller checks
 that a periodic length is at least 2c + the longest segment, so the image is unique).
 
-No defaults, no I/O; JIT flags as in ``dem/_kernels/_config.py`` (cache on disk; no
-reassociation, so results do not depend on the compiled variant).
+No defaults, no I/O; the JIT flags are grainbridge's one configuration, :mod:`dem.jit` (cache on
+disk; no reassociation, so results do not depend on the compiled variant).
 """
 from __future__ import annotations
 
 import math
 
-import numba
+from pathlib import Path
+
 import numpy as np
 
-FASTMATH = {"nnan", "ninf", "nsz", "arcp"}
-JIT = dict(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy", boundscheck=False)
+import dem.jit as _jit
+from dem.jit import JIT, njit
+
+# the cached kernels here compile this file and the JIT configuration
+_jit.guard_cache(Path(__file__).parent, [Path(__file__), Path(_jit.__file__)])
 
 GAUSSIAN, LUCY, HEAVISIDE = 0, 1, 2
 #: segments shorter than this fraction of the cutoff use the kernel at their midpoint
@@ -63,7 +67,7 @@ _SQRT2 = math.sqrt(2.0)
 # ------------------------------------------------------------------------------------------------
 # profiles and line-integral primitives (scalar; inlined by LLVM)
 # ------------------------------------------------------------------------------------------------
-@numba.njit(**JIT)
+@njit(**JIT)
 def profile(kind, q2, w, c):
     """Unnormalised kernel f at squared distance q2 [length²]; 0 at and beyond the cutoff c."""
     if q2 >= c * c:
@@ -77,7 +81,7 @@ def profile(kind, q2, w, c):
     return 1.0
 
 
-@numba.njit(**JIT)
+@njit(**JIT)
 def primitive(kind, h2, t, w, c):
     """F(t) = ∫_0^t f(√(h2 + τ²)) dτ for |t| ≤ √(c² − h2) [length] (formulas in the module doc)."""
     if kind == GAUSSIAN:
@@ -97,7 +101,7 @@ def primitive(kind, h2, t, w, c):
     return t
 
 
-@numba.njit(**JIT)
+@njit(**JIT)
 def segment_weight(kind, h2, u, length, w, c):
     """(1/L) ∫_u^{u+L} f(√(h2 + t²)) dt, the integral clipped to the cutoff sphere [-]."""
     c2 = c * c
@@ -164,7 +168,7 @@ def segment_weight_numpy(kind, h2, u, length, w, c):
 # ------------------------------------------------------------------------------------------------
 # linked cells over the resolved coordinates
 # ------------------------------------------------------------------------------------------------
-@numba.njit(**JIT)
+@njit(**JIT)
 def _cell_of(x, lo, cell, ncell, periodic):
     """Cell index along one axis: modulo on periodic axes, clamped on open ones."""
     k = int(math.floor((x - lo) / cell))
@@ -177,7 +181,7 @@ def _cell_of(x, lo, cell, ncell, periodic):
     return k
 
 
-@numba.njit(**JIT)
+@njit(**JIT)
 def build_cells(pos, lo, cell, ncell, periodic):
     """CSR linked cells of the points ``pos`` (n, 3): returns (start (ncells + 1,), order (n,)).
 
@@ -207,7 +211,7 @@ def build_cells(pos, lo, cell, ncell, periodic):
     return count, order
 
 
-@numba.njit(**JIT)
+@njit(**JIT)
 def _cell_range(k, n, span, periodic):
     """First and last neighbour cell (unwrapped) along one axis within ``span`` cells of cell k;
     the whole axis when the span covers it (no cell is visited twice)."""
@@ -220,13 +224,13 @@ def _cell_range(k, n, span, periodic):
     return lo, hi
 
 
-@numba.njit(**JIT)
+@njit(**JIT)
 def _span(reach, cell):
     s = int(math.ceil(reach / cell - 1e-12))
     return s if s > 0 else 1
 
 
-@numba.njit(**JIT)
+@njit(**JIT)
 def _min_image(d, box, periodic):
     """Minimum image of a separation d along an axis of period box (|d| < 1.5 box)."""
     if periodic:
@@ -241,7 +245,7 @@ def _min_image(d, box, periodic):
 # ------------------------------------------------------------------------------------------------
 # particle sums
 # ------------------------------------------------------------------------------------------------
-@numba.njit(**JIT)
+@njit(**JIT)
 def particle_sums(kind, w, c, norm, pos, q, points, lo, cell, ncell, periodic, box, moments):
     """Kernel-weighted sums of per-particle quantities at field points.
 
@@ -336,7 +340,7 @@ def particle_sums_numpy(kind, w, c, norm, pos, q, points, periodic, box, moments
 # ------------------------------------------------------------------------------------------------
 # contact (line-integral) sums
 # ------------------------------------------------------------------------------------------------
-@numba.njit(**JIT)
+@njit(**JIT)
 def contact_sums(kind, w, c, norm, start_pos, seg, g, points, lo, cell, ncell, periodic, box):
     """Line-integral-weighted sums of per-contact quantities at field points.
 

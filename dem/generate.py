@@ -16,7 +16,7 @@ no particle placed before. Trials are vectorised in rounds (many proposals per p
 the first free one wins, conflicts between winners of the same round go to the larger particle)
 and checked against ``scipy.spatial.cKDTree`` trees of the placed particles, so 10^5 particles at
 volume fraction 0.25 take a few seconds. When the trial budget is spent the loader gives up with a
-:class:`dem.scene.SceneError` that names the count and the volume fraction.
+:class:`dem.errors.SceneError` that names the count and the volume fraction.
 """
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ from typing import Sequence
 import numpy as np
 from scipy.spatial import cKDTree
 
-from dem.scene import SceneError
+from dem.errors import SceneError
 
 #: Distributions of ``[particles].size`` and the keys each one takes.
 SIZE_DISTRIBUTIONS = {

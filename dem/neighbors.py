@@ -29,7 +29,7 @@ from typing import Optional
 
 import numpy as np
 
-from ._kernels import _config
+from . import jit
 from ._kernels import cells as kcells
 from ._kernels import hgrid as khgrid
 
@@ -191,7 +191,7 @@ def build_list(x, radius, skin, lo, L, periodic, dimension, method="auto", threa
     periodic = np.asarray(periodic, dtype=np.bool_)
     pl = neighbor_plan if neighbor_plan is not None else plan(radius, skin, L, dimension, method)
     if threads > 1:
-        _config.prefer_short_spin()
+        jit.prefer_short_spin()
     if pl.level_size is None:
         cutoff = 2.0 * float(radius.max()) + skin if len(radius) else 1.0
         f = kcells.build_list_parallel if threads > 1 else kcells.build_list

@@ -42,12 +42,11 @@ from typing import Any, Optional
 
 import numpy as np
 
+from dem import generate
+from dem.errors import SceneError
+from dem.generate import PLACEMENTS, SIZE_DISTRIBUTIONS, VELOCITY_KINDS, PeriodicBox
 from dem.species import reduced_mass, stiffness_damping_from, time_step_limit_time
 from dem.state import ParticleState
-
-
-class SceneError(ValueError):
-    """Bad scene input. The message names the key (dotted path), the value and the allowed range."""
 
 
 @dataclass(frozen=True)
@@ -904,7 +903,6 @@ def _default_species(t: dict, names: list[str], needed: bool) -> Optional[str]:
 
 
 def _parse_size(v: Any) -> dict:
-    from dem.generate import SIZE_DISTRIBUTIONS
     key = "particles.size"
     t = _table(v, key)
     dist = _choice(_require(t, key, "distribution", f"one of {', '.join(SIZE_DISTRIBUTIONS)}"),
@@ -937,7 +935,6 @@ def _parse_size(v: Any) -> dict:
 
 
 def _parse_velocity(v: Any, count: int) -> dict:
-    from dem.generate import VELOCITY_KINDS
     key = "particles.velocity"
     t = _table(v, key)
     kind = _choice(_require(t, key, "kind", "\"maxwell\" or \"rest\""), f"{key}.kind", tuple(VELOCITY_KINDS))
@@ -953,7 +950,6 @@ def _parse_velocity(v: Any, count: int) -> dict:
 
 def _parse_particles(v: Any, names: list[str], base_dir: Path) -> dict:
     """The resolved [particles] table (file path absolute, defaults filled in)."""
-    from dem.generate import PLACEMENTS
     t = _table(v, "particles")
     if "file" in t and "count" in t:
         raise SceneError(f"particles.file = {_fmt(t['file'])} and particles.count = {_fmt(t['count'])} "
@@ -1358,7 +1354,6 @@ def _check_particle_overlaps(state: ParticleState, lower, upper, periodic,
     with the reach of its own two largest radii, so a wide size distribution (1:100) does not make
     every small particle a candidate partner of every small particle within 2 a_max.
     """
-    from dem.generate import PeriodicBox
     if state.n < 2:
         return
     x = state.x[:, : state.dimension]
@@ -1440,7 +1435,6 @@ def scene_from_dict(d: dict, base_dir=".", source: Optional[str] = None) -> Scen
                                           rows.species, ids=rows.ids, v=rows.v, omega=rows.omega,
                                           dimension=dim)
     else:
-        from dem import generate
         rng_size, rng_place, rng_velocity = generate.rng_streams(seed)
         diameter = generate.draw_diameters(spec["size"], spec["count"], dim, rng_size)
         sp = np.full(spec["count"], names.index(spec["species"]), dtype=np.int32)

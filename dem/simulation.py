@@ -32,7 +32,7 @@ import numpy as np
 
 from . import io as dio
 from . import neighbors
-from ._kernels import _config
+from . import jit
 from ._kernels import cells as kcells
 from ._kernels import hgrid as khgrid
 from ._kernels import soft as ksoft
@@ -125,7 +125,7 @@ class Simulation:
         if not (isinstance(sort_every, int) and sort_every >= 0):
             raise ValueError(f"sort_every = {sort_every!r} must be an integer >= 0 (0: never sort)")
         if threads > 1:
-            _config.prefer_short_spin()
+            jit.prefer_short_spin()
         self.scene = scene
         self.threads = threads
         # the threaded steps run as one team between list rebuilds (one parallel region, spin

@@ -8,7 +8,7 @@ neighbours, so particles that left an open box are still found).
 """
 import numpy as np
 
-from ._config import JIT, JIT_PARALLEL, INLINE, njit, prange
+from ..jit import JIT, JIT_PARALLEL, INLINE, njit, prange
 
 
 @njit(**INLINE)

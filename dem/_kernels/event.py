@@ -74,12 +74,12 @@ so that v_c'·n = −r v_c·n and v_c'^t = −β v_c^t (β = −1 smooth, +1 per
 Granular Matter 1 (1998) 113) sets r = 1 and β = −1 when either partner collided less than t_c
 before.
 
-JIT flags come from :mod:`dem._kernels._config`. Every kernel takes arrays and scalars only (no
+JIT flags come from :mod:`dem.jit`. Every kernel takes arrays and scalars only (no
 optional arguments), so one compiled variant serves 2D and 3D, with and without gravity and walls.
 """
 import numpy as np
 
-from ._config import JIT, INLINE, njit
+from ..jit import JIT, INLINE, njit
 
 #: "never": a finite sentinel time (the JIT flags let the compiler assume no infinities)
 INF = 1.0e300

@@ -12,7 +12,7 @@ laws a scene uses (their calls sit in branches that Numba prunes for the markers
 """
 import numpy as np
 
-from ._config import INLINE, njit
+from ..jit import INLINE, njit
 from .laws import (G_ABS, G_PER, GT, GT_HM, HZ_D, HZ_K, HZ_KR, K_ABS, K_PER, KT, KT_HM, LU_DSF, LU_G,
                    LU_K1, LU_K2, LU_KC, LU_PHI, MU, _hertz, _width, _layout, _luding, _mindlin,
                    _resistance, _set_flag, _sliding_limit, _tangential_s)

@@ -23,7 +23,7 @@ level with an infinite size is the brute-force search (one cell, every pair test
 """
 import numpy as np
 
-from ._config import INLINE, JIT, JIT_PARALLEL, njit, prange
+from ..jit import INLINE, JIT, JIT_PARALLEL, njit, prange
 from .cells import _record_pair
 
 #: cells per axis are capped at 2**CELL_BITS so that (level, cell) packs into one int64

@@ -9,7 +9,7 @@ file, so the inlining cost grows with the length of that file.
 """
 import numpy as np
 
-from ._config import INLINE, njit
+from ..jit import INLINE, njit
 
 # rows of the parameter tables. Linear normal law and linear sliding spring:
 K_ABS, K_PER, G_ABS, G_PER, KT, GT, MU = 0, 1, 2, 3, 4, 5, 6

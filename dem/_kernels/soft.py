@@ -37,7 +37,7 @@ rotational branch at compile time: a frictionless scene compiles and computes no
 """
 import numpy as np
 
-from ._config import FORCE_INLINE, INLINE, JIT, JIT_PARALLEL, njit, prange
+from ..jit import FORCE_INLINE, INLINE, JIT, JIT_PARALLEL, njit, prange
 from .cells import build_list, build_list_parallel, pair_rows, transfer_history
 from .hgrid import build_list_hgrid, build_list_hgrid_parallel
 from .staged import lin_pairs_staged, new_stage, owns_i, owns_j

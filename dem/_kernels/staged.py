@@ -29,7 +29,7 @@ LLVM cannot prove that the stores to the output buffer leave the input buffer al
 import numpy as np
 from numba.core.compiler import Compiler
 
-from ._config import FASTMATH, INLINE, njit
+from ..jit import FASTMATH, INLINE, njit
 from .laws import G_ABS, G_PER, GT, K_ABS, K_PER, KT, MU
 
 

@@ -2,7 +2,7 @@
 
 The threaded step meets two barriers per step (after the pair forces, after the gather-kick).
 Opening an OpenMP region for each phase costs a fork and a join, and with libgomp's short spin
-(``_config.GOMP_SPINCOUNT``) the waiting thread sleeps in the kernel at each join, so every phase
+(``dem.jit.GOMP_SPINCOUNT``) the waiting thread sleeps in the kernel at each join, so every phase
 started with a wake-up: on a KVM guest that cost tens of microseconds per phase. Here the team of
 threads enters one region per Verlet-list interval and meets at :func:`barrier`, which
 
@@ -28,7 +28,7 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from ._config import INLINE, njit
+from ..jit import INLINE, njit
 
 #: pause-hint polls before the barrier starts yielding (about 10–50 µs on x86)
 SPIN = 2000

@@ -1,16 +1,21 @@
-"""JIT flags, defined once for every kernel (cf. PySDM's backends/impl_numba/conf.py).
+"""The JIT configuration of every grainbridge kernel, dem's and coupling's, defined once (cf.
+PySDM's backends/impl_numba/conf.py).
 
 fastmath is restricted to flags that never change a result between two code paths ('nnan',
 'ninf', 'nsz', 'arcp'): no reassociation or FMA contraction, so a run split into chunks, resumed
 from a checkpoint, or run on another number of threads gives the same bits.
 
-Numba's on-disk cache checks only the timestamp of a function's own file, not of the kernels it
-calls from other files; :func:`_drop_stale_cache` clears this package's cache whenever any kernel
-source changed, so a stale compiled kernel can never run.
+Numba's on-disk cache checks only the timestamp of a function's own file, not of the functions it
+calls from other files (the contact laws and wall kinds inline theirs into the step loops);
+:func:`guard_cache` clears a kernel package's cache whenever any of the sources its kernels are
+compiled from changed, so a stale compiled kernel can never run.
 """
+from __future__ import annotations
+
 import hashlib
 import os
 from pathlib import Path
+from typing import Iterable
 
 import numba
 
@@ -21,8 +26,8 @@ JIT = dict(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy", bound
 JIT_PARALLEL = dict(JIT, parallel=True)
 #: small helpers called from kernels (LLVM inlines them; Numba-IR inlining compiled far slower)
 INLINE = dict(fastmath=FASTMATH, error_model="numpy", boundscheck=False)
-#: the contact-force functions, inlined at the Numba IR level: with friction they are too large
-#: for LLVM to inline, and a call per pair passing a dozen arrays cost 10× the force itself
+#: functions inlined at the Numba IR level: with friction the contact force is too large for
+#: LLVM to inline, and a call per pair passing a dozen arrays cost 10× the force itself
 FORCE_INLINE = dict(INLINE, inline="always")
 
 njit = numba.njit
@@ -34,7 +39,7 @@ prange = numba.prange
 #: 2 threads, one competing CPU-bound process, when the step opened 2 regions per step): 1000 steps
 #: 3.0–5.2 s with the default, 0.33 s with 1000; on an idle machine the same (0.44 s). The step now
 #: meets OpenMP's barriers only at the list rebuilds (the steps in between wait at
-#: :func:`.sync.barrier`, which spins briefly and then yields).
+#: :func:`dem._kernels.sync.barrier`, which spins briefly and then yields).
 GOMP_SPINCOUNT = "1000"
 
 
@@ -45,28 +50,31 @@ def prefer_short_spin():
     os.environ.setdefault("GOMP_SPINCOUNT", GOMP_SPINCOUNT)
 
 
-def _drop_stale_cache():
-    here = Path(__file__).resolve().parent
+def guard_cache(cache_folder: Path, sources: Iterable[Path]) -> None:
+    """Drop the Numba cache files of the kernels defined in ``cache_folder`` (its ``__pycache__``,
+    and their copies under ``NUMBA_CACHE_DIR``, which Numba files under a folder named after
+    ``cache_folder``) unless ``sources`` — every file whose code those kernels compile — are byte
+    for byte what they were when the cache was written."""
+    cache_folder = Path(cache_folder).resolve()
+    tag = cache_folder.name
     digest = hashlib.sha256()
-    for src in sorted(here.glob("*.py")):
+    for src in sorted({Path(s).resolve() for s in sources}):
         digest.update(src.name.encode())
         digest.update(src.read_bytes())
     stamp_value = digest.hexdigest()
-    cache_dirs = [here / "__pycache__"]
+    cache_dirs = [cache_folder / "__pycache__"]
     if os.environ.get("NUMBA_CACHE_DIR"):
         cache_dirs.append(Path(os.environ["NUMBA_CACHE_DIR"]))
     for d in cache_dirs:
-        stamp = d / "grainbridge-kernels.sha256"
+        stamp = d / f"grainbridge-{tag}.sha256"
         try:
             if stamp.exists() and stamp.read_text() == stamp_value:
                 continue
             d.mkdir(parents=True, exist_ok=True)
+            own = d == cache_folder / "__pycache__"
             for f in list(d.rglob("*.nbi")) + list(d.rglob("*.nbc")):
-                if d == here / "__pycache__" or "_kernels" in f.name or "dem" in str(f.parent):
+                if own or tag in str(f.relative_to(d)):
                     f.unlink(missing_ok=True)
             stamp.write_text(stamp_value)
         except OSError:
             pass  # read-only install: Numba then compiles in memory
-
-
-_drop_stale_cache()
