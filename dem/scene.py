@@ -34,7 +34,6 @@ import copy
 import csv
 import dataclasses
 import math
-import numbers
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,6 +43,8 @@ import numpy as np
 
 from dem import generate
 from dem.errors import SceneError
+from dem.validate import (array_of, as_table, as_tables, boolean, check_keys, choice, fmt, in_range, integer,
+                          non_negative, positive, require, species_name, string, vector)
 from dem.generate import PLACEMENTS, SIZE_DISTRIBUTIONS, VELOCITY_KINDS, PeriodicBox
 from dem.species import reduced_mass, stiffness_damping_from, time_step_limit_time
 from dem.state import ParticleState
@@ -222,7 +223,7 @@ class Scene:
 
         Event engine: ``n`` events at most, within run.duration (which is kept); the cap is not
         part of the scene file (``to_dict`` does not write it)."""
-        n = _integer(n, "run.steps", minimum=0)
+        n = integer(n, "run.steps", minimum=0)
         if self.engine == "event":
             return dataclasses.replace(self, run=dataclasses.replace(self.run, steps=n),
                                        particles=self.particles.copy())
@@ -378,348 +379,179 @@ DEFAULT_SERIES_ROWS = 100
 
 _AXES = "xyz"
 
-
-# ----------------------------------------------------------------------------------------------
-# Readers of single values: each returns the value or raises SceneError naming key and value
-# ----------------------------------------------------------------------------------------------
-
-def _fmt(v: Any, limit: int = 160) -> str:
-    """A value as TOML-like text for messages (strings quoted, booleans true/false)."""
-    if isinstance(v, (bool, np.bool_)):
-        s = "true" if v else "false"
-    elif isinstance(v, str):
-        s = '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    elif isinstance(v, numbers.Integral):
-        s = str(int(v))
-    elif isinstance(v, numbers.Real):
-        s = repr(float(v))
-    elif isinstance(v, dict):
-        s = "{" + ", ".join(f"{k} = {_fmt(x)}" for k, x in v.items()) + "}"
-    elif isinstance(v, (list, tuple, np.ndarray)):
-        s = "[" + ", ".join(_fmt(x) for x in v) + "]"
-    else:
-        s = repr(v)
-    return s if len(s) <= limit else s[: limit - 3] + "..."
-
-
-def _kind(v: Any) -> str:
-    if isinstance(v, (bool, np.bool_)):
-        return "boolean"
-    if isinstance(v, numbers.Integral):
-        return "integer"
-    if isinstance(v, numbers.Real):
-        return "float"
-    if isinstance(v, str):
-        return "string"
-    if isinstance(v, dict):
-        return "table"
-    if isinstance(v, (list, tuple, np.ndarray)):
-        return "array"
-    return type(v).__name__
-
-
-def _range_text(lo, hi, lo_closed: bool, hi_closed: bool) -> str:
-    """Interval notation, e.g. (0, 1] or [0, inf)."""
-    def bound(x):
-        return f"{x:g}"
-    return (("[" if lo_closed else "(") + ("-inf" if lo is None else bound(lo)) + ", "
-            + ("inf" if hi is None else bound(hi)) + ("]" if hi_closed else ")"))
-
-
-def _real(v: Any, key: str) -> float:
-    if isinstance(v, (bool, np.bool_)):
-        raise SceneError(f"{key} = {_fmt(v)} has type boolean; expected a number (integer or "
-                         f"float; a boolean is not a number)")
-    if not isinstance(v, numbers.Real):
-        raise SceneError(f"{key} = {_fmt(v)} has type {_kind(v)}; expected a number (integer or float)")
-    x = float(v)
-    if not math.isfinite(x):
-        raise SceneError(f"{key} = {_fmt(v)} is not a finite number")
-    return x
-
-
-def _in_range(v: Any, key: str, lo=None, hi=None, lo_closed=True, hi_closed=True) -> float:
-    x = _real(v, key)
-    below = lo is not None and (x < lo if lo_closed else x <= lo)
-    above = hi is not None and (x > hi if hi_closed else x >= hi)
-    if below or above:
-        raise SceneError(f"{key} = {_fmt(v)} is outside the allowed range "
-                         f"{_range_text(lo, hi, lo_closed, hi_closed)}")
-    return x
-
-
-def _positive(v: Any, key: str) -> float:
-    return _in_range(v, key, lo=0.0, lo_closed=False, hi_closed=False)
-
-
-def _non_negative(v: Any, key: str) -> float:
-    return _in_range(v, key, lo=0.0, hi_closed=False)
-
-
-def _integer(v: Any, key: str, minimum: Optional[int] = None) -> int:
-    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Integral):
-        raise SceneError(f"{key} = {_fmt(v)} has type {_kind(v)}; expected an integer")
-    n = int(v)
-    if minimum is not None and n < minimum:
-        raise SceneError(f"{key} = {n} is outside the allowed range [{minimum}, inf)")
-    return n
-
-
-def _string(v: Any, key: str) -> str:
-    if not isinstance(v, str):
-        raise SceneError(f"{key} = {_fmt(v)} has type {_kind(v)}; expected a string")
-    return v
-
-
-def _boolean(v: Any, key: str) -> bool:
-    if not isinstance(v, (bool, np.bool_)):
-        raise SceneError(f"{key} = {_fmt(v)} has type {_kind(v)}; expected a boolean (true or false)")
-    return bool(v)
-
-
-def _array(v: Any, key: str, n: int, what: str) -> list:
-    """A list of exactly n entries (TOML array, list, tuple or 1-D numpy array)."""
-    if isinstance(v, np.ndarray):
-        v = v.tolist()
-    if not isinstance(v, (list, tuple)):
-        raise SceneError(f"{key} = {_fmt(v)} has type {_kind(v)}; expected an array of {n} {what}")
-    if len(v) != n:
-        raise SceneError(f"{key} = {_fmt(v)} has {len(v)} entries; expected {n} {what}")
-    return list(v)
-
-
-def _vector(v: Any, key: str, dimension: int) -> tuple[float, ...]:
-    a = _array(v, key, dimension, f"numbers (one per axis, dimension = {dimension})")
-    return tuple(_real(x, f"{key}[{i}]") for i, x in enumerate(a))
-
-
-def _table(v: Any, key: str) -> dict:
-    if not isinstance(v, dict):
-        raise SceneError(f"{key} = {_fmt(v)} has type {_kind(v)}; expected a table")
-    return v
-
-
-def _tables(v: Any, key: str) -> list:
-    """An array of tables ([[key]] in TOML)."""
-    if isinstance(v, dict):
-        raise SceneError(f"{key} = {_fmt(v)} is a single table; expected an array of tables "
-                         f"([[{key}]] in TOML, a list of dicts in Python)")
-    if not isinstance(v, (list, tuple)):
-        raise SceneError(f"{key} = {_fmt(v)} has type {_kind(v)}; expected an array of tables ([[{key}]])")
-    for i, t in enumerate(v):
-        _table(t, f"{key}[{i}]")
-    return list(v)
-
-
-def _check_keys(t: dict, key: str, allowed: tuple, context: str = "") -> None:
-    for k in t:
-        if k not in allowed:
-            where = f"{key}.{k}" if key else str(k)
-            scope = f"in {key}" if key else "at the top level"
-            raise SceneError(f"unknown key {where} = {_fmt(t[k])}; allowed keys {scope}{context}: "
-                             f"{', '.join(allowed)}")
-
-
-def _require(t: dict, key: str, name: str, what: str) -> Any:
-    if name not in t:
-        where = f"{key}.{name}" if key else name
-        raise SceneError(f"missing required key {where} ({what})")
-    return t[name]
-
-
-def _choice(v: Any, key: str, allowed: tuple, planned: tuple = (), planned_what: str = "") -> str:
-    s = _string(v, key)
-    allowed_text = ", ".join(f'"{a}"' for a in allowed)
-    if s in planned:
-        raise SceneError(f"{key} = {_fmt(s)} is not available yet in this version{planned_what}; "
-                         f"allowed: {allowed_text}")
-    if s not in allowed:
-        later = f" ({', '.join(repr(p) for p in planned)} are planned)" if planned else ""
-        raise SceneError(f"{key} = {_fmt(s)} is not an allowed value; allowed: {allowed_text}{later}")
-    return s
-
-
-def _species_name(v: Any, key: str, names: list[str]) -> str:
-    s = _string(v, key)
-    if s not in names:
-        raise SceneError(f"{key} = {_fmt(s)} is not a defined species; defined in [[species]]: "
-                         f"{', '.join(_fmt(n) for n in names)}")
-    return s
-
-
 # ----------------------------------------------------------------------------------------------
 # Tables
 # ----------------------------------------------------------------------------------------------
 
 def _parse_scene(t: Any, source: Optional[str]) -> tuple[str, int, str, int]:
-    t = _table(t, "scene")
-    _check_keys(t, "scene", SCENE_KEYS)
-    dim = _integer(_require(t, "scene", "dimension", "2 for disks or 3 for spheres"), "scene.dimension")
+    t = as_table(t, "scene")
+    check_keys(t, "scene", SCENE_KEYS)
+    dim = integer(require(t, "scene", "dimension", "2 for disks or 3 for spheres"), "scene.dimension")
     if dim not in (2, 3):
         raise SceneError(f"scene.dimension = {dim} is not allowed; allowed: 2 (disks in the x-y "
                          f"plane), 3 (spheres)")
-    engine = _choice(t.get("engine", "soft"), "scene.engine", ENGINES, PLANNED_ENGINES)
-    seed = _integer(t.get("seed", 0), "scene.seed", minimum=0)
+    engine = choice(t.get("engine", "soft"), "scene.engine", ENGINES, PLANNED_ENGINES)
+    seed = integer(t.get("seed", 0), "scene.seed", minimum=0)
     default_name = Path(source).stem if source else "scene"
-    name = _string(t.get("name", default_name), "scene.name")
+    name = string(t.get("name", default_name), "scene.name")
     return name, dim, engine, seed
 
 
 def _parse_domain(t: Any, dim: int):
-    t = _table(t, "domain")
-    _check_keys(t, "domain", DOMAIN_KEYS)
+    t = as_table(t, "domain")
+    check_keys(t, "domain", DOMAIN_KEYS)
     what = f"an array of {dim} numbers"
-    lower = _vector(_require(t, "domain", "lower", what), "domain.lower", dim)
-    upper = _vector(_require(t, "domain", "upper", what), "domain.upper", dim)
+    lower = vector(require(t, "domain", "lower", what), "domain.lower", dim)
+    upper = vector(require(t, "domain", "upper", what), "domain.upper", dim)
     for a in range(dim):
         if not upper[a] > lower[a]:
-            raise SceneError(f"domain.upper[{a}] = {_fmt(upper[a])} is not greater than "
-                             f"domain.lower[{a}] = {_fmt(lower[a])}; each axis needs lower < upper")
-    periodic = tuple(_boolean(x, f"domain.periodic[{i}]") for i, x in enumerate(
-        _array(t.get("periodic", [False] * dim), "domain.periodic", dim,
+            raise SceneError(f"domain.upper[{a}] = {fmt(upper[a])} is not greater than "
+                             f"domain.lower[{a}] = {fmt(lower[a])}; each axis needs lower < upper")
+    periodic = tuple(boolean(x, f"domain.periodic[{i}]") for i, x in enumerate(
+        array_of(t.get("periodic", [False] * dim), "domain.periodic", dim,
                f"booleans (one per axis, dimension = {dim})")))
-    gravity = _vector(t.get("gravity", [0.0] * dim), "domain.gravity", dim)
+    gravity = vector(t.get("gravity", [0.0] * dim), "domain.gravity", dim)
     return lower, upper, periodic, gravity
 
 
 def _parse_species(v: Any) -> tuple[Species, ...]:
-    tables = _tables(v, "species")
+    tables = as_tables(v, "species")
     if not tables:
         raise SceneError("species = [] defines no species; at least one [[species]] table is needed")
     out: list[Species] = []
     for i, t in enumerate(tables):
         key = f"species[{i}]"
-        _check_keys(t, key, SPECIES_KEYS)
-        name = _string(_require(t, key, "name", "a string"), f"{key}.name")
+        check_keys(t, key, SPECIES_KEYS)
+        name = string(require(t, key, "name", "a string"), f"{key}.name")
         if not name:
             raise SceneError(f'{key}.name = "" is empty; a species needs a name')
         for j, s in enumerate(out):
             if s.name == name:
-                raise SceneError(f"{key}.name = {_fmt(name)} is a duplicate of species[{j}].name; "
+                raise SceneError(f"{key}.name = {fmt(name)} is a duplicate of species[{j}].name; "
                                  f"species names must be unique")
-        density = _positive(_require(t, key, "density", "a number > 0"), f"{key}.density")
+        density = positive(require(t, key, "density", "a number > 0"), f"{key}.density")
         out.append(Species(name, density))
     return tuple(out)
 
 
 def _parse_walls(v: Any, dim: int, periodic: tuple, names: list[str]) -> tuple[Wall, ...]:
     out = []
-    for i, t in enumerate(_tables(v, "walls")):
+    for i, t in enumerate(as_tables(v, "walls")):
         key = f"walls[{i}]"
-        _check_keys(t, key, WALL_KEYS)
-        kind = _choice(t.get("kind", "plane"), f"{key}.kind", WALL_KINDS)
+        check_keys(t, key, WALL_KEYS)
+        kind = choice(t.get("kind", "plane"), f"{key}.kind", WALL_KINDS)
         vec = f"an array of {dim} numbers"
-        point = _vector(_require(t, key, "point", vec), f"{key}.point", dim)
-        normal = _vector(_require(t, key, "normal", vec), f"{key}.normal", dim)
+        point = vector(require(t, key, "point", vec), f"{key}.point", dim)
+        normal = vector(require(t, key, "normal", vec), f"{key}.normal", dim)
         norm = math.sqrt(sum(c * c for c in normal))
         if norm == 0.0:
-            raise SceneError(f"{key}.normal = {_fmt(normal)} is the zero vector; a wall normal must "
+            raise SceneError(f"{key}.normal = {fmt(normal)} is the zero vector; a wall normal must "
                              f"be non-zero (it points to the side where the particles are)")
         for a in range(dim):
             if periodic[a] and normal[a] != 0.0:
-                raise SceneError(f"{key}.normal = {_fmt(normal)} has a non-zero component along the "
+                raise SceneError(f"{key}.normal = {fmt(normal)} has a non-zero component along the "
                                  f"periodic axis {_AXES[a]} (domain.periodic[{a}] = true): a wall across "
                                  f"a periodic axis is not allowed; make the axis non-periodic or the "
                                  f"normal perpendicular to it")
         if abs(norm - 1.0) > 4.0 * np.finfo(float).eps:
             normal = tuple(c / norm for c in normal)
-        species = _species_name(_require(t, key, "species", "a species name"), f"{key}.species", names)
-        velocity = _vector(t.get("velocity", [0.0] * dim), f"{key}.velocity", dim)
+        species = species_name(require(t, key, "species", "a species name"), f"{key}.species", names)
+        velocity = vector(t.get("velocity", [0.0] * dim), f"{key}.velocity", dim)
         out.append(Wall(kind, point, normal, species, velocity))
     return tuple(out)
 
 
 def _parse_hertz(t: dict, key: str) -> NormalLaw:
-    _check_keys(t, key, NORMAL_HERTZ_KEYS, context=' with law = "hertz"')
-    r = _in_range(_require(t, key, "restitution", "a number in (0, 1]"), f"{key}.restitution",
+    check_keys(t, key, NORMAL_HERTZ_KEYS, context=' with law = "hertz"')
+    r = in_range(require(t, key, "restitution", "a number in (0, 1]"), f"{key}.restitution",
                   lo=0.0, hi=1.0, lo_closed=False)
     given = tuple(k for k in ("stiffness", "youngs_modulus", "poisson_ratio") if k in t)
     if given == ("stiffness",):
-        return NormalLaw("hertz", _positive(t["stiffness"], f"{key}.stiffness"), None, r, None)
+        return NormalLaw("hertz", positive(t["stiffness"], f"{key}.stiffness"), None, r, None)
     if given == ("youngs_modulus", "poisson_ratio"):
-        e = _positive(t["youngs_modulus"], f"{key}.youngs_modulus")
-        nu = _in_range(t["poisson_ratio"], f"{key}.poisson_ratio", lo=-1.0, hi=0.5, lo_closed=False,
+        e = positive(t["youngs_modulus"], f"{key}.youngs_modulus")
+        nu = in_range(t["poisson_ratio"], f"{key}.poisson_ratio", lo=-1.0, hi=0.5, lo_closed=False,
                        hi_closed=False)
         return NormalLaw("hertz", None, None, r, None, youngs_modulus=e, poisson_ratio=nu)
-    raise SceneError(f"{key} = {_fmt(t)}: a hertz normal law must be given as exactly one of "
+    raise SceneError(f"{key} = {fmt(t)}: a hertz normal law must be given as exactly one of "
                      f"stiffness (f = K δ^(3/2)) or (youngs_modulus, poisson_ratio); given: "
                      f"({', '.join(given) if given else 'none of them'})")
 
 
 def _parse_luding(t: dict, key: str) -> NormalLaw:
-    _check_keys(t, key, NORMAL_LUDING_KEYS, context=' with law = "luding"')
-    k1 = _positive(_require(t, key, "k1", "a number > 0"), f"{key}.k1")
-    k2 = _positive(_require(t, key, "k2_max", "a number ≥ k1"), f"{key}.k2_max")
+    check_keys(t, key, NORMAL_LUDING_KEYS, context=' with law = "luding"')
+    k1 = positive(require(t, key, "k1", "a number > 0"), f"{key}.k1")
+    k2 = positive(require(t, key, "k2_max", "a number ≥ k1"), f"{key}.k2_max")
     if k2 < k1:
-        raise SceneError(f"{key}.k2_max = {_fmt(t['k2_max'])} is smaller than {key}.k1 = {_fmt(t['k1'])}; "
+        raise SceneError(f"{key}.k2_max = {fmt(t['k2_max'])} is smaller than {key}.k1 = {fmt(t['k1'])}; "
                          f"allowed: k2_max ≥ k1 (k1/k2_max in (0, 1]; k2_max = k1 is elastic)")
-    kc = _non_negative(_require(t, key, "kc", "a number ≥ 0"), f"{key}.kc")
-    phi = _in_range(_require(t, key, "phi_f", "a number in (0, 1)"), f"{key}.phi_f", lo=0.0, hi=1.0,
+    kc = non_negative(require(t, key, "kc", "a number ≥ 0"), f"{key}.kc")
+    phi = in_range(require(t, key, "phi_f", "a number in (0, 1)"), f"{key}.phi_f", lo=0.0, hi=1.0,
                     lo_closed=False, hi_closed=False)
-    g = _non_negative(t.get("damping", 0.0), f"{key}.damping")
+    g = non_negative(t.get("damping", 0.0), f"{key}.damping")
     return NormalLaw("luding", None, g, None, None, k1=k1, k2_max=k2, kc=kc, phi_f=phi)
 
 
 def _parse_normal(v: Any, key: str) -> NormalLaw:
-    t = _table(v, key)
-    law = _choice(t.get("law", "linear"), f"{key}.law", NORMAL_LAWS, PLANNED_NORMAL_LAWS,
+    t = as_table(v, key)
+    law = choice(t.get("law", "linear"), f"{key}.law", NORMAL_LAWS, PLANNED_NORMAL_LAWS,
                   " (the law is in the scene schema, its contact force is not in this version)")
     if law == "hertz":
         return _parse_hertz(t, key)
     if law == "luding":
         return _parse_luding(t, key)
-    _check_keys(t, key, NORMAL_LINEAR_KEYS, context=' with law = "linear"')
+    check_keys(t, key, NORMAL_LINEAR_KEYS, context=' with law = "linear"')
     given = tuple(k for k in NORMAL_LINEAR_KEYS[1:] if k in t)
     if given == ("stiffness", "damping"):
-        k = _positive(t["stiffness"], f"{key}.stiffness")
-        g = _non_negative(t["damping"], f"{key}.damping")
+        k = positive(t["stiffness"], f"{key}.stiffness")
+        g = non_negative(t["damping"], f"{key}.damping")
         return NormalLaw(law, k, g, None, None)
     if given == ("restitution", "contact_time"):
-        r = _in_range(t["restitution"], f"{key}.restitution", lo=0.0, hi=1.0, lo_closed=False)
-        tc = _positive(t["contact_time"], f"{key}.contact_time")
+        r = in_range(t["restitution"], f"{key}.restitution", lo=0.0, hi=1.0, lo_closed=False)
+        tc = positive(t["contact_time"], f"{key}.contact_time")
         return NormalLaw(law, None, None, r, tc)
-    raise SceneError(f"{key} = {_fmt(t)}: a linear normal law must be given as exactly one of "
+    raise SceneError(f"{key} = {fmt(t)}: a linear normal law must be given as exactly one of "
                      f"(stiffness, damping) or (restitution, contact_time); given: "
                      f"({', '.join(given) if given else 'none of them'})")
 
 
 def _parse_tangential(v: Any, key: str, keys: tuple = TANGENTIAL_KEYS,
                       normal: Optional[NormalLaw] = None) -> TangentialLaw:
-    t = _table(v, key)
-    _check_keys(t, key, keys)
-    mu = _non_negative(_require(t, key, "friction", "a number ≥ 0"), f"{key}.friction")
+    t = as_table(v, key)
+    check_keys(t, key, keys)
+    mu = non_negative(require(t, key, "friction", "a number ≥ 0"), f"{key}.friction")
     mus = None
     if "static_friction" in t:
-        mus = _non_negative(t["static_friction"], f"{key}.static_friction")
+        mus = non_negative(t["static_friction"], f"{key}.static_friction")
         if mus < mu:
-            raise SceneError(f"{key}.static_friction = {_fmt(t['static_friction'])} is smaller than "
-                             f"{key}.friction = {_fmt(t['friction'])} (the dynamic coefficient); "
+            raise SceneError(f"{key}.static_friction = {fmt(t['static_friction'])} is smaller than "
+                             f"{key}.friction = {fmt(t['friction'])} (the dynamic coefficient); "
                              f"allowed: static_friction ≥ friction")
-    if "mindlin" in t and _boolean(t["mindlin"], f"{key}.mindlin"):
+    if "mindlin" in t and boolean(t["mindlin"], f"{key}.mindlin"):
         for k in ("stiffness", "damping"):
             if k in t:
-                raise SceneError(f"{key}.{k} = {_fmt(t[k])} is not taken with {key}.mindlin = true (the "
+                raise SceneError(f"{key}.{k} = {fmt(t[k])} is not taken with {key}.mindlin = true (the "
                                  f"Hertz–Mindlin spring k_t = 8 G* √(R* δ) and its damping follow from "
                                  f"the normal law's youngs_modulus, poisson_ratio and restitution); "
                                  f"remove {key}.{k}")
         if normal is None or normal.law != "hertz" or normal.youngs_modulus is None:
             raise SceneError(f"{key}.mindlin = true needs a hertz normal law given by youngs_modulus "
                              f"and poisson_ratio (G* comes from them); the normal law here is "
-                             f"{_fmt(normal.law if normal else None)}"
+                             f"{fmt(normal.law if normal else None)}"
                              + ("" if normal is None or normal.law != "hertz" else " given by stiffness"))
         return TangentialLaw(None, None, mu, mus, True)
-    k = _positive(_require(t, key, "stiffness", "a number > 0"), f"{key}.stiffness")
-    g = _non_negative(t.get("damping", 0.0), f"{key}.damping")
+    k = positive(require(t, key, "stiffness", "a number > 0"), f"{key}.stiffness")
+    g = non_negative(t.get("damping", 0.0), f"{key}.damping")
     return TangentialLaw(k, g, mu, mus)
 
 
 def _parse_event_law(v: Any, key: str) -> EventLaw:
-    t = _table(v, key)
-    _check_keys(t, key, EVENT_LAW_KEYS)
+    t = as_table(v, key)
+    check_keys(t, key, EVENT_LAW_KEYS)
     r = None
     if "restitution" in t:
-        r = _in_range(t["restitution"], f"{key}.restitution", lo=0.0, hi=1.0, lo_closed=False)
-    beta = _in_range(t.get("tangential_restitution", -1.0), f"{key}.tangential_restitution",
+        r = in_range(t["restitution"], f"{key}.restitution", lo=0.0, hi=1.0, lo_closed=False)
+    beta = in_range(t.get("tangential_restitution", -1.0), f"{key}.tangential_restitution",
                      lo=-1.0, hi=1.0)
     return EventLaw(r, beta)
 
@@ -727,40 +559,40 @@ def _parse_event_law(v: Any, key: str) -> EventLaw:
 def _parse_interactions(v: Any, names: list[str], engine: str = "soft") -> tuple[Interaction, ...]:
     out: list[Interaction] = []
     seen: dict[frozenset, int] = {}
-    for i, t in enumerate(_tables(v, "interactions")):
+    for i, t in enumerate(as_tables(v, "interactions")):
         key = f"interactions[{i}]"
         if engine == "event":
             for table in ("rolling", "torsion"):
                 if table in t:
-                    raise SceneError(f"{key}.{table} = {_fmt(t[table])}: the event engine's collisions "
+                    raise SceneError(f"{key}.{table} = {fmt(t[table])}: the event engine's collisions "
                                      f"are instantaneous and have no {table} resistance "
                                      f"(scene.engine = \"event\"); remove {key}.{table}")
         for planned in PLANNED_INTERACTION_TABLES:
             if planned in t:
-                raise SceneError(f"{key}.{planned} = {_fmt(t[planned])} is not available yet in this "
+                raise SceneError(f"{key}.{planned} = {fmt(t[planned])} is not available yet in this "
                                  f"version ({planned} resistance is in the scene schema, its torque is "
                                  f"not in this version); allowed tables: normal, tangential")
         if engine == "event":
             if "tangential" in t:
                 raise SceneError(
-                    f"{key}.tangential = {_fmt(t['tangential'])}: the event engine's collisions are "
+                    f"{key}.tangential = {fmt(t['tangential'])}: the event engine's collisions are "
                     f"instantaneous, a sliding spring has no meaning there (scene.engine = \"event\"); "
                     f"give the tangential restitution β in [-1, 1] as {key}.event = "
                     f"{{ tangential_restitution = ... }} and remove {key}.tangential")
-            _check_keys(t, key, EVENT_INTERACTION_KEYS, context=' with scene.engine = "event"')
+            check_keys(t, key, EVENT_INTERACTION_KEYS, context=' with scene.engine = "event"')
         else:
             if "event" in t:
                 raise SceneError(
-                    f"{key}.event = {_fmt(t['event'])} is read by the event engine only "
+                    f"{key}.event = {fmt(t['event'])} is read by the event engine only "
                     f"(scene.engine = \"event\"); the soft engine's collisions follow {key}.normal "
                     f"(and {key}.tangential)")
-            _check_keys(t, key, INTERACTION_KEYS)
-        pair = _array(_require(t, key, "species", "an array of 2 species names"), f"{key}.species",
+            check_keys(t, key, INTERACTION_KEYS)
+        pair = array_of(require(t, key, "species", "an array of 2 species names"), f"{key}.species",
                       2, "species names")
-        pair = tuple(_species_name(s, f"{key}.species[{j}]", names) for j, s in enumerate(pair))
+        pair = tuple(species_name(s, f"{key}.species[{j}]", names) for j, s in enumerate(pair))
         fs = frozenset(pair)
         if fs in seen:
-            raise SceneError(f"{key}.species = {_fmt(pair)} duplicates interactions[{seen[fs]}] (the "
+            raise SceneError(f"{key}.species = {fmt(pair)} duplicates interactions[{seen[fs]}] (the "
                              f"order of the pair does not matter); give each species pair once")
         seen[fs] = i
         if engine == "event":
@@ -771,12 +603,12 @@ def _parse_interactions(v: Any, names: list[str], engine: str = "soft") -> tuple
                                  f"or from the normal law)")
             normal = _parse_normal(t["normal"], f"{key}.normal") if "normal" in t else None
             if normal is not None and normal.law != "linear":
-                raise SceneError(f"{key}.normal.law = {_fmt(normal.law)}: the event engine takes the "
+                raise SceneError(f"{key}.normal.law = {fmt(normal.law)}: the event engine takes the "
                                  f"restitution of a linear law, or {key}.event.restitution; allowed "
                                  f"here: law = \"linear\" (or give event.restitution and drop normal)")
             out.append(Interaction(pair, normal, None, event))
             continue
-        normal = _parse_normal(_require(t, key, "normal", "an inline table, e.g. { law = \"linear\", "
+        normal = _parse_normal(require(t, key, "normal", "an inline table, e.g. { law = \"linear\", "
                                                           "stiffness = ..., damping = ... }"),
                                f"{key}.normal")
         tangential = (_parse_tangential(t["tangential"], f"{key}.tangential", normal=normal)
@@ -803,8 +635,8 @@ def _check_one_normal_law(interactions) -> None:
                          f"(allowed: mindlin = true in every tangential table, or in none)")
     if len(laws) > 1:
         a, b = sorted(laws.items(), key=lambda kv: kv[1])[:2]
-        raise SceneError(f"interactions[{b[1]}].normal.law = {_fmt(b[0])} differs from "
-                         f"interactions[{a[1]}].normal.law = {_fmt(a[0])}: one scene takes one normal "
+        raise SceneError(f"interactions[{b[1]}].normal.law = {fmt(b[0])} differs from "
+                         f"interactions[{a[1]}].normal.law = {fmt(a[0])}: one scene takes one normal "
                          f"law for all its species pairs (allowed: the same law in every interaction)")
 
 
@@ -813,78 +645,78 @@ NEIGHBOR_METHODS = ("auto", "cells", "hgrid", "brute")
 
 
 def _parse_run(v: Any, engine: str) -> tuple[float, int, Optional[float], Optional[float], str]:
-    t = _table(v, "run")
-    _check_keys(t, "run", RUN_KEYS)
-    dt = _positive(_require(t, "run", "dt", f"the {engine} engine's time step, a number > 0"), "run.dt")
+    t = as_table(v, "run")
+    check_keys(t, "run", RUN_KEYS)
+    dt = positive(require(t, "run", "dt", f"the {engine} engine's time step, a number > 0"), "run.dt")
     if "steps" in t and "duration" in t:
-        raise SceneError(f"run.steps = {_fmt(t['steps'])} and run.duration = {_fmt(t['duration'])} "
+        raise SceneError(f"run.steps = {fmt(t['steps'])} and run.duration = {fmt(t['duration'])} "
                          f"are both given; give exactly one of them")
     if "steps" in t:
-        steps, duration = _integer(t["steps"], "run.steps", minimum=0), None
+        steps, duration = integer(t["steps"], "run.steps", minimum=0), None
     elif "duration" in t:
-        duration = _positive(t["duration"], "run.duration")
+        duration = positive(t["duration"], "run.duration")
         steps = int(round(duration / dt))
     else:
         raise SceneError("missing required key run.steps or run.duration (give exactly one: steps an "
                          "integer ≥ 0, or duration a number > 0, with steps = round(duration / dt))")
-    skin = _positive(t["skin"], "run.skin") if "skin" in t else None
-    method = _choice(t.get("neighbor_method", "auto"), "run.neighbor_method", NEIGHBOR_METHODS)
+    skin = positive(t["skin"], "run.skin") if "skin" in t else None
+    method = choice(t.get("neighbor_method", "auto"), "run.neighbor_method", NEIGHBOR_METHODS)
     return dt, steps, duration, skin, method
 
 
 def _parse_run_event(v: Any) -> tuple[float, float]:
     """[run] of the event engine: (duration, t_c)."""
-    t = _table(v, "run")
+    t = as_table(v, "run")
     soft_only = {"dt": "the soft engine's time step", "steps": "a number of time steps",
                  "skin": "the soft engine's neighbour-list skin",
                  "neighbor_method": "the soft engine's neighbour-list method"}
     for k, what in soft_only.items():
         if k in t:
-            raise SceneError(f"run.{k} = {_fmt(t[k])} is {what}; the event engine (scene.engine = "
+            raise SceneError(f"run.{k} = {fmt(t[k])} is {what}; the event engine (scene.engine = "
                              f"\"event\") has none: its run is given by run.duration (and run.t_c "
                              f"for the TC model)")
-    _check_keys(t, "run", EVENT_RUN_KEYS, context=' with scene.engine = "event"')
-    duration = _positive(_require(t, "run", "duration", "the simulated time of the event engine, a "
+    check_keys(t, "run", EVENT_RUN_KEYS, context=' with scene.engine = "event"')
+    duration = positive(require(t, "run", "duration", "the simulated time of the event engine, a "
                                                         "number > 0"), "run.duration")
-    t_c = _non_negative(t.get("t_c", 0.0), "run.t_c")
+    t_c = non_negative(t.get("t_c", 0.0), "run.t_c")
     return duration, t_c
 
 
 def _parse_output_event(v: Any, duration: float) -> OutputSpec:
     """[output] of the event engine: rows every series_interval (time); snapshots and checkpoints
     every so many events."""
-    t = _table(v, "output")
+    t = as_table(v, "output")
     if "series_every" in t:
-        raise SceneError(f"output.series_every = {_fmt(t['series_every'])} counts time steps, which the "
+        raise SceneError(f"output.series_every = {fmt(t['series_every'])} counts time steps, which the "
                          f"event engine (scene.engine = \"event\") has none of; give "
                          f"output.series_interval (time between rows)")
-    _check_keys(t, "output", ("series_interval", "snapshots_every", "checkpoint_every"),
+    check_keys(t, "output", ("series_interval", "snapshots_every", "checkpoint_every"),
                 context=' with scene.engine = "event"')
     if "series_interval" in t:
-        interval = _positive(t["series_interval"], "output.series_interval")
+        interval = positive(t["series_interval"], "output.series_interval")
     else:
         interval = duration / DEFAULT_SERIES_ROWS
-    snapshots = _integer(t.get("snapshots_every", 0), "output.snapshots_every", minimum=0)
-    checkpoints = _integer(t.get("checkpoint_every", 0), "output.checkpoint_every", minimum=0)
+    snapshots = integer(t.get("snapshots_every", 0), "output.snapshots_every", minimum=0)
+    checkpoints = integer(t.get("checkpoint_every", 0), "output.checkpoint_every", minimum=0)
     return OutputSpec(None, interval, snapshots, checkpoints)
 
 
 def _parse_output(v: Any, dt: float, steps: int) -> OutputSpec:
-    t = _table(v, "output")
-    _check_keys(t, "output", OUTPUT_KEYS)
+    t = as_table(v, "output")
+    check_keys(t, "output", OUTPUT_KEYS)
     if "series_every" in t and "series_interval" in t:
-        raise SceneError(f"output.series_every = {_fmt(t['series_every'])} and output.series_interval = "
-                         f"{_fmt(t['series_interval'])} are both given; give at most one of them")
+        raise SceneError(f"output.series_every = {fmt(t['series_every'])} and output.series_interval = "
+                         f"{fmt(t['series_interval'])} are both given; give at most one of them")
     interval = None
     if "series_every" in t:
-        every = _integer(t["series_every"], "output.series_every", minimum=1)
+        every = integer(t["series_every"], "output.series_every", minimum=1)
     elif "series_interval" in t:
-        interval = _positive(t["series_interval"], "output.series_interval")
+        interval = positive(t["series_interval"], "output.series_interval")
         every = max(1, int(round(interval / dt)))
     else:
         every = max(1, steps // DEFAULT_SERIES_ROWS)
-    snapshots = _integer(t.get("snapshots_every", 0), "output.snapshots_every", minimum=0)
-    checkpoints = _integer(t.get("checkpoint_every", 0), "output.checkpoint_every", minimum=0)
+    snapshots = integer(t.get("snapshots_every", 0), "output.snapshots_every", minimum=0)
+    checkpoints = integer(t.get("checkpoint_every", 0), "output.checkpoint_every", minimum=0)
     return OutputSpec(every, interval, snapshots, checkpoints)
 
 
@@ -892,91 +724,91 @@ def _default_species(t: dict, names: list[str], needed: bool) -> Optional[str]:
     """particles.species, resolved: given, or the only species; required when ``needed`` and
     more than one species is defined."""
     if "species" in t:
-        return _species_name(t["species"], "particles.species", names)
+        return species_name(t["species"], "particles.species", names)
     if len(names) == 1:
         return names[0]
     if needed:
         raise SceneError(f"missing required key particles.species (the species of the particles; "
                          f"required because {len(names)} species are defined: "
-                         f"{', '.join(_fmt(n) for n in names)})")
+                         f"{', '.join(fmt(n) for n in names)})")
     return None
 
 
 def _parse_size(v: Any) -> dict:
     key = "particles.size"
-    t = _table(v, key)
-    dist = _choice(_require(t, key, "distribution", f"one of {', '.join(SIZE_DISTRIBUTIONS)}"),
+    t = as_table(v, key)
+    dist = choice(require(t, key, "distribution", f"one of {', '.join(SIZE_DISTRIBUTIONS)}"),
                    f"{key}.distribution", tuple(SIZE_DISTRIBUTIONS))
     allowed = ("distribution",) + SIZE_DISTRIBUTIONS[dist]
-    _check_keys(t, key, allowed, context=f' with distribution = "{dist}"')
+    check_keys(t, key, allowed, context=f' with distribution = "{dist}"')
     for k in SIZE_DISTRIBUTIONS[dist]:
-        _require(t, key, k, f'needed by distribution = "{dist}"')
+        require(t, key, k, f'needed by distribution = "{dist}"')
     out: dict[str, Any] = {"distribution": dist}
     if dist == "mono":
-        out["diameter"] = _positive(t["diameter"], f"{key}.diameter")
+        out["diameter"] = positive(t["diameter"], f"{key}.diameter")
     elif dist == "bidisperse":
-        dd = _array(t["diameters"], f"{key}.diameters", 2, "diameters")
-        out["diameters"] = [_positive(x, f"{key}.diameters[{i}]") for i, x in enumerate(dd)]
-        ff = _array(t["number_fractions"], f"{key}.number_fractions", 2, "number fractions")
-        fr = [_in_range(x, f"{key}.number_fractions[{i}]", lo=0.0, hi=1.0) for i, x in enumerate(ff)]
+        dd = array_of(t["diameters"], f"{key}.diameters", 2, "diameters")
+        out["diameters"] = [positive(x, f"{key}.diameters[{i}]") for i, x in enumerate(dd)]
+        ff = array_of(t["number_fractions"], f"{key}.number_fractions", 2, "number fractions")
+        fr = [in_range(x, f"{key}.number_fractions[{i}]", lo=0.0, hi=1.0) for i, x in enumerate(ff)]
         if abs(fr[0] + fr[1] - 1.0) > 1e-9:
-            raise SceneError(f"{key}.number_fractions = {_fmt(fr)} must sum to 1 (sum = {fr[0] + fr[1]!r})")
+            raise SceneError(f"{key}.number_fractions = {fmt(fr)} must sum to 1 (sum = {fr[0] + fr[1]!r})")
         out["number_fractions"] = fr
     elif dist in ("uniform-size", "uniform-volume"):
-        lo = _positive(t["min"], f"{key}.min")
-        hi = _positive(t["max"], f"{key}.max")
+        lo = positive(t["min"], f"{key}.min")
+        hi = positive(t["max"], f"{key}.max")
         if not hi > lo:
-            raise SceneError(f"{key}.max = {_fmt(hi)} must be greater than {key}.min = {_fmt(lo)}")
+            raise SceneError(f"{key}.max = {fmt(hi)} must be greater than {key}.min = {fmt(lo)}")
         out.update(min=lo, max=hi)
     else:  # lognormal
-        out["median"] = _positive(t["median"], f"{key}.median")
-        out["sigma"] = _positive(t["sigma"], f"{key}.sigma")
+        out["median"] = positive(t["median"], f"{key}.median")
+        out["sigma"] = positive(t["sigma"], f"{key}.sigma")
     return out
 
 
 def _parse_velocity(v: Any, count: int) -> dict:
     key = "particles.velocity"
-    t = _table(v, key)
-    kind = _choice(_require(t, key, "kind", "\"maxwell\" or \"rest\""), f"{key}.kind", tuple(VELOCITY_KINDS))
-    _check_keys(t, key, ("kind",) + VELOCITY_KINDS[kind], context=f' with kind = "{kind}"')
+    t = as_table(v, key)
+    kind = choice(require(t, key, "kind", "\"maxwell\" or \"rest\""), f"{key}.kind", tuple(VELOCITY_KINDS))
+    check_keys(t, key, ("kind",) + VELOCITY_KINDS[kind], context=f' with kind = "{kind}"')
     if kind == "rest":
         return {"kind": "rest"}
-    rms = _positive(_require(t, key, "rms", "a number > 0"), f"{key}.rms")
+    rms = positive(require(t, key, "rms", "a number > 0"), f"{key}.rms")
     if count < 2:
-        raise SceneError(f"{key} = {_fmt(t)} needs particles.count ≥ 2 (given {count}): one particle "
+        raise SceneError(f"{key} = {fmt(t)} needs particles.count ≥ 2 (given {count}): one particle "
                          f"with zero total momentum is at rest")
     return {"kind": "maxwell", "rms": rms}
 
 
 def _parse_particles(v: Any, names: list[str], base_dir: Path) -> dict:
     """The resolved [particles] table (file path absolute, defaults filled in)."""
-    t = _table(v, "particles")
+    t = as_table(v, "particles")
     if "file" in t and "count" in t:
-        raise SceneError(f"particles.file = {_fmt(t['file'])} and particles.count = {_fmt(t['count'])} "
+        raise SceneError(f"particles.file = {fmt(t['file'])} and particles.count = {fmt(t['count'])} "
                          f"are both given: particles are either read from a file or generated")
     if "file" in t:
-        _check_keys(t, "particles", PARTICLE_FILE_KEYS, context=" with particles.file")
-        given = _string(t["file"], "particles.file")
+        check_keys(t, "particles", PARTICLE_FILE_KEYS, context=" with particles.file")
+        given = string(t["file"], "particles.file")
         path = Path(given).expanduser()
         if not path.is_absolute():
             path = Path(base_dir) / path
         path = path.resolve()
         if not path.is_file():
-            raise SceneError(f"particles.file = {_fmt(given)} does not exist (looked for {path}; a "
+            raise SceneError(f"particles.file = {fmt(given)} does not exist (looked for {path}; a "
                              f"relative path is relative to the scene file)")
         spec: dict[str, Any] = {"file": str(path)}
         sp = _default_species(t, names, needed=False)
         if sp is not None:
             spec["species"] = sp
         if "diameter" in t:
-            spec["diameter"] = _positive(t["diameter"], "particles.diameter")
+            spec["diameter"] = positive(t["diameter"], "particles.diameter")
         return spec
     if "count" in t:
-        _check_keys(t, "particles", PARTICLE_GENERATED_KEYS, context=" with particles.count")
-        count = _integer(t["count"], "particles.count", minimum=1)
-        size = _parse_size(_require(t, "particles", "size",
+        check_keys(t, "particles", PARTICLE_GENERATED_KEYS, context=" with particles.count")
+        count = integer(t["count"], "particles.count", minimum=1)
+        size = _parse_size(require(t, "particles", "size",
                                     'an inline table, e.g. { distribution = "mono", diameter = 1.0 }'))
-        placement = _choice(t.get("placement", "random"), "particles.placement", PLACEMENTS)
+        placement = choice(t.get("placement", "random"), "particles.placement", PLACEMENTS)
         velocity = _parse_velocity(t.get("velocity", {"kind": "rest"}), count)
         species = _default_species(t, names, needed=True)
         return {"count": count, "size": size, "placement": placement, "velocity": velocity,
@@ -1013,7 +845,7 @@ def _read_particle_file(path: str, dim: int, names: list[str], default_species: 
 
     An empty ``diameter`` or ``species`` cell takes ``particles.diameter`` / ``particles.species``.
     """
-    where = f"particles.file = {_fmt(path)}"
+    where = f"particles.file = {fmt(path)}"
     try:
         with open(path, newline="", encoding="utf-8") as f:
             text = f.read().splitlines()
@@ -1030,13 +862,13 @@ def _read_particle_file(path: str, dim: int, names: list[str], default_species: 
     required, optional = particle_file_columns(dim)
     for col in header:
         if col not in required + optional:
-            raise SceneError(f"{where}, line {header_line}: unknown column {_fmt(col)}; allowed "
+            raise SceneError(f"{where}, line {header_line}: unknown column {fmt(col)}; allowed "
                              f"columns in {dim}D: {', '.join(required + optional)}")
         if header.count(col) > 1:
-            raise SceneError(f"{where}, line {header_line}: column {_fmt(col)} appears twice")
+            raise SceneError(f"{where}, line {header_line}: column {fmt(col)} appears twice")
     for col in required:
         if col not in header:
-            raise SceneError(f"{where}, line {header_line}: missing required column {_fmt(col)} "
+            raise SceneError(f"{where}, line {header_line}: missing required column {fmt(col)} "
                              f"(required in {dim}D: {', '.join(required)})")
     rows = records[1:]
     if not rows:
@@ -1049,7 +881,7 @@ def _read_particle_file(path: str, dim: int, names: list[str], default_species: 
     cells = {col: [r[c].strip() for r in rows] for c, col in enumerate(header)}
 
     def bad_cell(col: str, i: int, value: str, expected: str) -> SceneError:
-        return SceneError(f"{where}, line {lines[i]}, column {col}: value {_fmt(value)} is not "
+        return SceneError(f"{where}, line {lines[i]}, column {col}: value {fmt(value)} is not "
                           f"{expected}")
 
     def numbers_of(col: str) -> np.ndarray:
@@ -1123,8 +955,8 @@ def _read_particle_file(path: str, dim: int, names: list[str], default_species: 
         species = np.empty(n, dtype=np.int32)
         for i, s in enumerate(sp_names):
             if s not in index:
-                raise SceneError(f"{where}, line {lines[i]}, column species: {_fmt(s)} is not a "
-                                 f"defined species; defined: {', '.join(_fmt(m) for m in names)}")
+                raise SceneError(f"{where}, line {lines[i]}, column species: {fmt(s)} is not a "
+                                 f"defined species; defined: {', '.join(fmt(m) for m in names)}")
             species[i] = index[s]
     elif default_species is not None:
         species = np.full(n, index[default_species], dtype=np.int32)
@@ -1145,7 +977,7 @@ def _check_periodic_lengths(lower, upper, periodic, dmax: float, skin: float, sk
         if per and length < need:
             skin_text = "run.skin" if skin_given else "the default skin 0.1 · largest diameter"
             raise SceneError(
-                f"domain.upper[{a}] - domain.lower[{a}] = {_fmt(length)}: the periodic axis {_AXES[a]} "
+                f"domain.upper[{a}] - domain.lower[{a}] = {fmt(length)}: the periodic axis {_AXES[a]} "
                 f"is shorter than 2 · (largest diameter + skin) = 2 · ({dmax!r} + {skin!r}) = "
                 f"{need!r} ({skin_text}); the neighbour search needs it. Enlarge the domain along "
                 f"{_AXES[a]} or make the axis non-periodic")
@@ -1166,14 +998,14 @@ def _contact_pairs(state: ParticleState, names: list[str], walls: tuple[Wall, ..
     for i, s in enumerate(present):
         if light[s].size >= 2:
             yield (names[s], names[s], reduced_mass(float(light[s][0]), float(light[s][1])),
-                   f"two particles of species {_fmt(names[s])}")
+                   f"two particles of species {fmt(names[s])}")
         for s2 in present[i + 1:]:
             yield (names[s], names[s2], reduced_mass(float(light[s][0]), float(light[s2][0])),
-                   f"particles of species {_fmt(names[s])} and {_fmt(names[s2])}")
+                   f"particles of species {fmt(names[s])} and {fmt(names[s2])}")
     for w, wall in enumerate(walls):
         for s in present:
             yield (wall.species, names[s], float(light[s][0]),
-                   f"walls[{w}] and particles of species {_fmt(names[s])}")
+                   f"walls[{w}] and particles of species {fmt(names[s])}")
 
 
 def _check_interaction_entries(pairs, interactions) -> dict:
@@ -1181,9 +1013,9 @@ def _check_interaction_entries(pairs, interactions) -> dict:
     index = {frozenset(inter.species): i for i, inter in enumerate(interactions)}
     for a, b, _, why in pairs:
         if frozenset((a, b)) not in index:
-            raise SceneError(f"interactions: no entry for the species pair [{_fmt(a)}, {_fmt(b)}], "
+            raise SceneError(f"interactions: no entry for the species pair [{fmt(a)}, {fmt(b)}], "
                              f"which can touch ({why}); add an [[interactions]] table with species = "
-                             f"[{_fmt(a)}, {_fmt(b)}]")
+                             f"[{fmt(a)}, {fmt(b)}]")
     return index
 
 
@@ -1202,7 +1034,7 @@ def _check_event_interactions(state, names, walls, interactions) -> None:
         if not r > 0.0:
             raise SceneError(
                 f"interactions[{i}].normal = {{stiffness = {inter.normal.stiffness!r}, damping = "
-                f"{inter.normal.damping!r}}} is over-damped for the pair [{_fmt(a)}, {_fmt(b)}] ({why}) at "
+                f"{inter.normal.damping!r}}} is over-damped for the pair [{fmt(a)}, {fmt(b)}] ({why}) at "
                 f"m_eff = {m_eff!r}: restitution 0, no rebound, which the event engine cannot "
                 f"run (inelastic collapse); give interactions[{i}].event.restitution in (0, 1]")
 
@@ -1213,7 +1045,7 @@ def _check_periodic_lengths_event(lower, upper, periodic, dmax: float) -> None:
         length = upper[a] - lower[a]
         if per and length < need:
             raise SceneError(
-                f"domain.upper[{a}] - domain.lower[{a}] = {_fmt(length)}: the periodic axis {_AXES[a]} "
+                f"domain.upper[{a}] - domain.lower[{a}] = {fmt(length)}: the periodic axis {_AXES[a]} "
                 f"is shorter than 2 · largest diameter = 2 · {dmax!r} = {need!r}, which the event "
                 f"engine needs (a particle must not touch two images of another). Enlarge the domain "
                 f"along {_AXES[a]} or make the axis non-periodic")
@@ -1237,8 +1069,8 @@ def _check_hertz_dt(state, names, pair, law: NormalLaw, i: int, m_eff: float, wh
                                 law.youngs_modulus, law.poisson_ratio) for s in present)
         if dt > RAYLEIGH_FRACTION * t_r:
             raise SceneError(
-                f"run.dt = {_fmt(dt)} is larger than {RAYLEIGH_FRACTION} t_R = {RAYLEIGH_FRACTION * t_r!r} "
-                f"for the pair [{_fmt(pair[0])}, {_fmt(pair[1])}] of interactions[{i}] ({why}): the "
+                f"run.dt = {fmt(dt)} is larger than {RAYLEIGH_FRACTION} t_R = {RAYLEIGH_FRACTION * t_r!r} "
+                f"for the pair [{fmt(pair[0])}, {fmt(pair[1])}] of interactions[{i}] ({why}): the "
                 f"Rayleigh time of its smallest particle is t_R = π a √(ρ/G)/(0.1631 ν + 0.8766) = "
                 f"{t_r!r}; allowed: run.dt ≤ {RAYLEIGH_FRACTION} t_R")
         return
@@ -1247,8 +1079,8 @@ def _check_hertz_dt(state, names, pair, law: NormalLaw, i: int, m_eff: float, wh
     tc = HERTZ_TC_FACTOR * math.sqrt(5.0 * m_eff / (4.0 * law.stiffness)) * dlim ** -0.25
     if dt > DT_FRACTION * tc:
         raise SceneError(
-            f"run.dt = {_fmt(dt)} is larger than t_c/10 = {DT_FRACTION * tc!r} for the hertz pair "
-            f"[{_fmt(pair[0])}, {_fmt(pair[1])}] of interactions[{i}] ({why}): t_c = {tc!r} is the "
+            f"run.dt = {fmt(dt)} is larger than t_c/10 = {DT_FRACTION * tc!r} for the hertz pair "
+            f"[{fmt(pair[0])}, {fmt(pair[1])}] of interactions[{i}] ({why}): t_c = {tc!r} is the "
             f"duration of the fastest collision a run accepts (δ_max = {HERTZ_OVERLAP_LIMIT} a, where "
             f"a run stops) at m_eff = {m_eff!r}; allowed: run.dt ≤ t_c/10 (or give youngs_modulus "
             f"and poisson_ratio for the Rayleigh-time check)")
@@ -1270,8 +1102,8 @@ def _check_spring_dt(inter, i: int, pair, m_eff: float, why: str, dt: float, dim
         w = math.sqrt(w2(law.stiffness))
         if w * dt > SPRING_STEP_LIMIT:
             raise SceneError(
-                f"run.dt = {_fmt(dt)} is too large for the {name} spring of the pair [{_fmt(pair[0])}, "
-                f"{_fmt(pair[1])}] of interactions[{i}] ({why}; interactions[{i}].{name}.stiffness = "
+                f"run.dt = {fmt(dt)} is too large for the {name} spring of the pair [{fmt(pair[0])}, "
+                f"{fmt(pair[1])}] of interactions[{i}] ({why}; interactions[{i}].{name}.stiffness = "
                 f"{law.stiffness!r}, m_eff = {m_eff!r}): ω·dt = {w * dt:.3g} with its frequency ω = {w!r}; "
                 f"allowed: ω·dt ≤ {SPRING_STEP_LIMIT}, i.e. run.dt ≤ {SPRING_STEP_LIMIT / w!r} (or a softer "
                 f"{name} spring; the integration is unstable at ω·dt ≥ 2)")
@@ -1291,14 +1123,14 @@ def _check_interactions_and_dt(state, names, walls, interactions, dt: float, spe
         tc = law.contact_time_limit(m_eff)
         if dt > DT_FRACTION * tc:
             raise SceneError(
-                f"run.dt = {_fmt(dt)} is larger than t_c/10 = {DT_FRACTION * tc!r} for the pair "
-                f"[{_fmt(a)}, {_fmt(b)}] of interactions[{i}] ({why}): t_c = {tc!r} at the smallest "
+                f"run.dt = {fmt(dt)} is larger than t_c/10 = {DT_FRACTION * tc!r} for the pair "
+                f"[{fmt(a)}, {fmt(b)}] of interactions[{i}] ({why}): t_c = {tc!r} at the smallest "
                 f"reduced mass of the scene m_eff = {m_eff!r}; allowed: run.dt ≤ t_c/10")
         k, gamma = interactions[i].normal.stiffness_damping(m_eff)
         eta = gamma / (2.0 * m_eff)
         if eta * dt > DAMPING_STEP_LIMIT:
             raise SceneError(
-                f"run.dt = {_fmt(dt)} is too large for the damping of the pair [{_fmt(a)}, {_fmt(b)}] "
+                f"run.dt = {fmt(dt)} is too large for the damping of the pair [{fmt(a)}, {fmt(b)}] "
                 f"of interactions[{i}] ({why}): η·dt = {eta * dt:.3g} with η = γ/(2 m_eff) = {eta!r}; "
                 f"allowed: η·dt ≤ {DAMPING_STEP_LIMIT}, i.e. run.dt ≤ {DAMPING_STEP_LIMIT / eta!r} "
                 f"(beyond it the restitution of strongly damped contacts is off by more than 1 %; "
@@ -1402,10 +1234,10 @@ def scene_from_dict(d: dict, base_dir=".", source: Optional[str] = None) -> Scen
     file's path (recorded in :attr:`Scene.source`; its stem is the default ``scene.name``).
     The dict is not modified. Raises :class:`SceneError` on the first problem found.
     """
-    top = _table(d, "the scene")
-    _check_keys(top, "", TOP_KEYS)
+    top = as_table(d, "the scene")
+    check_keys(top, "", TOP_KEYS)
     for k in TOP_REQUIRED:
-        _require(top, "", k, f"the [{k}] table")
+        require(top, "", k, f"the [{k}] table")
     name, dim, engine, seed = _parse_scene(top["scene"], source)
     lower, upper, periodic, gravity = _parse_domain(top["domain"], dim)
     species = _parse_species(top["species"])
@@ -1421,7 +1253,7 @@ def scene_from_dict(d: dict, base_dir=".", source: Optional[str] = None) -> Scen
         output = _parse_output_event(top.get("output", {}), duration)
     else:
         if isinstance(top["run"], dict) and "t_c" in top["run"]:
-            raise SceneError(f"run.t_c = {_fmt(top['run']['t_c'])} is the event engine's TC-model time "
+            raise SceneError(f"run.t_c = {fmt(top['run']['t_c'])} is the event engine's TC-model time "
                              f"(scene.engine = \"event\"); the soft engine's contact time comes from "
                              f"the normal law of each interaction")
         dt, steps, duration, skin, neighbor_method = _parse_run(top["run"], engine)
