@@ -82,14 +82,12 @@ def continuum_energy_ratio(t, gp: dict, r: float, sonine: bool = False):
 
 def restitution_of(scene) -> float:
     """The normal restitution of the (single) grain–grain interaction of a cooling scene."""
-    from dem.species import reduced_mass, restitution_contact_time
+    from dem.species import reduced_mass
     it = scene.interactions[0]
     if it.event is not None and it.event.restitution is not None:
         return float(it.event.restitution)
-    if it.normal.restitution is not None:
-        return float(it.normal.restitution)
     m = float(scene.particles.mass.mean())
-    return restitution_contact_time(it.normal.stiffness, it.normal.damping, reduced_mass(m, m))[0]
+    return float(it.normal.restitution_at(reduced_mass(m, m)))
 
 
 def event_scene_of(scene, duration: float, series_interval: float, t_c: float = 0.0):

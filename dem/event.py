@@ -54,6 +54,8 @@ from .scene import Scene, load_scene
 from .simulation import (CHECKPOINT_NAME, SimulationError, _RunWriter, _pad3,
                          install_interrupt_flag, stop_if_interrupted)
 from .state import ParticleState, wrapped_positions
+from .walls import kernel_walls
+from .walls.motion import M_U
 
 log = logging.getLogger(__name__)
 
@@ -148,10 +150,7 @@ class EventSimulation:
         self._nc, self._cs = cell_grid(scene.lower, scene.upper, scene.periodic, d, sigma_max, n)
         self._L = _pad3(np.subtract(scene.upper, scene.lower), 1.0)
         self._nbt, self._nbs = kev.neighbour_tables(self._nc, self._periodic, self._L, d)
-        nw = len(scene.walls)
-        self._wpt = np.array([_pad3(w.point) for w in scene.walls]).reshape(nw, 3)
-        self._wnrm = np.array([_pad3(w.normal) for w in scene.walls]).reshape(nw, 3)
-        self._wvel = np.array([_pad3(w.velocity) for w in scene.walls]).reshape(nw, 3)
+        self._wkind, self._wgeo0, self._wmot = kernel_walls(scene.walls)
         self._ptab, self._wtab = collision_tables(scene)
         self.t_c = float(scene.run.t_c)
         self.collapse_collisions = int(collapse_collisions)
@@ -170,8 +169,8 @@ class EventSimulation:
         dmin = 2.0 * float(p.radius.min())
         v = [math.sqrt(float(np.mean(np.einsum("ij,ij->i", p.v, p.v)))) if p.n else 0.0,
              math.sqrt(float(np.linalg.norm(self._g)) * dmin)]
-        if len(self._wvel):
-            v.append(float(np.linalg.norm(self._wvel, axis=1).max()))
+        if len(self._wmot):
+            v.append(float(np.linalg.norm(self._wmot[:, M_U:M_U + 3], axis=1).max()))
         vref = max(v)
         t = COLLAPSE_TIME_FRACTION * dmin / vref if vref > 0.0 else 0.0
         if self.t_c > 0.0:
@@ -208,7 +207,7 @@ class EventSimulation:
         if n:
             kev.setup(self.P, self.EF, self.EI, self.img, self.head, self.link, self.H, self.hpos, 0.0,
                       self._lo, self._L, self._cs, self._nc, self._periodic, self._g,
-                      self.dimension, self._wpt, self._wnrm, self._wvel, self._nbt, self._nbs)
+                      self.dimension, self._wkind, self._wgeo0, self._wmot, self._nbt, self._nbs)
 
     def _static(self, p0: ParticleState):
         o = self.order
@@ -278,7 +277,7 @@ class EventSimulation:
         st = kev.run_events(self.P, self.W, self.mass, self.inertia, self.species, self.EF, self.EI,
                             self.img, self.head, self.link, self.H, self.hpos, self._lo,
                             self._L, self._cs, self._nc, self._periodic, self._g, self.dimension,
-                            self._wpt, self._wnrm, self._wvel, self._ptab, self._wtab, self.t_c,
+                            self._wkind, self._wgeo0, self._wmot, self._ptab, self._wtab, self.t_c,
                             self.collapse_time, self.collapse_collisions,
                             float(min(t_stop, 0.5 * kev.INF)), cap, self.CN, self.AC, self._nbt,
                             self._nbs)
@@ -496,10 +495,11 @@ def collision_tables(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     """Per species pair (and per wall and species) the collision rule's rows
     (mode, r, β, k, γ) of ``dem._kernels.event``.
 
-    r is ``interactions[].event.restitution`` when given, else the normal law's restitution (for
-    a law given as (r, t_c)) or, for (k, γ), mode 1: r = exp(−η π/ω) of the colliding pair's
-    reduced mass, the soft engine's restitution of the same contact (validation case 1). β is
-    ``event.tangential_restitution`` (default −1, smooth). Pairs without an entry cannot touch.
+    r is ``interactions[].event.restitution`` when given, else the normal law's own event rule
+    (``event_rule`` of its module: the linear law's restitution, or for (k, γ) mode 1, r =
+    exp(−η π/ω) of the colliding pair's reduced mass, the soft engine's restitution of the same
+    contact (validation case 1); Hertz's constant r). β is ``event.tangential_restitution``
+    (default −1, smooth). Pairs without an entry cannot touch.
     """
     names = [s.name for s in scene.species]
     ns = len(names)
@@ -515,12 +515,8 @@ def collision_tables(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
         out[kev.T_BETA] = ev.tangential_restitution
         if ev.restitution is not None:
             out[kev.T_R] = ev.restitution
-        elif inter.normal.restitution is not None:
-            out[kev.T_R] = inter.normal.restitution
         else:
-            out[kev.T_MODE] = 1.0
-            out[kev.T_K] = inter.normal.stiffness
-            out[kev.T_GAMMA] = inter.normal.damping
+            inter.normal.event_rule(out, kev)
         return out
 
     ptab = np.zeros((ns, ns, kev.NTAB))

@@ -211,14 +211,16 @@ def volume_fraction(diameters: np.ndarray, dimension: int, lower, upper) -> floa
 def place_random(diameters: np.ndarray, dimension: int, lower: Sequence[float],
                  upper: Sequence[float], periodic: Sequence[bool],
                  walls: Sequence[tuple[Sequence[float], Sequence[float]]],
-                 rng: np.random.Generator, max_trials: int | None = None) -> np.ndarray:
+                 rng: np.random.Generator, max_trials: int | None = None,
+                 surfaces: Sequence = ()) -> np.ndarray:
     """Random sequential addition of non-overlapping particles; returns (N, dimension) centres
     in the order of ``diameters``.
 
     Each particle lies inside the domain on non-periodic axes (lower + a ≤ x ≤ upper − a), in
     [lower, upper) on periodic axes, and at distance ≥ a on the positive side of every wall
-    (``walls``: (point, unit normal) pairs). Size classes (radius ratio √2) are placed largest
-    first. ``max_trials`` (default max(2·10^6, 500 N)) bounds the number of trial positions; when
+    (``walls``: (point, unit normal) pairs of plane walls) and of every other wall (``surfaces``:
+    functions giving the signed distance of centres (M, dimension) from the wall's surface,
+    positive on the particles' side). Size classes (radius ratio √2) are placed largest first. ``max_trials`` (default max(2·10^6, 500 N)) bounds the number of trial positions; when
     it is spent a :class:`SceneError` names the count and the volume fraction.
     """
     d = np.asarray(diameters, dtype=np.float64)
@@ -273,6 +275,8 @@ def place_random(diameters: np.ndarray, dimension: int, lower: Sequence[float],
                 # signed distance of each candidate centre from each wall plane, (M, walls)
                 s = cand @ wall_n.T - np.einsum("wk,wk->w", wall_n, wall_p)
                 free &= np.all(s >= cand_r[:, None], axis=1)
+            for distance in surfaces:
+                free &= distance(cand) >= cand_r
             for other in classes.values():
                 idx = np.flatnonzero(free)
                 if idx.size:

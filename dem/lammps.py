@@ -39,7 +39,6 @@ from typing import Optional, Sequence
 import numpy as np
 
 from . import io as dio
-from . import species as sp
 from .state import INERTIA_FACTOR
 
 __all__ = ["read_data", "write_data", "read_dump", "read_local_dump", "dump_positions", "write_dump", "contacts_path",
@@ -607,63 +606,20 @@ class GranCoefficients:
         return bool(np.allclose(a, b, rtol=1e-12, atol=0.0))
 
 
-def _uniform(lo_val: float, hi_val: float) -> bool:
-    return hi_val - lo_val <= 1e-12 * abs(hi_val)
-
-
 def _coefficients(interaction, label: str, meff_min: float, meff_max: float, notes: list[str]) -> GranCoefficients:
-    """LAMMPS coefficients of one interaction whose reduced masses span [meff_min, meff_max]."""
-    nl = interaction.normal
-    if nl.law != "linear":
-        raise ValueError(f"{label}: normal law {nl.law!r} cannot be exported; LAMMPS gran/hooke is the "
-                         f"linear spring-dashpot (law = \"linear\")")
-    uniform = _uniform(meff_min, meff_max)
-    spread = f"m_eff from {meff_min!r} to {meff_max!r}"
-    meff = 0.5 * (meff_min + meff_max)
-    if nl.stiffness is not None:
-        kn = float(nl.stiffness)
-        gam = float(nl.damping or 0.0)
-        if gam != 0.0 and not uniform:
-            raise ValueError(f"{label}: LAMMPS gran/hooke damps per unit reduced mass "
-                             f"(F = k delta - m_eff gamma_n v_n), so the constant dashpot gamma = {gam!r} "
-                             f"cannot be exported when the reduced masses of the pairs differ ({spread})")
-        gn = gam / meff
-        notes.append(f"{label}: k = {_num(kn)}, gamma = {_num(gam)} [force/velocity] -> "
-                     f"gamma_n(LAMMPS) = gamma / m_eff = {_num(gam)} / {_num(meff)} = {_num(gn)}")
-    else:
-        if not uniform:
-            raise ValueError(f"{label}: a law given as (restitution, contact_time) has k and gamma "
-                             f"proportional to m_eff, but LAMMPS gran/hooke takes one k_n for all pairs; "
-                             f"it cannot be exported when the reduced masses differ ({spread})")
-        k_per, g_per = sp.stiffness_damping_per_meff(nl.restitution, nl.contact_time)
-        kn = k_per * meff
-        gn = g_per
-        notes.append(f"{label}: r = {_num(nl.restitution)}, t_c = {_num(nl.contact_time)}, m_eff = {_num(meff)} "
-                     f"-> k = {_num(kn)}, gamma = {_num(g_per * meff)}, gamma_n(LAMMPS) = gamma / m_eff = {_num(gn)}")
+    """LAMMPS coefficients of one interaction whose reduced masses span [meff_min, meff_max]: each
+    law's own mapping (``lammps`` of its module in :mod:`dem.laws`), which says why when there is
+    none."""
+    kn, gn = interaction.normal.lammps(label, meff_min, meff_max, notes)
     for part in ("rolling", "torsion"):
-        if getattr(interaction, part, None) is not None:
-            raise ValueError(f"{label}: {part} resistance cannot be exported; LAMMPS gran/hooke/history "
-                             f"has no {part} spring (remove the {part} table)")
+        law = getattr(interaction, part, None)
+        if law is not None:
+            law.lammps(label, meff_min, meff_max, notes, _num)
     tl = interaction.tangential
     if tl is None:
         return GranCoefficients(kn, 0.0, gn, 0.0, 0.0, False)
-    if tl.mindlin or tl.mu_s != tl.friction:
-        raise ValueError(f"{label}: " + ("the Hertz–Mindlin sliding spring" if tl.mindlin else
-                                         f"static_friction = {tl.mu_s!r} ≠ friction = {tl.friction!r}")
-                         + " cannot be exported; LAMMPS gran/hooke/history has one linear spring and one "
-                           "friction coefficient")
-    gt_abs = float(tl.damping)
-    if gt_abs != 0.0 and not uniform:
-        raise ValueError(f"{label}: LAMMPS damps the tangential force per unit reduced mass "
-                         f"(m_eff gamma_t v_t), so the constant gamma_t = {gt_abs!r} cannot be exported "
-                         f"when the reduced masses differ ({spread})")
-    mu = float(tl.friction)
-    if not (0.0 <= mu <= 1.0e4):
-        raise ValueError(f"{label}: friction = {mu!r} outside LAMMPS' xmu range [0, 1e4]")
-    gt = gt_abs / meff
-    notes.append(f"{label}: k_t = {_num(tl.stiffness)}, gamma_t = {_num(gt_abs)} -> gamma_t(LAMMPS) = "
-                 f"gamma_t / m_eff = {_num(gt)}, xmu = {_num(mu)}")
-    return GranCoefficients(kn, float(tl.stiffness), gn, gt, mu, True)
+    kt, gt, mu = tl.lammps(label, meff_min, meff_max, notes, _num)
+    return GranCoefficients(kn, kt, gn, gt, mu, True)
 
 
 def _safe_name(name: str) -> str:
@@ -792,28 +748,7 @@ def export_lammps(scene, out_dir) -> dict:
     groups: list[str] = []
     for w, wall in enumerate(scene.walls):
         wl = f"wall {w} (species {wall.species!r})"
-        if wall.kind != "plane":
-            raise ValueError(f"{wl}: kind {wall.kind!r} cannot be exported; fix wall/gran takes planes")
-        nrm = _pad3(wall.normal)
-        pnt = _pad3(wall.point)
-        vel = _pad3(wall.velocity if wall.velocity is not None else ())
-        nrm = nrm / np.linalg.norm(nrm)
-        axis = int(np.argmax(np.abs(nrm)))
-        if not (abs(abs(nrm[axis]) - 1.0) <= 1e-12 and np.all(np.abs(np.delete(nrm, axis)) <= 1e-12)):
-            raise ValueError(f"{wl}: normal {tuple(wall.normal)} is not along x, y or z; LAMMPS fix "
-                             f"wall/gran only has axis-aligned planes (xplane, yplane, zplane)")
-        if per[axis]:
-            raise ValueError(f"{wl}: plane normal to the periodic axis {'xyz'[axis]}; LAMMPS fix wall/gran "
-                             f"needs a non-periodic dimension")
-        if vel[axis] != 0.0:
-            raise ValueError(f"{wl}: velocity {tuple(wall.velocity)} moves the plane along its normal; "
-                             f"fix wall/gran can only oscillate it (wiggle), not move it at constant speed")
-        tang = [a for a in range(3) if a != axis and vel[a] != 0.0]
-        if len(tang) > 1:
-            raise ValueError(f"{wl}: velocity {tuple(wall.velocity)} has two tangential components; fix "
-                             f"wall/gran's shear keyword moves the wall along one axis only")
-        shear = f" shear {'xyz'[tang[0]]} {_num(vel[tang[0]])}" if tang else ""
-        place = f"{_num(pnt[axis])} NULL" if nrm[axis] > 0 else f"NULL {_num(pnt[axis])}"
+        geometry = wall.lammps(wl, per, _num)
         wspec = names.index(wall.species)
         laws: list[tuple[GranCoefficients, list[int]]] = []
         for s in sorted(present):
@@ -835,8 +770,7 @@ def export_lammps(scene, out_dir) -> dict:
                 group = f"wall{w}_g{g}"
                 groups.append(f"group           {group} type {' '.join(str(s + 1) for s in members)}")
             fid = f"wall{w}" if len(laws) == 1 else f"wall{w}_{g}"
-            wall_fixes.append(f"fix             {fid} {group} wall/gran {c.style()} {c.args()} "
-                              f"{'xyz'[axis]}plane {place}{shear}")
+            wall_fixes.append(f"fix             {fid} {group} wall/gran {c.style()} {c.args()} {geometry}")
 
     every = int(scene.output.series_every)
     steps = int(scene.run.steps)

@@ -41,97 +41,20 @@ from typing import Any, Optional
 
 import numpy as np
 
-from dem import generate
+from dem import generate, laws
 from dem.errors import SceneError
 from dem.validate import (array_of, as_table, as_tables, boolean, check_keys, choice, fmt, in_range, integer,
                           non_negative, positive, require, species_name, string, vector)
 from dem.generate import PLACEMENTS, SIZE_DISTRIBUTIONS, VELOCITY_KINDS, PeriodicBox
-from dem.species import reduced_mass, stiffness_damping_from, time_step_limit_time
+from dem.species import reduced_mass
 from dem.state import ParticleState
+from dem.walls import check_event_walls, check_overlaps, parse_walls
 
 
 @dataclass(frozen=True)
 class Species:
     name: str
     density: float  # [mass / length^3] (3D) or [mass / length^2] (2D, unit thickness)
-
-
-@dataclass(frozen=True)
-class NormalLaw:
-    """Normal contact law of one species pair (docs/contact-laws.md).
-
-    ``law = "linear"``: f = k δ + γ δ̇. Given either as (stiffness k, damping γ) — constants for every
-    particle pair of these species — or as (restitution r, contact_time t_c), in which case k and γ
-    are resolved per particle pair from its own reduced mass: k = k_per_meff · m_eff,
-    γ = gamma_per_meff · m_eff (``dem.species.stiffness_damping_from``).
-
-    ``law = "hertz"``: f = K δ^{3/2} + D √(m_eff K √δ) δ̇ with a restitution independent of the
-    impact speed; K = ``stiffness`` [force/length^{3/2}], or K = (4/3) E* √R* from
-    ``youngs_modulus`` E and ``poisson_ratio`` ν (one material: E* = E/(2(1 − ν²))).
-
-    ``law = "luding"``: the hysteretic elasto-plastic adhesive law with k1, k2_max, kc
-    [force/length], phi_f [-] and damping γ [force/velocity].
-    """
-    law: str                      # "linear", "hertz" or "luding"
-    stiffness: Optional[float]    # linear: k [force / length]; hertz: K [force / length^{3/2}]
-    damping: Optional[float]      # linear, luding: γ [force / velocity]
-    restitution: Optional[float]  # linear as (r, t_c); hertz
-    contact_time: Optional[float]
-    youngs_modulus: Optional[float] = None   # hertz [force / length²]
-    poisson_ratio: Optional[float] = None    # hertz [-]
-    k1: Optional[float] = None               # luding: loading stiffness
-    k2_max: Optional[float] = None           # luding: un/reloading stiffness at δ_max ≥ δ*
-    kc: Optional[float] = None               # luding: adhesion stiffness
-    phi_f: Optional[float] = None            # luding: plasticity depth (fraction of a12)
-
-    @property
-    def effective_modulus(self) -> Optional[float]:
-        """Hertz from (E, ν): E* = E/(2(1 − ν²)) for two bodies of this material (a wall too)."""
-        if self.youngs_modulus is None:
-            return None
-        return self.youngs_modulus / (2.0 * (1.0 - self.poisson_ratio ** 2))
-
-    def stiffness_damping(self, m_eff: float) -> tuple[float, float]:
-        """(k, γ) for a contact of reduced mass m_eff (a wall contact: m_eff = particle mass);
-        luding: (k2_max, γ), the stiffest branch."""
-        if self.law == "luding":
-            return self.k2_max, self.damping
-        if self.stiffness is not None:
-            return self.stiffness, self.damping
-        return stiffness_damping_from(self.restitution, self.contact_time, m_eff)
-
-    def contact_time_limit(self, m_eff: float) -> float:
-        """The contact time the dt check uses for reduced mass m_eff [time].
-
-        (k, γ) given: ``dem.species.time_step_limit_time`` (t_c = π/ω, or π/ω0 for an over-damped
-        contact, which has no t_c); (r, t_c) given: t_c itself, the same for every m_eff.
-        """
-        if self.law == "luding":
-            return time_step_limit_time(self.k2_max, self.damping, m_eff)
-        if self.stiffness is not None:
-            return time_step_limit_time(self.stiffness, self.damping, m_eff)
-        return self.contact_time
-
-
-@dataclass(frozen=True)
-class TangentialLaw:
-    """Linear sliding spring + dashpot with a Coulomb cap |f_t| ≤ μ |f_n| (LAMMPS gran/hooke/history).
-
-    ``friction`` is the dynamic coefficient μ_d; ``static_friction`` μ_s ≥ μ_d (default μ_d) is
-    the limit a sticking contact must exceed to start sliding. ``mindlin``: the Hertz–Mindlin
-    spring k_t = 8 G* √(R* δ) with γ_t from the normal restitution (needs a hertz normal law given
-    by youngs_modulus and poisson_ratio); stiffness and damping are then not given (None).
-    The same table type serves rolling (k_r, γ_r, μ_r) and torsion (k_o, γ_o, μ_o).
-    """
-    stiffness: Optional[float]  # k_t [force / length]
-    damping: Optional[float]    # γ_t [force / velocity]
-    friction: float             # μ_d [-]
-    static_friction: Optional[float] = None  # μ_s [-]; None: = friction
-    mindlin: bool = False
-
-    @property
-    def mu_s(self) -> float:
-        return self.friction if self.static_friction is None else self.static_friction
 
 
 @dataclass(frozen=True)
@@ -148,22 +71,16 @@ class EventLaw:
 
 @dataclass(frozen=True)
 class Interaction:
+    """One species pair's laws: ``normal`` a law object of :mod:`dem.laws` (``.law`` its name;
+    None only in event scenes whose event table gives r), and the optional ``tangential``
+    (:class:`dem.laws.sliding.Sliding` or :class:`dem.laws.mindlin.Mindlin`), ``rolling``,
+    ``torsion`` parts; ``event`` the event engine's collision table (event scenes only)."""
     species: tuple[str, str]
-    normal: Optional[NormalLaw]           # None only in event scenes whose event table gives r
-    tangential: Optional[TangentialLaw] = None
-    event: Optional[EventLaw] = None      # event scenes only (always resolved there)
-    rolling: Optional[TangentialLaw] = None   # rolling resistance (stiffness, damping, friction)
-    torsion: Optional[TangentialLaw] = None   # torsion resistance
-
-
-@dataclass(frozen=True)
-class Wall:
-    """Infinite plane; particles live on the side the unit normal points to."""
-    kind: str                             # "plane"
-    point: tuple[float, ...]              # a point of the plane at t = 0 (dimension entries)
-    normal: tuple[float, ...]             # unit normal (normalised by the loader)
-    species: str
-    velocity: tuple[float, ...]           # prescribed velocity (zeros when absent)
+    normal: object
+    tangential: Optional[object] = None
+    event: Optional[EventLaw] = None
+    rolling: Optional[object] = None
+    torsion: Optional[object] = None
 
 
 @dataclass(frozen=True)
@@ -198,7 +115,7 @@ class Scene:
     gravity: tuple[float, ...]
     species: tuple[Species, ...]
     interactions: tuple[Interaction, ...]
-    walls: tuple[Wall, ...]
+    walls: tuple                        # wall objects of dem.walls (Plane, Cylinder)
     run: RunSpec
     output: OutputSpec
     particles: "object"                 # dem.state.ParticleState, positions always (N, 3)
@@ -254,8 +171,7 @@ class Scene:
             particles["file"] = str(particle_file)
         d["particles"] = particles
         if self.walls:
-            d["walls"] = [{"kind": w.kind, "point": list(w.point), "normal": list(w.normal),
-                           "species": w.species, "velocity": list(w.velocity)} for w in self.walls]
+            d["walls"] = [w.to_dict() for w in self.walls]
         if self.interactions:
             d["interactions"] = [_interaction_to_dict(i) for i in self.interactions]
         if self.engine == "event":
@@ -282,22 +198,8 @@ class Scene:
 
 def _interaction_to_dict(inter: Interaction) -> dict:
     d: dict[str, Any] = {"species": list(inter.species)}
-    n = inter.normal
-    if n is not None:
-        normal: dict[str, Any] = {"law": n.law}
-        if n.law == "hertz":
-            if n.stiffness is not None:
-                normal.update(stiffness=n.stiffness)
-            else:
-                normal.update(youngs_modulus=n.youngs_modulus, poisson_ratio=n.poisson_ratio)
-            normal.update(restitution=n.restitution)
-        elif n.law == "luding":
-            normal.update(k1=n.k1, k2_max=n.k2_max, kc=n.kc, phi_f=n.phi_f, damping=n.damping)
-        elif n.stiffness is not None:
-            normal.update(stiffness=n.stiffness, damping=n.damping)
-        else:
-            normal.update(restitution=n.restitution, contact_time=n.contact_time)
-        d["normal"] = normal
+    if inter.normal is not None:
+        d["normal"] = inter.normal.to_dict()
     if inter.event is not None:
         ev: dict[str, Any] = {}
         if inter.event.restitution is not None:
@@ -306,15 +208,8 @@ def _interaction_to_dict(inter: Interaction) -> dict:
         d["event"] = ev
     for name in ("tangential", "rolling", "torsion"):
         t = getattr(inter, name)
-        if t is None:
-            continue
-        if t.mindlin:
-            td: dict[str, Any] = {"mindlin": True, "friction": t.friction}
-        else:
-            td = {"stiffness": t.stiffness, "damping": t.damping, "friction": t.friction}
-        if t.static_friction is not None:
-            td["static_friction"] = t.static_friction
-        d[name] = td
+        if t is not None:
+            d[name] = t.to_dict()
     return d
 
 
@@ -327,15 +222,9 @@ TOP_REQUIRED = ("scene", "domain", "species", "particles", "run")
 SCENE_KEYS = ("name", "dimension", "engine", "seed")
 DOMAIN_KEYS = ("lower", "upper", "periodic", "gravity")
 SPECIES_KEYS = ("name", "density")
-WALL_KEYS = ("kind", "point", "normal", "species", "velocity")
 INTERACTION_KEYS = ("species", "normal", "tangential", "rolling", "torsion")
 EVENT_INTERACTION_KEYS = ("species", "normal", "event")
 EVENT_LAW_KEYS = ("restitution", "tangential_restitution")
-NORMAL_LINEAR_KEYS = ("law", "stiffness", "damping", "restitution", "contact_time")
-TANGENTIAL_KEYS = ("stiffness", "damping", "friction", "static_friction", "mindlin")
-RESISTANCE_KEYS = ("stiffness", "damping", "friction", "static_friction")
-NORMAL_HERTZ_KEYS = ("law", "stiffness", "youngs_modulus", "poisson_ratio", "restitution")
-NORMAL_LUDING_KEYS = ("law", "k1", "k2_max", "kc", "phi_f", "damping")
 RUN_KEYS = ("dt", "steps", "duration", "skin", "neighbor_method")
 EVENT_RUN_KEYS = ("duration", "t_c")
 OUTPUT_KEYS = ("series_every", "series_interval", "snapshots_every", "checkpoint_every")
@@ -345,33 +234,12 @@ PARTICLE_GENERATED_KEYS = ("count", "size", "placement", "velocity", "species")
 ENGINES = ("soft", "event")
 #: in the schema, not available in this version
 PLANNED_ENGINES = ()
-NORMAL_LAWS = ("linear", "hertz", "luding")
-PLANNED_NORMAL_LAWS = ()
-PLANNED_INTERACTION_TABLES = ()
-#: sliding, rolling and torsion springs: the run is refused when ω·dt > SPRING_STEP_LIMIT (ω the
-#: spring's frequency on the lightest pair; velocity Verlet is unstable at ω·dt ≥ 2)
-SPRING_STEP_LIMIT = 1.0
-#: Hertz: the run is refused when dt > RAYLEIGH_FRACTION · t_R (Rayleigh time of the smallest
-#: particle; validation case 35 quotes dt = 0.1–0.3 t_R as common practice, we refuse above 0.3)
-RAYLEIGH_FRACTION = 0.3
-#: Hertz given as a stiffness K (no E, ν, so no Rayleigh time): dt ≤ t_c/10 of the fastest collision
-#: a run accepts, the one whose δ_max reaches HERTZ_OVERLAP_LIMIT of the radius (a run stops there)
-HERTZ_OVERLAP_LIMIT = 0.5
-WALL_KINDS = ("plane",)
-
 #: allowed overlap (particle–particle, particle–wall, particle–domain face) as a fraction of the
 #: (smaller) diameter
 OVERLAP_TOLERANCE = 0.01
 #: the event engine's hard spheres must not overlap: only round-off (e.g. of positions printed with
 #: 12 digits) is accepted, as a fraction of the (smaller) diameter
 EVENT_OVERLAP_TOLERANCE = 1.0e-9
-#: the run is refused when dt > t_c · DT_FRACTION for a pair that can touch
-DT_FRACTION = 0.1
-#: largest η·dt (η = γ/(2 m_eff)) accepted: beyond it the restitution of a strongly damped contact
-#: is off by more than 1 % even at a favourable contact phase (r = 0.01 needs dt ≤ t_c/92). The
-#: error also depends on where in a step the contact starts and ends: averaged over phases it is
-#: -1 % for r = 0.1 at t_c/50 (η·dt = 0.046), up to 9 % at the worst phase (docs/performance.md)
-DAMPING_STEP_LIMIT = 0.05
 #: default skin as a fraction of the largest diameter
 DEFAULT_SKIN_FRACTION = 0.1
 #: default output.series_every = max(1, steps // DEFAULT_SERIES_ROWS)
@@ -434,117 +302,6 @@ def _parse_species(v: Any) -> tuple[Species, ...]:
     return tuple(out)
 
 
-def _parse_walls(v: Any, dim: int, periodic: tuple, names: list[str]) -> tuple[Wall, ...]:
-    out = []
-    for i, t in enumerate(as_tables(v, "walls")):
-        key = f"walls[{i}]"
-        check_keys(t, key, WALL_KEYS)
-        kind = choice(t.get("kind", "plane"), f"{key}.kind", WALL_KINDS)
-        vec = f"an array of {dim} numbers"
-        point = vector(require(t, key, "point", vec), f"{key}.point", dim)
-        normal = vector(require(t, key, "normal", vec), f"{key}.normal", dim)
-        norm = math.sqrt(sum(c * c for c in normal))
-        if norm == 0.0:
-            raise SceneError(f"{key}.normal = {fmt(normal)} is the zero vector; a wall normal must "
-                             f"be non-zero (it points to the side where the particles are)")
-        for a in range(dim):
-            if periodic[a] and normal[a] != 0.0:
-                raise SceneError(f"{key}.normal = {fmt(normal)} has a non-zero component along the "
-                                 f"periodic axis {_AXES[a]} (domain.periodic[{a}] = true): a wall across "
-                                 f"a periodic axis is not allowed; make the axis non-periodic or the "
-                                 f"normal perpendicular to it")
-        if abs(norm - 1.0) > 4.0 * np.finfo(float).eps:
-            normal = tuple(c / norm for c in normal)
-        species = species_name(require(t, key, "species", "a species name"), f"{key}.species", names)
-        velocity = vector(t.get("velocity", [0.0] * dim), f"{key}.velocity", dim)
-        out.append(Wall(kind, point, normal, species, velocity))
-    return tuple(out)
-
-
-def _parse_hertz(t: dict, key: str) -> NormalLaw:
-    check_keys(t, key, NORMAL_HERTZ_KEYS, context=' with law = "hertz"')
-    r = in_range(require(t, key, "restitution", "a number in (0, 1]"), f"{key}.restitution",
-                  lo=0.0, hi=1.0, lo_closed=False)
-    given = tuple(k for k in ("stiffness", "youngs_modulus", "poisson_ratio") if k in t)
-    if given == ("stiffness",):
-        return NormalLaw("hertz", positive(t["stiffness"], f"{key}.stiffness"), None, r, None)
-    if given == ("youngs_modulus", "poisson_ratio"):
-        e = positive(t["youngs_modulus"], f"{key}.youngs_modulus")
-        nu = in_range(t["poisson_ratio"], f"{key}.poisson_ratio", lo=-1.0, hi=0.5, lo_closed=False,
-                       hi_closed=False)
-        return NormalLaw("hertz", None, None, r, None, youngs_modulus=e, poisson_ratio=nu)
-    raise SceneError(f"{key} = {fmt(t)}: a hertz normal law must be given as exactly one of "
-                     f"stiffness (f = K δ^(3/2)) or (youngs_modulus, poisson_ratio); given: "
-                     f"({', '.join(given) if given else 'none of them'})")
-
-
-def _parse_luding(t: dict, key: str) -> NormalLaw:
-    check_keys(t, key, NORMAL_LUDING_KEYS, context=' with law = "luding"')
-    k1 = positive(require(t, key, "k1", "a number > 0"), f"{key}.k1")
-    k2 = positive(require(t, key, "k2_max", "a number ≥ k1"), f"{key}.k2_max")
-    if k2 < k1:
-        raise SceneError(f"{key}.k2_max = {fmt(t['k2_max'])} is smaller than {key}.k1 = {fmt(t['k1'])}; "
-                         f"allowed: k2_max ≥ k1 (k1/k2_max in (0, 1]; k2_max = k1 is elastic)")
-    kc = non_negative(require(t, key, "kc", "a number ≥ 0"), f"{key}.kc")
-    phi = in_range(require(t, key, "phi_f", "a number in (0, 1)"), f"{key}.phi_f", lo=0.0, hi=1.0,
-                    lo_closed=False, hi_closed=False)
-    g = non_negative(t.get("damping", 0.0), f"{key}.damping")
-    return NormalLaw("luding", None, g, None, None, k1=k1, k2_max=k2, kc=kc, phi_f=phi)
-
-
-def _parse_normal(v: Any, key: str) -> NormalLaw:
-    t = as_table(v, key)
-    law = choice(t.get("law", "linear"), f"{key}.law", NORMAL_LAWS, PLANNED_NORMAL_LAWS,
-                  " (the law is in the scene schema, its contact force is not in this version)")
-    if law == "hertz":
-        return _parse_hertz(t, key)
-    if law == "luding":
-        return _parse_luding(t, key)
-    check_keys(t, key, NORMAL_LINEAR_KEYS, context=' with law = "linear"')
-    given = tuple(k for k in NORMAL_LINEAR_KEYS[1:] if k in t)
-    if given == ("stiffness", "damping"):
-        k = positive(t["stiffness"], f"{key}.stiffness")
-        g = non_negative(t["damping"], f"{key}.damping")
-        return NormalLaw(law, k, g, None, None)
-    if given == ("restitution", "contact_time"):
-        r = in_range(t["restitution"], f"{key}.restitution", lo=0.0, hi=1.0, lo_closed=False)
-        tc = positive(t["contact_time"], f"{key}.contact_time")
-        return NormalLaw(law, None, None, r, tc)
-    raise SceneError(f"{key} = {fmt(t)}: a linear normal law must be given as exactly one of "
-                     f"(stiffness, damping) or (restitution, contact_time); given: "
-                     f"({', '.join(given) if given else 'none of them'})")
-
-
-def _parse_tangential(v: Any, key: str, keys: tuple = TANGENTIAL_KEYS,
-                      normal: Optional[NormalLaw] = None) -> TangentialLaw:
-    t = as_table(v, key)
-    check_keys(t, key, keys)
-    mu = non_negative(require(t, key, "friction", "a number ≥ 0"), f"{key}.friction")
-    mus = None
-    if "static_friction" in t:
-        mus = non_negative(t["static_friction"], f"{key}.static_friction")
-        if mus < mu:
-            raise SceneError(f"{key}.static_friction = {fmt(t['static_friction'])} is smaller than "
-                             f"{key}.friction = {fmt(t['friction'])} (the dynamic coefficient); "
-                             f"allowed: static_friction ≥ friction")
-    if "mindlin" in t and boolean(t["mindlin"], f"{key}.mindlin"):
-        for k in ("stiffness", "damping"):
-            if k in t:
-                raise SceneError(f"{key}.{k} = {fmt(t[k])} is not taken with {key}.mindlin = true (the "
-                                 f"Hertz–Mindlin spring k_t = 8 G* √(R* δ) and its damping follow from "
-                                 f"the normal law's youngs_modulus, poisson_ratio and restitution); "
-                                 f"remove {key}.{k}")
-        if normal is None or normal.law != "hertz" or normal.youngs_modulus is None:
-            raise SceneError(f"{key}.mindlin = true needs a hertz normal law given by youngs_modulus "
-                             f"and poisson_ratio (G* comes from them); the normal law here is "
-                             f"{fmt(normal.law if normal else None)}"
-                             + ("" if normal is None or normal.law != "hertz" else " given by stiffness"))
-        return TangentialLaw(None, None, mu, mus, True)
-    k = positive(require(t, key, "stiffness", "a number > 0"), f"{key}.stiffness")
-    g = non_negative(t.get("damping", 0.0), f"{key}.damping")
-    return TangentialLaw(k, g, mu, mus)
-
-
 def _parse_event_law(v: Any, key: str) -> EventLaw:
     t = as_table(v, key)
     check_keys(t, key, EVENT_LAW_KEYS)
@@ -567,11 +324,6 @@ def _parse_interactions(v: Any, names: list[str], engine: str = "soft") -> tuple
                     raise SceneError(f"{key}.{table} = {fmt(t[table])}: the event engine's collisions "
                                      f"are instantaneous and have no {table} resistance "
                                      f"(scene.engine = \"event\"); remove {key}.{table}")
-        for planned in PLANNED_INTERACTION_TABLES:
-            if planned in t:
-                raise SceneError(f"{key}.{planned} = {fmt(t[planned])} is not available yet in this "
-                                 f"version ({planned} resistance is in the scene schema, its torque is "
-                                 f"not in this version); allowed tables: normal, tangential")
         if engine == "event":
             if "tangential" in t:
                 raise SceneError(
@@ -601,43 +353,21 @@ def _parse_interactions(v: Any, names: list[str], engine: str = "soft") -> tuple
                 raise SceneError(f"missing required key {key}.normal or {key}.event.restitution (the "
                                  f"event engine takes the normal restitution r from the event table, "
                                  f"or from the normal law)")
-            normal = _parse_normal(t["normal"], f"{key}.normal") if "normal" in t else None
-            if normal is not None and normal.law != "linear":
+            normal = laws.parse_normal(t["normal"], f"{key}.normal") if "normal" in t else None
+            if normal is not None and normal.event_rule is None:
                 raise SceneError(f"{key}.normal.law = {fmt(normal.law)}: the event engine takes the "
-                                 f"restitution of a linear law, or {key}.event.restitution; allowed "
-                                 f"here: law = \"linear\" (or give event.restitution and drop normal)")
+                                 f"restitution of a law that has one (linear, hertz), or "
+                                 f"{key}.event.restitution; allowed here: law = \"linear\" or \"hertz\" "
+                                 f"(or give event.restitution and drop normal)")
             out.append(Interaction(pair, normal, None, event))
             continue
-        normal = _parse_normal(require(t, key, "normal", "an inline table, e.g. { law = \"linear\", "
-                                                          "stiffness = ..., damping = ... }"),
-                               f"{key}.normal")
-        tangential = (_parse_tangential(t["tangential"], f"{key}.tangential", normal=normal)
-                      if "tangential" in t else None)
-        rolling = (_parse_tangential(t["rolling"], f"{key}.rolling", RESISTANCE_KEYS)
-                   if "rolling" in t else None)
-        torsion = (_parse_tangential(t["torsion"], f"{key}.torsion", RESISTANCE_KEYS)
-                   if "torsion" in t else None)
-        out.append(Interaction(pair, normal, tangential, rolling=rolling, torsion=torsion))
+        normal = laws.parse_normal(require(t, key, "normal", "an inline table, e.g. { law = \"linear\", "
+                                                             "stiffness = ..., damping = ... }"),
+                                   f"{key}.normal")
+        parts = {part: laws.parse_part(part, t[part], f"{key}.{part}", normal)
+                 for part in ("tangential", "rolling", "torsion") if part in t}
+        out.append(Interaction(pair, normal, **parts))
     return tuple(out)
-
-
-def _check_one_normal_law(interactions) -> None:
-    """The kernels compile one normal law per scene (a scene pays only for the law it uses)."""
-    laws = {}
-    for i, inter in enumerate(interactions):
-        if inter.normal is not None:
-            laws.setdefault(inter.normal.law, i)
-    mind = [i for i, it in enumerate(interactions) if it.tangential is not None and it.tangential.mindlin]
-    lin = [i for i, it in enumerate(interactions) if it.tangential is not None and not it.tangential.mindlin]
-    if mind and lin:
-        raise SceneError(f"interactions[{mind[0]}].tangential.mindlin = true but interactions[{lin[0]}]"
-                         f".tangential is a linear spring: one scene takes one sliding spring law "
-                         f"(allowed: mindlin = true in every tangential table, or in none)")
-    if len(laws) > 1:
-        a, b = sorted(laws.items(), key=lambda kv: kv[1])[:2]
-        raise SceneError(f"interactions[{b[1]}].normal.law = {fmt(b[0])} differs from "
-                         f"interactions[{a[1]}].normal.law = {fmt(a[0])}: one scene takes one normal "
-                         f"law for all its species pairs (allowed: the same law in every interaction)")
 
 
 #: run.neighbor_method: neighbour-search methods (docs/neighbors.md); the same as dem.neighbors.METHODS
@@ -983,60 +713,61 @@ def _check_periodic_lengths(lower, upper, periodic, dmax: float, skin: float, sk
                 f"{_AXES[a]} or make the axis non-periodic")
 
 
-def _contact_pairs(state: ParticleState, names: list[str], walls: tuple[Wall, ...]):
+def _contact_pairs(state: ParticleState, names: list[str], walls: tuple, density: dict):
     """Species pairs that can touch, with the smallest reduced mass of each and why they can.
 
-    Yields (name_a, name_b, m_eff_min, reason). Particle pairs: every two species present, and a
-    species with itself when it has at least two particles; m_eff from the lightest particles.
-    Wall pairs: every wall species with every particle species; m_eff = lightest particle mass.
+    Yields a :class:`dem.laws.PairContext` per pair (its ``index`` still -1): particle pairs are
+    every two species present, and a species with itself when it has at least two particles,
+    m_eff from the lightest particles; wall pairs every wall species with every particle
+    species, m_eff = the lightest particle's mass.
     """
     present = [int(s) for s in np.unique(state.species)]
     light: dict[int, np.ndarray] = {}
+    sizes: dict[int, tuple] = {}
     for s in present:
-        m = state.mass[state.species == s]
+        sel = state.species == s
+        m = state.mass[sel]
         light[s] = np.sort(np.partition(m, 1)[:2]) if m.size > 2 else np.sort(m)
+        r = state.radius[sel]
+        sizes[s] = (float(r.min()), float(r.max()), float(density.get(names[s], math.nan)))
+
+    def ctx(a, b, m_eff, why, wall, species):
+        return laws.PairContext(-1, (a, b), m_eff, why, wall, tuple(sizes[k] for k in species), state.dimension)
+
     for i, s in enumerate(present):
         if light[s].size >= 2:
-            yield (names[s], names[s], reduced_mass(float(light[s][0]), float(light[s][1])),
-                   f"two particles of species {fmt(names[s])}")
+            yield ctx(names[s], names[s], reduced_mass(float(light[s][0]), float(light[s][1])),
+                      f"two particles of species {fmt(names[s])}", False, (s,))
         for s2 in present[i + 1:]:
-            yield (names[s], names[s2], reduced_mass(float(light[s][0]), float(light[s2][0])),
-                   f"particles of species {fmt(names[s])} and {fmt(names[s2])}")
+            yield ctx(names[s], names[s2], reduced_mass(float(light[s][0]), float(light[s2][0])),
+                      f"particles of species {fmt(names[s])} and {fmt(names[s2])}", False, (s, s2))
     for w, wall in enumerate(walls):
         for s in present:
-            yield (wall.species, names[s], float(light[s][0]),
-                   f"walls[{w}] and particles of species {fmt(names[s])}")
+            yield ctx(wall.species, names[s], float(light[s][0]),
+                      f"walls[{w}] and particles of species {fmt(names[s])}", True, (s,))
 
 
-def _check_interaction_entries(pairs, interactions) -> dict:
-    """Every species pair that can touch has an [[interactions]] entry; returns pair → index."""
+def _indexed_pairs(state, names, walls, interactions, density) -> list:
+    """:func:`_contact_pairs` with each pair's [[interactions]] entry; refused when one is missing."""
     index = {frozenset(inter.species): i for i, inter in enumerate(interactions)}
-    for a, b, _, why in pairs:
+    out = []
+    for c in _contact_pairs(state, names, walls, density):
+        a, b = c.pair
         if frozenset((a, b)) not in index:
             raise SceneError(f"interactions: no entry for the species pair [{fmt(a)}, {fmt(b)}], "
-                             f"which can touch ({why}); add an [[interactions]] table with species = "
+                             f"which can touch ({c.why}); add an [[interactions]] table with species = "
                              f"[{fmt(a)}, {fmt(b)}]")
-    return index
+        out.append(dataclasses.replace(c, index=index[frozenset((a, b))]))
+    return out
 
 
-def _check_event_interactions(state, names, walls, interactions) -> None:
-    """Event engine: an entry for every pair that can touch, and a rebound for each: a (k, γ)
-    normal law that is over-damped at the smallest reduced mass of the pair has r = 0."""
-    from dem.species import restitution_contact_time
-    pairs = list(_contact_pairs(state, names, walls))
-    index = _check_interaction_entries(pairs, interactions)
-    for a, b, m_eff, why in pairs:
-        i = index[frozenset((a, b))]
-        inter = interactions[i]
-        if inter.event.restitution is not None or inter.normal.stiffness is None:
-            continue
-        r, _ = restitution_contact_time(inter.normal.stiffness, inter.normal.damping, m_eff)
-        if not r > 0.0:
-            raise SceneError(
-                f"interactions[{i}].normal = {{stiffness = {inter.normal.stiffness!r}, damping = "
-                f"{inter.normal.damping!r}}} is over-damped for the pair [{fmt(a)}, {fmt(b)}] ({why}) at "
-                f"m_eff = {m_eff!r}: restitution 0, no rebound, which the event engine cannot "
-                f"run (inelastic collapse); give interactions[{i}].event.restitution in (0, 1]")
+def _check_event_interactions(state, names, walls, interactions, density) -> None:
+    """Event engine: an entry for every pair that can touch, and a rebound for each (a (k, γ)
+    normal law over-damped at the smallest reduced mass of the pair has r = 0)."""
+    for c in _indexed_pairs(state, names, walls, interactions, density):
+        inter = interactions[c.index]
+        if inter.event.restitution is None:
+            inter.normal.check_event(c)
 
 
 def _check_periodic_lengths_event(lower, upper, periodic, dmax: float) -> None:
@@ -1051,90 +782,10 @@ def _check_periodic_lengths_event(lower, upper, periodic, dmax: float) -> None:
                 f"along {_AXES[a]} or make the axis non-periodic")
 
 
-def rayleigh_time(radius: float, density: float, youngs_modulus: float, poisson_ratio: float) -> float:
-    """t_R = π a √(ρ/G)/(0.1631 ν + 0.8766), G = E/(2(1 + ν)) [time] (validation case 35)."""
-    g = youngs_modulus / (2.0 * (1.0 + poisson_ratio))
-    return math.pi * radius * math.sqrt(density / g) / (0.1631 * poisson_ratio + 0.8766)
-
-
-#: ∫_0^1 dx/√(1 − x^{5/2}) · 2: t_c = HERTZ_TC_FACTOR δ_max/v (validation case 5)
-HERTZ_TC_FACTOR = 2.94327
-
-
-def _check_hertz_dt(state, names, pair, law: NormalLaw, i: int, m_eff: float, why: str, dt: float,
-                    density: dict) -> None:
-    present = [names.index(n) for n in pair if n in names and np.any(state.species == names.index(n))]
-    if law.youngs_modulus is not None:
-        t_r = min(rayleigh_time(float(state.radius[state.species == s].min()), density[names[s]],
-                                law.youngs_modulus, law.poisson_ratio) for s in present)
-        if dt > RAYLEIGH_FRACTION * t_r:
-            raise SceneError(
-                f"run.dt = {fmt(dt)} is larger than {RAYLEIGH_FRACTION} t_R = {RAYLEIGH_FRACTION * t_r!r} "
-                f"for the pair [{fmt(pair[0])}, {fmt(pair[1])}] of interactions[{i}] ({why}): the "
-                f"Rayleigh time of its smallest particle is t_R = π a √(ρ/G)/(0.1631 ν + 0.8766) = "
-                f"{t_r!r}; allowed: run.dt ≤ {RAYLEIGH_FRACTION} t_R")
-        return
-    amax = max(float(state.radius[state.species == s].max()) for s in present)
-    dlim = HERTZ_OVERLAP_LIMIT * amax
-    tc = HERTZ_TC_FACTOR * math.sqrt(5.0 * m_eff / (4.0 * law.stiffness)) * dlim ** -0.25
-    if dt > DT_FRACTION * tc:
-        raise SceneError(
-            f"run.dt = {fmt(dt)} is larger than t_c/10 = {DT_FRACTION * tc!r} for the hertz pair "
-            f"[{fmt(pair[0])}, {fmt(pair[1])}] of interactions[{i}] ({why}): t_c = {tc!r} is the "
-            f"duration of the fastest collision a run accepts (δ_max = {HERTZ_OVERLAP_LIMIT} a, where "
-            f"a run stops) at m_eff = {m_eff!r}; allowed: run.dt ≤ t_c/10 (or give youngs_modulus "
-            f"and poisson_ratio for the Rayleigh-time check)")
-
-
-def _check_spring_dt(inter, i: int, pair, m_eff: float, why: str, dt: float, dimension: int) -> None:
-    """Sliding, rolling and torsion springs: ω·dt ≤ SPRING_STEP_LIMIT with ω the spring's frequency
-    on the lightest pair (velocity Verlet is unstable at ω·dt ≥ 2). Sliding: ω² = k_t (1 + q)/(q m_eff) (contact-point mass q/(1 + q) m_eff, validation
-    case 8); rolling and torsion: ω² = (a'/a)² k/(q m_eff) (relative rotation of inertia q m_eff a²,
-    lever a' = a for equal spheres, 2a at a wall); q = I/(m a²)."""
-    from dem.state import INERTIA_FACTOR
-    q = INERTIA_FACTOR[dimension]
-    lever = 2.0 if why.startswith("walls[") else 1.0
-    for name, law, w2 in (("tangential", inter.tangential, lambda k: k * (1 + q) / (q * m_eff)),
-                          ("rolling", inter.rolling, lambda k: lever ** 2 * k / (q * m_eff)),
-                          ("torsion", inter.torsion, lambda k: lever ** 2 * k / (q * m_eff))):
-        if law is None or law.mindlin:
-            continue
-        w = math.sqrt(w2(law.stiffness))
-        if w * dt > SPRING_STEP_LIMIT:
-            raise SceneError(
-                f"run.dt = {fmt(dt)} is too large for the {name} spring of the pair [{fmt(pair[0])}, "
-                f"{fmt(pair[1])}] of interactions[{i}] ({why}; interactions[{i}].{name}.stiffness = "
-                f"{law.stiffness!r}, m_eff = {m_eff!r}): ω·dt = {w * dt:.3g} with its frequency ω = {w!r}; "
-                f"allowed: ω·dt ≤ {SPRING_STEP_LIMIT}, i.e. run.dt ≤ {SPRING_STEP_LIMIT / w!r} (or a softer "
-                f"{name} spring; the integration is unstable at ω·dt ≥ 2)")
-
-
-def _check_interactions_and_dt(state, names, walls, interactions, dt: float, species=()) -> None:
-    pairs = list(_contact_pairs(state, names, walls))
-    index = _check_interaction_entries(pairs, interactions)
-    density = {s.name: s.density for s in species}
-    for a, b, m_eff, why in pairs:
-        i = index[frozenset((a, b))]
-        law = interactions[i].normal
-        _check_spring_dt(interactions[i], i, (a, b), m_eff, why, dt, state.dimension)
-        if law.law == "hertz":
-            _check_hertz_dt(state, names, (a, b), law, i, m_eff, why, dt, density)
-            continue
-        tc = law.contact_time_limit(m_eff)
-        if dt > DT_FRACTION * tc:
-            raise SceneError(
-                f"run.dt = {fmt(dt)} is larger than t_c/10 = {DT_FRACTION * tc!r} for the pair "
-                f"[{fmt(a)}, {fmt(b)}] of interactions[{i}] ({why}): t_c = {tc!r} at the smallest "
-                f"reduced mass of the scene m_eff = {m_eff!r}; allowed: run.dt ≤ t_c/10")
-        k, gamma = interactions[i].normal.stiffness_damping(m_eff)
-        eta = gamma / (2.0 * m_eff)
-        if eta * dt > DAMPING_STEP_LIMIT:
-            raise SceneError(
-                f"run.dt = {fmt(dt)} is too large for the damping of the pair [{fmt(a)}, {fmt(b)}] "
-                f"of interactions[{i}] ({why}): η·dt = {eta * dt:.3g} with η = γ/(2 m_eff) = {eta!r}; "
-                f"allowed: η·dt ≤ {DAMPING_STEP_LIMIT}, i.e. run.dt ≤ {DAMPING_STEP_LIMIT / eta!r} "
-                f"(beyond it the restitution of strongly damped contacts is off by more than 1 %; "
-                f"see docs/performance.md for the error against dt)")
+def _check_interactions_and_dt(state, names, walls, interactions, dt: float, density: dict) -> None:
+    """Every pair that can touch has an entry, and every law of it accepts the time step."""
+    for c in _indexed_pairs(state, names, walls, interactions, density):
+        laws.check_dt(interactions[c.index], c, dt)
 
 
 def _check_inside_domain(state: ParticleState, lower, upper, periodic) -> None:
@@ -1156,23 +807,6 @@ def _check_inside_domain(state: ParticleState, lower, upper, periodic) -> None:
             raise SceneError(f"particles: particle id {state.ids[i]} (diameter {2 * r[i]!r}) at "
                              f"{_AXES[a]} = {xa[i]!r} is outside the domain; {rule}; {bad.size} "
                              f"particle(s) outside along {_AXES[a]}")
-
-
-def _check_wall_overlaps(state: ParticleState, walls: tuple[Wall, ...],
-                         tolerance: float = OVERLAP_TOLERANCE, rule: str = "at most 1 % of its diameter") -> None:
-    dim = state.dimension
-    for w, wall in enumerate(walls):
-        n = np.asarray(wall.normal)
-        dist = (state.x[:, :dim] - np.asarray(wall.point)) @ n
-        overlap = state.radius - dist
-        bad = np.flatnonzero(overlap > tolerance * 2.0 * state.radius)
-        if bad.size:
-            i = bad[np.argmax(overlap[bad])]
-            raise SceneError(f"particles: particle id {state.ids[i]} overlaps walls[{w}] by "
-                             f"{overlap[i]:.6g} (distance of its centre from the plane {dist[i]:.6g}, "
-                             f"radius {state.radius[i]!r}); allowed: {rule}, "
-                             f"{tolerance * 2.0 * state.radius[i]:.6g}; {bad.size} particle(s) "
-                             f"overlap this wall")
 
 
 def _check_particle_overlaps(state: ParticleState, lower, upper, periodic,
@@ -1242,9 +876,11 @@ def scene_from_dict(d: dict, base_dir=".", source: Optional[str] = None) -> Scen
     lower, upper, periodic, gravity = _parse_domain(top["domain"], dim)
     species = _parse_species(top["species"])
     names = [s.name for s in species]
-    walls = _parse_walls(top.get("walls", []), dim, periodic, names)
+    walls = parse_walls(top.get("walls", []), dim, periodic, names, lower, upper)
     interactions = _parse_interactions(top.get("interactions", []), names, engine)
-    _check_one_normal_law(interactions)
+    laws.check_one_normal_law(interactions)
+    if engine == "event":
+        check_event_walls(walls, gravity, dim)
     t_c = 0.0
     if engine == "event":
         dt, steps, skin = None, None, None
@@ -1276,28 +912,30 @@ def scene_from_dict(d: dict, base_dir=".", source: Optional[str] = None) -> Scen
     dmax = 2.0 * float(state.radius.max())
     if engine == "event":
         _check_periodic_lengths_event(lower, upper, periodic, dmax)
-        _check_event_interactions(state, names, walls, interactions)
+        _check_event_interactions(state, names, walls, interactions, {sp.name: sp.density for sp in species})
     else:
         skin_given = skin is not None
         if skin is None:
             skin = DEFAULT_SKIN_FRACTION * dmax
         _check_periodic_lengths(lower, upper, periodic, dmax, skin, skin_given)
-        _check_interactions_and_dt(state, names, walls, interactions, dt, species)
+        _check_interactions_and_dt(state, names, walls, interactions, dt, {sp.name: sp.density for sp in species})
 
     if "count" in spec:
-        state.x[:, :dim] = generate.place_random(2.0 * state.radius, dim, lower, upper, periodic,
-                                                 [(w.point, w.normal) for w in walls], rng_place)
+        state.x[:, :dim] = generate.place_random(
+            2.0 * state.radius, dim, lower, upper, periodic,
+            [(w.point, w.normal) for w in walls if w.kind == "plane"], rng_place,
+            surfaces=[w.distance for w in walls if w.kind != "plane"])
         state.v[:, :dim] = generate.draw_velocities(spec["velocity"], state.mass, dim, rng_velocity)
 
     if engine == "event":
         hard = (f"none: hard spheres (scene.engine = \"event\") must not overlap, only round-off up "
                 f"to {EVENT_OVERLAP_TOLERANCE:g} of the diameter is accepted")
-        _check_wall_overlaps(state, walls, EVENT_OVERLAP_TOLERANCE, hard)
+        check_overlaps(state, walls, EVENT_OVERLAP_TOLERANCE, hard)
         _check_inside_domain(state, lower, upper, periodic)
         _check_particle_overlaps(state, lower, upper, periodic, EVENT_OVERLAP_TOLERANCE,
                                  hard.replace("the diameter", "the smaller diameter"))
     else:
-        _check_wall_overlaps(state, walls)
+        check_overlaps(state, walls, OVERLAP_TOLERANCE, "at most 1 % of its diameter")
         _check_inside_domain(state, lower, upper, periodic)
         _check_particle_overlaps(state, lower, upper, periodic)
 

@@ -31,14 +31,15 @@ import numba
 import numpy as np
 
 from . import io as dio
-from . import neighbors
-from . import jit
+from . import jit, neighbors
 from ._kernels import cells as kcells
 from ._kernels import hgrid as khgrid
 from ._kernels import soft as ksoft
-from .contact import build_tables, kernel_laws
+from .laws import build_tables
 from .scene import Scene, load_scene
 from .state import ParticleState, kinetic_energies, wrapped_positions
+from .walls import kernel_walls, servo_state
+from .walls.motion import has_servo
 
 log = logging.getLogger(__name__)
 
@@ -46,7 +47,8 @@ SERIES_COLUMNS = ["step", "t", "E_trans", "E_rot", "E_el", "contacts", "max_over
 #: a run stops when an overlap exceeds this fraction of the smaller radius (contacts far too soft)
 MAX_OVERLAP_FRACTION = 0.5
 CHECKPOINT_NAME = "checkpoint.h5"
-FORMAT_VERSION = 1
+#: 2: walls' servo state and loads in the checkpoint (version 1 files, which have none, still load)
+FORMAT_VERSION = 2
 
 
 class SimulationError(RuntimeError):
@@ -153,11 +155,10 @@ class Simulation:
         self._hgrid = self.neighbor_plan.kernel_arg
         tables = build_tables(scene)
         self.tables = tables
+        self.laws = tables.laws     # the one compile-time value the kernels dispatch the laws on
         nw = len(scene.walls)
-        self._wpt0 = np.array([_pad3(w.point) for w in scene.walls]).reshape(nw, 3)
-        self._wnrm = np.array([_pad3(w.normal) for w in scene.walls]).reshape(nw, 3)
-        self._wvel = np.array([_pad3(w.velocity) for w in scene.walls]).reshape(nw, 3)
-        self._tang, self._laws = kernel_laws(tables)
+        self._wkind, self._wgeo0, self._wmot = kernel_walls(scene.walls)
+        self._wsv = servo_state(nw)    # servo walls: offset, normal speed, load
         # the step kernels' pair table: one row when every particle has the same species (the
         # kernels then read one parameter row for all pairs, not a table entry per pair)
         self._pp_step = tables.pair
@@ -176,6 +177,8 @@ class Simulation:
         hw = tables.history_width if tables.has_history else 3
         self._hw = hw
         self._whist = np.zeros((nw, n if tables.has_history else 0, hw))
+        # each particle's load on each servo wall, from the last force evaluation
+        self._wload = np.zeros((nw, n if has_servo(scene.walls) else 0))
         self._a = np.zeros((n, 3))
         self._alpha = np.zeros((n, 3))
         self._pk = np.zeros((n, 8))
@@ -186,10 +189,8 @@ class Simulation:
         self._build_list()
         self._hist = np.zeros((self._nbr.shape[0] if tables.has_history else 0, hw))
         if _state is None:
-            ksoft.compute_forces(p.x, p.v, p.omega, self._a, self._alpha, p.radius, p.mass, p.inertia,
-                                 p.species, self._gravity, self._pp_step, self._mono, self._wpt0, self._wnrm,
-                                 self._wvel, tables.wall, self._tang, *self._laws, self._whist, self._ptr,
-                                 self._nbr, self._shift, self._hist)
+            ksoft.compute_forces(0.0, self.laws, self._mono, self._ps(), self._box(), self._tabs(),
+                                 self._walls(), self._nl(), (self._hist, self._whist))
         else:
             self._restore(_state)
         self._interrupt = None
@@ -217,8 +218,41 @@ class Simulation:
         """t = step · dt (computed, never accumulated)."""
         return self.step_count * self.dt
 
+    def wall_geometry(self) -> tuple[np.ndarray, np.ndarray]:
+        """The walls now: geometry rows (nw, NG; :mod:`dem.walls.geometry`: point, direction,
+        the kind's scalars) and translation velocities (nw, 3)."""
+        return ksoft.walls_now(self._wgeo0, self._wmot, self._wsv, self.time)
+
     def wall_points(self) -> np.ndarray:
-        return self._wpt0 + self._wvel * self.time
+        """Each wall's point now (a plane's point, a cylinder's point on the axis) (nw, 3)."""
+        return self.wall_geometry()[0][:, 0:3].copy()
+
+    def wall_loads(self) -> dict:
+        """What each wall takes from the particles now: ``force`` (nw, 3), the opposite of the sum
+        of its contacts' forces on the particles, and ``contacts`` (nw,); and the servo walls'
+        state ``servo`` (nw, 3): offset along the normal, normal speed, last load."""
+        p = self.state
+        force, count = ksoft.wall_loads(self.time, self.laws, p.x, p.v, p.omega, p.radius, p.mass, p.species,
+                                        self._walls(), self.tables.wall, self._whist)
+        return dict(force=force, contacts=count, servo=self._wsv.copy())
+
+    # the kernels' argument groups (dem._kernels.soft)
+    def _ps(self):
+        p = self.state
+        return (p.x, p.v, p.omega, self._a, self._alpha, p.radius, p.mass, p.inertia, p.species)
+
+    def _box(self):
+        return (self._gravity, self._lo, self._L, self._periodic, self._skin, self._cutoff,
+                self.scene.dimension)
+
+    def _tabs(self):
+        return (self._pp_step, self.tables.wall)
+
+    def _walls(self):
+        return (self._wkind, self._wgeo0, self._wmot, self._wsv, self._wload)
+
+    def _nl(self):
+        return (self._nlist, self._ptr, self._nbr, self._shift)
 
     # ------------------------------------------------------------------ stepping
     def advance(self, nsteps: int) -> None:
@@ -234,15 +268,9 @@ class Simulation:
             self._advance_kernel(n)
 
     def _advance_kernel(self, nsteps: int) -> None:
-        p = self.state
         self._set_threads()
-        t = self.tables
-        args = (nsteps, self.dt, self.time, p.x, p.v, p.omega, self._a, self._alpha, p.radius, p.mass,
-                p.inertia, p.species, self._gravity, self._lo, self._L, self._periodic, self._skin,
-                self._cutoff, self._hgrid, self.scene.dimension, self._pp_step, self._mono, self._wpt0, self._wnrm,
-                self._wvel, t.wall,
-                self._tang, *self._laws, self._whist, self._nlist, self._ptr, self._nbr, self._shift, self._hist,
-                self._pk, self._wp)
+        args = (nsteps, self.dt, self.time, self.laws, self._mono, self._hgrid, self._ps(), self._box(),
+                self._tabs(), self._walls(), self._nl(), (self._hist, self._whist), (self._pk, self._wp))
         if self.threads > 1:
             nt = numba.get_num_threads()
             if self._share is None or self._share.size != nt:
@@ -285,6 +313,8 @@ class Simulation:
         self._alpha = np.ascontiguousarray(self._alpha[order])
         if self._whist.shape[1]:
             self._whist = np.ascontiguousarray(self._whist[:, order])
+        if self._wload.shape[1]:
+            self._wload = np.ascontiguousarray(self._wload[:, order])
         self._build_list()
         if self.tables.has_history:
             rows = np.repeat(np.arange(p.n), np.diff(old_ptr))
@@ -297,10 +327,9 @@ class Simulation:
         p = self.state
         et, er = kinetic_energies(p)
         t = self.tables
-        count, omax, eel = ksoft.contact_diagnostics(p.x, p.radius, p.species, t.pair,
-                                                     self.wall_points(), self._wnrm, t.wall, self._ptr,
-                                                     self._nbr, self._shift, p.mass, self._tang,
-                                                     *self._laws, self._hist, self._whist)
+        count, omax, eel = ksoft.contact_diagnostics(self.time, self.laws, p.x, p.radius, p.mass, p.species,
+                                                     t.pair, self._walls(), t.wall, self._ptr, self._nbr,
+                                                     self._shift, self._hist, self._whist)
         if not (math.isfinite(et) and math.isfinite(er) and math.isfinite(eel)):
             raise SimulationError(
                 f"the run blew up at step {self.step_count} (t = {self.time:g}): non-finite energy. "
@@ -327,11 +356,9 @@ class Simulation:
         (0: pair; 1 + w: particle i on wall w, then ij = (i, i), branch = x_i − contact point)."""
         p = self.state
         t = self.tables
-        ij, f, b, kind = ksoft.contact_list(p.x, p.v, p.omega, p.radius, p.mass, p.species, t.pair,
-                                            self._ptr, self._nbr, self._shift, self._tang, *self._laws,
-                                            self._hist,
-                                            self.wall_points(), self._wnrm, self._wvel, t.wall,
-                                            self._whist)
+        ij, f, b, kind = ksoft.contact_list(self.time, self.laws, p.x, p.v, p.omega, p.radius, p.mass,
+                                            p.species, t.pair, self._walls(), t.wall, self._ptr, self._nbr,
+                                            self._shift, self._hist, self._whist)
         return dict(ij=ij, force=f, branch=b, kind=kind)
 
     def momentum(self) -> np.ndarray:
@@ -408,7 +435,7 @@ class Simulation:
         p = self.state
         arrays = dict(x=p.x, v=p.v, omega=p.omega, a=self._a, alpha=self._alpha, radius=p.radius,
                       mass=p.mass, inertia=p.inertia, species=p.species, ids=p.ids,
-                      wall_history=self._whist)
+                      wall_history=self._whist, wall_servo=self._wsv, wall_load=self._wload)
         if self.tables.has_history:
             rows = np.repeat(np.arange(p.n), np.diff(self._ptr))
             keep = np.any(self._hist != 0.0, axis=1)
@@ -434,6 +461,9 @@ class Simulation:
         self._a[...] = arrays["a"]
         self._alpha[...] = arrays["alpha"]
         self._whist[...] = arrays["wall_history"]
+        if "wall_servo" in arrays:          # format 2; a version-1 checkpoint has no servo walls
+            self._wsv[...] = arrays["wall_servo"]
+            self._wload[...] = arrays["wall_load"]
         self.step_count = int(attrs["step"])
         self._build_list()
         if self.tables.has_history:

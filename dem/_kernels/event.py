@@ -79,7 +79,10 @@ optional arguments), so one compiled variant serves 2D and 3D, with and without 
 """
 import numpy as np
 
-from ..jit import JIT, INLINE, njit
+from dem.jit import JIT, INLINE, njit
+from dem.walls import cylinder, plane
+from dem.walls.geometry import CYLINDER
+from dem.walls.motion import M_U, surface_velocity
 
 #: "never": a finite sentinel time (the JIT flags let the compiler assume no infinities)
 INF = 1.0e300
@@ -259,35 +262,6 @@ def _pair_dt(d0, d1, d2, w0, w1, w2, sigma):
 
 
 @njit(**INLINE)
-def _wall_dt(h, B, A):
-    """Time until the gap h(τ) = h + B τ + A τ² (A = g·n/2) closes while approaching (h' < 0).
-
-    The approaching root is τ = (−B − √D)/(2A) = 2h/(−B + √D), D = B² − 4 A h, each form used
-    where it has no cancellation; h ≤ 0 with B < 0 (touching, approaching) gives 0.
-    """
-    if h <= 0.0 and B < 0.0:
-        return 0.0
-    if A < 0.0:
-        D = B * B - 4.0 * A * h
-        if D < 0.0:
-            D = 0.0
-        sq = np.sqrt(D)
-        if B < 0.0:
-            return 2.0 * h / (sq - B)
-        return (B + sq) / (-2.0 * A)
-    if A == 0.0:
-        if B < 0.0:
-            return h / (-B)
-        return INF
-    if B >= 0.0:
-        return INF
-    D = B * B - 4.0 * A * h
-    if D < 0.0:
-        return INF
-    return 2.0 * h / (np.sqrt(D) - B)
-
-
-@njit(**INLINE)
 def _axis_cell(c, nc, per, L):
     """Grid coordinate of the neighbour cell c (may be −1 or nc) and the shift of Δr = x_i − x_j
     for the periodic image of its particles; −1 when c lies outside an open axis."""
@@ -434,22 +408,22 @@ def _at(P, i, t, g):
 
 
 @njit(**INLINE)
-def _walls_first(P, i, t, wpt, wnrm, wvel, g):
-    """Earliest wall collision of particle i after t: (absolute time, −1 − wall index)."""
+def _walls_first(P, i, t, wkind, wgeo0, wmot, g):
+    """Earliest wall collision of particle i after t: (absolute time, −1 − wall index); each wall
+    kind's own prediction (:func:`dem.walls.plane.time_to_contact`,
+    :func:`dem.walls.cylinder.time_to_contact`)."""
     best = INF
     partner = NONE
-    if wpt.shape[0] == 0:
+    if wkind.shape[0] == 0:
         return best, partner
     x0, x1, x2, v0, v1, v2 = _at(P, i, t, g)
-    for w in range(wpt.shape[0]):
-        n0 = wnrm[w, 0]
-        n1 = wnrm[w, 1]
-        n2 = wnrm[w, 2]
-        h = ((x0 - wpt[w, 0] - wvel[w, 0] * t) * n0 + (x1 - wpt[w, 1] - wvel[w, 1] * t) * n1
-             + (x2 - wpt[w, 2] - wvel[w, 2] * t) * n2 - P[i, 7])
-        B = (v0 - wvel[w, 0]) * n0 + (v1 - wvel[w, 1]) * n1 + (v2 - wvel[w, 2]) * n2
-        A = 0.5 * (g[0] * n0 + g[1] * n1 + g[2] * n2)
-        dt = _wall_dt(h, B, A)
+    for w in range(wkind.shape[0]):
+        if wkind[w] == CYLINDER:
+            dt = cylinder.time_to_contact(wgeo0, w, t, x0, x1, x2, v0, v1, v2, P[i, 7], wmot[w, M_U],
+                                          wmot[w, M_U + 1], wmot[w, M_U + 2], g, INF)
+        else:
+            dt = plane.time_to_contact(wgeo0, w, t, x0, x1, x2, v0, v1, v2, P[i, 7], wmot[w, M_U],
+                                       wmot[w, M_U + 1], wmot[w, M_U + 2], g, INF)
         if t + dt < best:
             best = t + dt
             partner = -1 - w
@@ -458,7 +432,7 @@ def _walls_first(P, i, t, wpt, wnrm, wvel, g):
 
 @njit(**INLINE)
 def _predict(P, EF, EI, head, link, H, hpos, i, t, lo, cs, nc, per, L, g, has_g, dim,
-             wpt, wnrm, wvel, full, axis, direction, nb, ns, nbt, nbs):
+             wkind, wgeo0, wmot, full, axis, direction, nb, ns, nbt, nbs):
     """Particle i's next event after t, and its heap entry.
 
     full: scan the 3^D block of cells around i and the walls. Otherwise (after i crossed into a
@@ -474,7 +448,7 @@ def _predict(P, EF, EI, head, link, H, hpos, i, t, lo, cs, nc, per, L, g, has_g,
     x0, x1, x2, v0, v1, v2 = _at(P, i, t, g)
     tb, pb = _scan(P, head, link, i, t, x0, x1, x2, v0, v1, v2, P[i, 7], nb, ns, g, has_g)
     if full:
-        tw, pw = _walls_first(P, i, t, wpt, wnrm, wvel, g)
+        tw, pw = _walls_first(P, i, t, wkind, wgeo0, wmot, g)
         if tw < tb:
             tb = tw
             pb = pw
@@ -622,19 +596,29 @@ def _collide_pair(P, W, mass, inertia, species, ptab, i, j, t, L, per, tc, EF, A
 
 
 @njit(**INLINE)
-def _collide_wall(P, W, mass, inertia, species, wtab, wnrm, wvel, i, w, t, tc, EF, AC, CN, nv, vc,
+def _collide_wall(P, W, mass, inertia, species, wtab, wkind, wgeo0, wmot, i, w, t, tc, EF, AC, CN, nv, vc,
                   dp):
     """Collision of i (row at t) with wall w (infinite mass: m_eff = m_i, 1/m_t = 1/m_i + a_i²/I_i),
-    the rule of the module docstring in the frame of the wall. The normal part is applied as
+    the rule of the module docstring in the frame of the wall: its normal n at the contact (the
+    kind's ``event_normal``) and its surface velocity u_w there (translation, plus Ω × (c − c(t))
+    for a wall spinning about its own normal or axis). The normal part is applied as
     v_i' = v_i − (1 + r) ((v_i − u_w)·n / n·n) n (unbiased rounding, as for pairs). Returns True
     when applied."""
     ai = P[i, 7]
+    if wkind[w] == CYLINDER:
+        e0, e1, e2 = cylinder.event_normal(wgeo0, w, t, P[i, 0], P[i, 1], P[i, 2])
+    else:
+        e0, e1, e2 = plane.event_normal(wgeo0, w, t, P[i, 0], P[i, 1], P[i, 2])
+    nv[0] = e0
+    nv[1] = e1
+    nv[2] = e2
     nn = 0.0
     for a in range(3):
-        nv[a] = wnrm[w, a]
         nn += nv[a] * nv[a]
-    q = ((P[i, 3] - wvel[w, 0]) * nv[0] + (P[i, 4] - wvel[w, 1]) * nv[1]
-         + (P[i, 5] - wvel[w, 2]) * nv[2]) / nn
+    u0, u1, u2 = surface_velocity(wmot, wmot[:, M_U:M_U + 3], w, t, P[i, 0] - ai * nv[0],
+                                  P[i, 1] - ai * nv[1], P[i, 2] - ai * nv[2])
+    q = ((P[i, 3] - u0) * nv[0] + (P[i, 4] - u1) * nv[1]
+         + (P[i, 5] - u2) * nv[2]) / nn
     if q >= 0.0:
         return False
     tab = wtab[w, species[i]]
@@ -651,9 +635,9 @@ def _collide_wall(P, W, mass, inertia, species, wtab, wnrm, wvel, i, w, t, tc, E
         s0 = ai * W[i, 0]
         s1 = ai * W[i, 1]
         s2 = ai * W[i, 2]
-        vc[0] = P[i, 3] - wvel[w, 0] - (s1 * nv[2] - s2 * nv[1])
-        vc[1] = P[i, 4] - wvel[w, 1] - (s2 * nv[0] - s0 * nv[2])
-        vc[2] = P[i, 5] - wvel[w, 2] - (s0 * nv[1] - s1 * nv[0])
+        vc[0] = P[i, 3] - u0 - (s1 * nv[2] - s2 * nv[1])
+        vc[1] = P[i, 4] - u1 - (s2 * nv[0] - s0 * nv[2])
+        vc[2] = P[i, 5] - u2 - (s0 * nv[1] - s1 * nv[0])
     cn = (1.0 + r) * q
     for a in range(3):
         P[i, 3 + a] -= cn * nv[a]
@@ -717,8 +701,8 @@ def _link(head, link, c, i):
 
 
 @njit(**JIT)
-def setup(P, EF, EI, img, head, link, H, hpos, t, lo, L, cs, nc, per, g, dim, wpt, wnrm,
-          wvel, nbt, nbs):
+def setup(P, EF, EI, img, head, link, H, hpos, t, lo, L, cs, nc, per, g, dim, wkind, wgeo0,
+          wmot, nbt, nbs):
     """Cells (wrapping positions into the box on periodic axes, counting images), and every
     particle's first prediction at time t; builds the heap."""
     n = P.shape[0]
@@ -756,12 +740,12 @@ def setup(P, EF, EI, img, head, link, H, hpos, t, lo, L, cs, nc, per, g, dim, wp
         hpos[i] = i
     for i in range(n):
         _predict(P, EF, EI, head, link, H, hpos, i, t, lo, cs, nc, per, L, g, has_g, dim,
-                 wpt, wnrm, wvel, True, 0, 0, nb, ns, nbt, nbs)
+                 wkind, wgeo0, wmot, True, 0, 0, nb, ns, nbt, nbs)
 
 
 @njit(**JIT)
 def run_events(P, W, mass, inertia, species, EF, EI, img, head, link, H, hpos, lo, L, cs,
-               nc, per, g, dim, wpt, wnrm, wvel, ptab, wtab, tc, t_rapid, k_rapid, t_stop,
+               nc, per, g, dim, wkind, wgeo0, wmot, ptab, wtab, tc, t_rapid, k_rapid, t_stop,
                max_events, CN, AC, nbt, nbs):
     """Process events in time order while the next one is at t ≤ t_stop, at most max_events of
     them (stale queue entries are not events). Returns the status: ST_TIME (the next event is
@@ -794,7 +778,7 @@ def run_events(P, W, mass, inertia, species, EF, EI, img, head, link, H, hpos, l
                 if EI[j, CNT] != EI[i, COLC]:
                     CN[N_STALE] += 1
                     _predict(P, EF, EI, head, link, H, hpos, i, t, lo, cs, nc, per, L, g,
-                             has_g, dim, wpt, wnrm, wvel, True, 0, 0, nb, ns, nbt, nbs)
+                             has_g, dim, wkind, wgeo0, wmot, True, 0, 0, nb, ns, nbt, nbs)
                     continue
                 _advance(P, i, t, g)
                 _advance(P, j, t, g)
@@ -808,19 +792,19 @@ def run_events(P, W, mass, inertia, species, EF, EI, img, head, link, H, hpos, l
                 EI[i, CNT] += 1
                 EI[j, CNT] += 1
                 _predict(P, EF, EI, head, link, H, hpos, i, t, lo, cs, nc, per, L, g,
-                         has_g, dim, wpt, wnrm, wvel, True, 0, 0, nb, ns, nbt, nbs)
+                         has_g, dim, wkind, wgeo0, wmot, True, 0, 0, nb, ns, nbt, nbs)
                 _predict(P, EF, EI, head, link, H, hpos, j, t, lo, cs, nc, per, L, g,
-                         has_g, dim, wpt, wnrm, wvel, True, 0, 0, nb, ns, nbt, nbs)
+                         has_g, dim, wkind, wgeo0, wmot, True, 0, 0, nb, ns, nbt, nbs)
             else:
                 w = -1 - j
                 _advance(P, i, t, g)
-                if _collide_wall(P, W, mass, inertia, species, wtab, wnrm, wvel, i, w, t, tc, EF,
+                if _collide_wall(P, W, mass, inertia, species, wtab, wkind, wgeo0, wmot, i, w, t, tc, EF,
                                  AC, CN, nv, vc, dp):
                     CN[N_WALL] += 1
                 _collapse_check(EF, EI, i, t, t_rapid, k_rapid, CN, AC)
                 EI[i, CNT] += 1
                 _predict(P, EF, EI, head, link, H, hpos, i, t, lo, cs, nc, per, L, g,
-                         has_g, dim, wpt, wnrm, wvel, True, 0, 0, nb, ns, nbt, nbs)
+                         has_g, dim, wkind, wgeo0, wmot, True, 0, 0, nb, ns, nbt, nbs)
         else:
             code = EI[i, CRC]
             a = code >> 1
@@ -840,7 +824,7 @@ def run_events(P, W, mass, inertia, species, EF, EI, img, head, link, H, hpos, l
             _link(head, link, _cell_index(EI, i, nc), i)
             CN[N_CROSS] += 1
             _predict(P, EF, EI, head, link, H, hpos, i, t, lo, cs, nc, per, L, g, has_g,
-                     dim, wpt, wnrm, wvel, False, a, s, nb, ns, nbt, nbs)
+                     dim, wkind, wgeo0, wmot, False, a, s, nb, ns, nbt, nbs)
         done += 1
         CN[N_EVENTS] += 1
         AC[A_CLOCK] = t

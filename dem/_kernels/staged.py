@@ -13,13 +13,15 @@ arithmetic with two square roots and up to five divisions. Here the pairs of a b
 3. **scattered** (:func:`_lin_flush`): forces and torques added to both particles and the new
    tangential spring stored, in increasing pair order.
 
-The arithmetic of every pair is that of ``soft._pair_force`` / ``soft._tangential`` operation by
-operation (no reassociation, no FMA contraction), and forces reach every particle in the same
-order: without friction the result is the same bits as the one-pair-at-a-time loop. With the
-sliding spring two steps are written for the vector unit and differ from the scalar function by
-rounding: a sliding contact's spring is reset with one reciprocal of k_t and three products (the
-loop is bound by its divider; the three divisions cost 5 % of the packed step), and with equal
-radii the spin enters as l (ω_i + ω_j) from one staged sum, not l ω_i + l ω_j.
+The laws are the linear law's own functions — :func:`dem.laws.linear.linear_force` and the one
+spring update :func:`dem.laws.sliding.spring`, written without branches for this loop — with the
+geometry of :func:`.forces.pair_force` operation by operation (no reassociation, no FMA
+contraction), and forces reach every particle in the same order: without friction the result is
+the same bits as the one-pair-at-a-time loop. With the sliding spring two steps differ from the
+one-pair loop by rounding: a sliding contact's spring is reset with one reciprocal of k_t and
+three products (``recip``; the loop is bound by its divider, the three divisions cost 5 % of the
+packed step), and with equal radii the spin enters as l (ω_i + ω_j) from one staged sum, not
+l ω_i + l ω_j.
 
 Why the buffers are indexed with unsigned integers and built with :class:`_NoAliasCompiler`: a
 signed index makes Numba emit a wrap-around select (i < 0 → i + n) at every access, which hides
@@ -29,8 +31,11 @@ LLVM cannot prove that the stores to the output buffer leave the input buffer al
 import numpy as np
 from numba.core.compiler import Compiler
 
-from ..jit import FASTMATH, INLINE, njit
-from .laws import G_ABS, G_PER, GT, K_ABS, K_PER, KT, MU
+from dem.jit import FASTMATH, INLINE, njit
+from dem.laws.linear import G_ABS, G_PER, K_ABS, K_PER, linear_force
+from dem.laws.sliding import GT, KT, MU, spring
+
+from .laws import rotation
 
 
 class _NoAliasCompiler(Compiler):
@@ -76,7 +81,8 @@ def _u(c):
 def _normal(d0, d1, d2, r2, ai, aj, vr0, vr1, vr2, mi, mj, kna, knp, gna, gnp):
     """Linear spring-dashpot of one touching pair (branch d, |d|² = r2 < (a_i + a_j)², relative
     velocity vr): unit normal n, overlap δ, normal velocity v_n and f_n = k δ − γ v_n with
-    k, γ = abs + per·m_eff. The arithmetic of ``soft._pair_force``."""
+    k, γ = abs + per·m_eff (:func:`dem.laws.linear.linear_force`). The arithmetic of
+    :func:`.forces.pair_force`."""
     R = ai + aj
     r = np.sqrt(r2)
     rinv = 1.0 / r
@@ -86,14 +92,12 @@ def _normal(d0, d1, d2, r2, ai, aj, vr0, vr1, vr2, mi, mj, kna, knp, gna, gnp):
     delta = R - r
     vn = vr0 * n0 + vr1 * n1 + vr2 * n2
     meff = mi * mj / (mi + mj)
-    kk = kna + knp * meff
-    g = gna + gnp * meff
-    fn = kk * delta - g * vn
+    fn = linear_force(kna, knp, gna, gnp, delta, vn, meff)
     return n0, n1, n2, delta, vn, fn
 
 
 @njit(**_VEC)
-def _lin_block(nb, bi, bo, prm, mono, tang, dt):
+def _lin_block(nb, bi, bo, prm, mono, law, dt):
     """Forces of the nb staged pairs (columns of bi) into the columns of bo: with the parameter
     row prm for all pairs, or (prm None) each pair's row from bi's parameter columns. None is a
     type to Numba: each case compiles its own loop without the other's branch (the vectoriser
@@ -118,7 +122,7 @@ def _lin_block(nb, bi, bo, prm, mono, tang, dt):
             knp = bi[k + _u(I_P + K_PER)]
             gna = bi[k + _u(I_P + G_ABS)]
             gnp = bi[k + _u(I_P + G_PER)]
-            if tang is not None:
+            if rotation(law):
                 kt = bi[k + _u(I_P + KT)]
                 gt = bi[k + _u(I_P + GT)]
                 mu = bi[k + _u(I_P + MU)]
@@ -140,7 +144,7 @@ def _lin_block(nb, bi, bo, prm, mono, tang, dt):
         f0 = fn * n0
         f1 = fn * n1
         f2 = fn * n2
-        if tang is not None:
+        if rotation(law):
             x0 = bi[k + _u(I_X)]
             x1 = bi[k + _u(I_X + 1)]
             x2 = bi[k + _u(I_X + 2)]
@@ -170,40 +174,10 @@ def _lin_block(nb, bi, bo, prm, mono, tang, dt):
             vt1 = vr1 - vn * n1 - (w2 * n0 - w0 * n2)
             vt2 = vr2 - vn * n2 - (w0 * n1 - w1 * n0)
             spin = 0.5 * dt * (ws0 * n0 + ws1 * n1 + ws2 * n2)
-            # soft._tangential, operation by operation
-            xn = x0 * n0 + x1 * n1 + x2 * n2
-            old2 = x0 * x0 + x1 * x1 + x2 * x2
-            x0 -= xn * n0
-            x1 -= xn * n1
-            x2 -= xn * n2
-            c0 = n1 * x2 - n2 * x1
-            c1 = n2 * x0 - n0 * x2
-            c2 = n0 * x1 - n1 * x0
-            cs = 1.0 - 0.5 * spin * spin
-            x0 = cs * x0 + spin * c0
-            x1 = cs * x1 + spin * c1
-            x2 = cs * x2 + spin * c2
-            new2 = x0 * x0 + x1 * x1 + x2 * x2
-            sc = np.sqrt(old2 / new2) if new2 > 0.0 else 1.0
-            x0 = x0 * sc + vt0 * dt
-            x1 = x1 * sc + vt1 * dt
-            x2 = x2 * sc + vt2 * dt
-            ft0 = -kt * x0 - gt * vt0
-            ft1 = -kt * x1 - gt * vt1
-            ft2 = -kt * x2 - gt * vt2
-            ft2m = ft0 * ft0 + ft1 * ft1 + ft2 * ft2
-            fmax = mu * abs(fn)
-            slide = ft2m > fmax * fmax
-            sc2 = fmax / np.sqrt(ft2m) if slide else 1.0
-            ft0 *= sc2
-            ft1 *= sc2
-            ft2 *= sc2
-            if slide and kt > 0.0:
-                # one reciprocal, not three divisions: the vector loop is bound by its divider
-                rkt = 1.0 / kt
-                x0 = -(ft0 + gt * vt0) * rkt
-                x1 = -(ft1 + gt * vt1) * rkt
-                x2 = -(ft2 + gt * vt2) * rkt
+            # the one spring update, resetting a sliding spring with one reciprocal of k_t and
+            # three products (the vector loop is bound by its divider)
+            x0, x1, x2, ft0, ft1, ft2, slide = spring(x0, x1, x2, n0, n1, n2, vt0, vt1, vt2, spin, kt, gt, mu, mu,
+                                                      fn, dt, True)
             f0 += ft0
             f1 += ft1
             f2 += ft2
@@ -257,17 +231,17 @@ def _add_pair(f, i, j, F0, F1, F2, own):
 
 
 @njit(**INLINE)
-def _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, mono, tang, hist, dt, f, tq, own):
+def _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, mono, law, hist, dt, f, tq, own):
     """Compute the staged block and scatter it: f_i += F, f_j −= F, τ_i += (a_i − δ/2) q,
     τ_j += (a_j − δ/2) q (each where own lets this pass write), ξ stored (pairs in staging order
     = increasing pair index)."""
-    _lin_block(nb, bi, bo, prm, mono, tang, dt)
+    _lin_block(nb, bi, bo, prm, mono, law, dt)
     for k in range(np.uint64(0), np.uint64(nb)):
         i = np.uint64(brow[k])
         p = np.uint64(bpair[k])
         j = np.uint64(nbr[p])
         _add_pair(f, i, j, bo[k + _u(O_F)], bo[k + _u(O_F + 1)], bo[k + _u(O_F + 2)], own)
-        if tang is not None:
+        if rotation(law):
             if owns_i(i, own):
                 tq[i, 0] += bo[k + _u(O_TI)]
                 tq[i, 1] += bo[k + _u(O_TI + 1)]
@@ -290,8 +264,8 @@ def new_stage(nt):
 
 
 @njit(**INLINE)
-def lin_pairs_staged(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, mono, tang, hist, dt, f, tq, stage, own):
-    """Linear pair forces (with the linear sliding spring when tang is not None) of the rows
+def lin_pairs_staged(law, lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, mono, hist, dt, f, tq, stage, own):
+    """Linear pair forces (with the linear sliding spring when the laws have rotation) of the rows
     lo ≤ i < hi added to f (and τ to tq); apart pairs get their spring cleared. A table of one
     entry (every particle of one species) runs the loops with one parameter row; mono = (a, m, I)
     (or None) when every particle also has radius a, mass m (and inertia I, read by the kick). stage: the buffers of
@@ -300,7 +274,7 @@ def lin_pairs_staged(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, mono, t
     (:func:`.cells.pair_rows`; read by the loops over the pairs alone). own: None, or the
     threaded step's block (:func:`owns_i`)."""
     bi, bo, brow, bpair = stage
-    if tang is None:
+    if not rotation(law):
         # frictionless: one pair at a time while the pairs are sparse (staging pays only where
         # many touch), the rest staged once a stretch of the list is dense
         if mono is not None:
@@ -314,36 +288,36 @@ def lin_pairs_staged(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, mono, t
         lo = i
     if mono is not None:
         # (Simulation passes mono only with a one-entry table)
-        _lin_pairs(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, pp[0, 0], mono, tang, hist, dt, f, tq,
+        _lin_pairs(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, pp[0, 0], mono, law, hist, dt, f, tq,
                    bi, bo, brow, bpair, own)
     elif pp.shape[0] == 1:
-        _lin_pairs(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, pp[0, 0], None, tang, hist, dt, f, tq,
+        _lin_pairs(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, pp[0, 0], None, law, hist, dt, f, tq,
                    bi, bo, brow, bpair, own)
     else:
-        _lin_pairs(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, None, None, tang, hist, dt, f, tq,
+        _lin_pairs(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, None, None, law, hist, dt, f, tq,
                    bi, bo, brow, bpair, own)
 
 
 @njit(**INLINE)
-def _lin_pairs(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, prm, mono, tang, hist, dt, f, tq, bi, bo, brow,
+def _lin_pairs(lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, prm, mono, law, hist, dt, f, tq, bi, bo, brow,
                bpair, own):
     i = lo
     p = ptr[lo]
-    dense = tang is None  # frictionless scenes get here only in a dense stretch
+    dense = not rotation(law)  # frictionless scenes get here only in a dense stretch
     while i < hi:
-        if tang is None and not dense:
+        if not rotation(law) and not dense:
             i, dense = _direct(i, hi, ptr, nbr, prow, shift, pk, species, pp, prm, mono, f, own)
             if i < hi:
                 p = ptr[i]
             continue
-        nb, i, p, dense = _stage(i, p, hi, dense, ptr, nbr, prow, shift, pk, wp, species, pp, prm, mono, tang, hist,
+        nb, i, p, dense = _stage(i, p, hi, dense, ptr, nbr, prow, shift, pk, wp, species, pp, prm, mono, law, hist,
                                  bi, brow, bpair)
         if nb > np.uint64(0):
-            _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, mono, tang, hist, dt, f, tq, own)
+            _lin_flush(nb, brow, bpair, nbr, bi, bo, prm, mono, law, hist, dt, f, tq, own)
 
 
 @njit(**INLINE)
-def _put(nb, i, j, p, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, mono, tang, hist, bi, brow, bpair):
+def _put(nb, i, j, p, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, mono, law, hist, bi, brow, bpair):
     """One pair's inputs into column slot nb."""
     bi[nb + _u(I_D)] = d0
     bi[nb + _u(I_D + 1)] = d1
@@ -357,7 +331,7 @@ def _put(nb, i, j, p, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, mono, ta
     bi[nb + _u(I_V)] = pk[i, 3] - pk[j, 3]
     bi[nb + _u(I_V + 1)] = pk[i, 4] - pk[j, 4]
     bi[nb + _u(I_V + 2)] = pk[i, 5] - pk[j, 5]
-    if tang is not None:
+    if rotation(law):
         if mono is None:
             bi[nb + _u(I_WI)] = wp[i, 0]
             bi[nb + _u(I_WI + 1)] = wp[i, 1]
@@ -460,7 +434,7 @@ def _direct(i, hi, ptr, nbr, prow, shift, pk, species, pp, prm, mono, f, own):
 
 
 @njit(**_VEC)
-def _stage(i, p, hi, dense, ptr, nbr, prow, shift, pk, wp, species, pp, prm, mono, tang, hist, bi, brow, bpair):
+def _stage(i, p, hi, dense, ptr, nbr, prow, shift, pk, wp, species, pp, prm, mono, law, hist, bi, brow, bpair):
     """Stage the touching pairs from pair p of row i on until the buffer is full or row hi is
     reached; returns (staged count, row and pair to resume at, dense). Dense (the pairs of the
     last full buffer were more than a third touching: the touch test then mispredicts often):
@@ -485,7 +459,7 @@ def _stage(i, p, hi, dense, ptr, nbr, prow, shift, pk, wp, species, pp, prm, mon
             ai = pk[ii, 6] if mono is None else am
             j = np.uint64(nbr[up])
             d0, d1, d2, aj, r2, keep = _pair_test(pk[ii, 0], pk[ii, 1], pk[ii, 2], ai, j, up, pk, shift, mono)
-            _put(nb, ii, j, up, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, mono, tang, hist, bi, brow, bpair)
+            _put(nb, ii, j, up, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, mono, law, hist, bi, brow, bpair)
             nb += np.uint64(keep)
             p += 1
             if nb == _B:
@@ -510,12 +484,12 @@ def _stage(i, p, hi, dense, ptr, nbr, prow, shift, pk, wp, species, pp, prm, mon
             j = np.uint64(nbr[uq])
             d0, d1, d2, aj, r2, keep = _pair_test(xi0, xi1, xi2, ai, j, uq, pk, shift, mono)
             if keep:
-                _put(nb, ui, j, uq, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, mono, tang, hist, bi, brow,
+                _put(nb, ui, j, uq, d0, d1, d2, r2, ai, aj, pk, wp, species, pp, prm, mono, law, hist, bi, brow,
                      bpair)
                 nb += np.uint64(1)
                 if nb == _B:
                     return nb, i, q + 1, 3 * BLK > q + 1 - p0
-            elif tang is not None:
+            elif rotation(law):
                 hist[uq, 0] = 0.0
                 hist[uq, 1] = 0.0
                 hist[uq, 2] = 0.0

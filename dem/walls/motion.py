@@ -1,0 +1,319 @@
+"""How a wall moves: fixed, translating, rotating about an axis, or servo-controlled to a force or
+stress target. Every wall kind takes the same motion keys; the kernels move the geometry rows of
+:mod:`dem.walls.geometry` (a point and a direction) with :func:`move`.
+
+Keys of a ``[[walls]]`` table:
+
+``velocity``          translation velocity u [length/time] (dimension entries; default zeros)
+``angular_velocity``  Ω [1/time] (3D: 3 entries; 2D: one number, about z; default 0): the wall
+                      turns rigidly about the axis through ``rotation_center`` along Ω
+``rotation_center``   c0 [length] (default: the wall's ``point``); it moves with u
+``servo``             ``{ force = F }`` or ``{ stress = σ, area = A }`` [force, force/area], with
+                      ``gain`` G [length/(time·force)] and optionally ``max_speed`` v_max: the
+                      wall moves along its normal n0 so that the load it carries reaches F = σ A
+
+Rigid motion (exact in t, never accumulated): with R(t) the rotation by |Ω| t about Ω/|Ω|,
+
+    c(t) = c0 + u t,   p(t) = c(t) + R(t) (p0 − c0),   d(t) = R(t) d0        (point, direction)
+
+and the wall's velocity at a point x of its surface is u + Ω × (x − c(t)). A wall that does not
+rotate keeps p(t) = p0 + u t. Servo (plane walls only; u ⟂ n0, no rotation): after every step the
+load P = Σ_i f_i·n0 the particles carry from the wall (their contact forces along the normal, ≥ 0
+when pressed) sets the wall's normal speed for the next step,
+
+    v_n = clip(G (F − P), −v_max, v_max),   s ← s + v_n dt,   p(t) = p0 + u t + s n0
+
+(MercuryDPM's and YADE's stress-controlled walls are of this kind: the wall advances while the
+packing carries less than the target and retreats while it carries more). s, v_n and P are the
+wall's state, kept in checkpoints; P is summed over the particles in index order, so the wall
+moves the same on any number of threads.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Optional
+
+import numpy as np
+
+from dem.errors import SceneError
+from dem.jit import INLINE, njit
+from dem.validate import as_table, check_keys, fmt, positive, real, vector
+
+from .geometry import G_D, G_P, NG
+
+#: motion row of the kernels: u (3), Ω (3), c0 (3), rotating flag, servo flag, F, G, v_max
+M_U, M_OMEGA, M_CENTER, M_ROT, M_SERVO, M_TARGET, M_GAIN, M_VMAX = 0, 3, 6, 9, 10, 11, 12, 13
+NM = 14
+#: servo state row: offset s along n0, normal speed v_n, last load P
+S_OFF, S_VN, S_LOAD = 0, 1, 2
+NS = 3
+#: "no limit" for v_max (finite: the kernels assume no infinities)
+NO_LIMIT = 1.0e300
+KEYS = ("velocity", "angular_velocity", "rotation_center", "servo")
+SERVO_KEYS = ("force", "stress", "area", "gain", "max_speed")
+_AXES = "xyz"
+
+
+@dataclass(frozen=True)
+class Servo:
+    """Servo control of a plane wall to the load F = ``force`` (or ``stress`` × ``area``)."""
+    force: Optional[float]       # F [force], or None when given as a stress
+    stress: Optional[float]      # σ [force/area] (2D: force/length)
+    area: Optional[float]        # A [area] (2D: length); None: the domain's cross-section
+    gain: float                  # G [length/(time·force)]
+    max_speed: Optional[float]   # v_max [length/time]; None: no limit
+    load: Optional[float] = None  # the target F [force], resolved by the loader (force or σ A)
+
+    def resolved(self, default_area: Optional[float], key: str) -> "Servo":
+        """This servo with its target load F (``stress`` × ``area``, or the domain's cross-section
+        perpendicular to the wall's axis-aligned normal when no area is given)."""
+        if self.force is not None:
+            return replace(self, load=self.force)
+        area = self.area if self.area is not None else default_area
+        if area is None:
+            raise SceneError(f"{key}.servo = {{stress = {self.stress!r}}} needs {key}.servo.area: the wall's "
+                             f"normal is not along an axis, so the domain gives no cross-section")
+        return replace(self, load=self.stress * area)
+
+    def to_dict(self) -> dict:
+        d = {"force": self.force} if self.force is not None else {"stress": self.stress}
+        if self.area is not None:
+            d["area"] = self.area
+        d["gain"] = self.gain
+        if self.max_speed is not None:
+            d["max_speed"] = self.max_speed
+        return d
+
+
+@dataclass(frozen=True)
+class Motion:
+    velocity: tuple = (0.0, 0.0, 0.0)            # u (dimension entries)
+    angular_velocity: tuple = (0.0, 0.0, 0.0)    # Ω (3 entries; 2D: (0, 0, ω))
+    rotation_center: Optional[tuple] = None      # c0 (dimension entries); None: the wall's point
+    servo: Optional[Servo] = None
+    dimension: int = field(default=3, compare=False)
+
+    @property
+    def rotating(self) -> bool:
+        return any(c != 0.0 for c in self.angular_velocity)
+
+    @property
+    def kind(self) -> str:
+        """fixed, translating, rotating or servo."""
+        if self.servo is not None:
+            return "servo"
+        if self.rotating:
+            return "rotating"
+        return "translating" if any(c != 0.0 for c in self.velocity) else "fixed"
+
+    @classmethod
+    def parse(cls, t: dict, key: str, dim: int) -> "Motion":
+        u = vector(t.get("velocity", [0.0] * dim), f"{key}.velocity", dim)
+        if "angular_velocity" in t:
+            if dim == 3:
+                om = vector(t["angular_velocity"], f"{key}.angular_velocity", 3)
+            else:
+                om = (0.0, 0.0, real(t["angular_velocity"], f"{key}.angular_velocity"))
+        else:
+            om = (0.0, 0.0, 0.0)
+        center = None
+        if "rotation_center" in t:
+            center = vector(t["rotation_center"], f"{key}.rotation_center", dim)
+        servo = None
+        if "servo" in t:
+            servo = _parse_servo(t["servo"], f"{key}.servo")
+        return cls(u, om, center, servo, dim)
+
+    def check_for(self, key: str, kind: str, direction: tuple, periodic: tuple, dim: int) -> None:
+        """(direction: the wall's normal or axis, as many entries as it has.) What a wall of this kind may do: servo only for planes (along the normal, no rotation,
+        no velocity along the normal); with periodic axes, rotation only about the wall's own
+        direction (a plate spinning about its normal, a cylinder about its axis), which keeps the
+        wall out of the periodic directions."""
+        d = np.zeros(3)
+        d[:len(direction)] = direction
+        om = np.asarray(self.angular_velocity, dtype=float)
+        if self.servo is not None:
+            if kind != "plane":
+                raise SceneError(f"{key}.servo = {fmt(self.servo.to_dict())}: only plane walls can be "
+                                 f"servo-controlled (a plane moves along its normal); this wall's kind is "
+                                 f"{fmt(kind)}")
+            if self.rotating:
+                raise SceneError(f"{key}.angular_velocity = {fmt(list(self.angular_velocity))} and {key}.servo "
+                                 f"are both given: a servo-controlled wall moves along its normal only")
+            u3 = np.zeros(3)
+            u3[:dim] = self.velocity
+            un = float(u3 @ d)
+            if abs(un) > 1e-12 * max(1.0, float(np.linalg.norm(self.velocity))):
+                raise SceneError(f"{key}.velocity = {fmt(list(self.velocity))} has a component {un!r} along the "
+                                 f"wall's normal, which the servo sets ({key}.servo); allowed: a velocity "
+                                 f"perpendicular to the normal (a shear)")
+        if self.rotating and any(periodic):
+            cross = np.cross(om, d)
+            if np.linalg.norm(cross) > 1e-12 * np.linalg.norm(om):
+                axes = ", ".join(_AXES[a] for a in range(dim) if periodic[a])
+                raise SceneError(f"{key}.angular_velocity = {fmt(self.angular_velocity[:3] if dim == 3 else self.angular_velocity[2])} "
+                                 f"turns the wall out of its plane while the domain is periodic along {axes}: "
+                                 f"with periodic axes a wall may only spin about its own "
+                                 f"{'normal' if kind == 'plane' else 'axis'} ({fmt(list(direction))})")
+
+    def check_event(self, key: str, kind: str, direction: tuple, dim: int) -> None:
+        """The event engine predicts collisions in closed form: no servo, and rotation only about
+        the wall's own direction (the surface moves, the wall stays in place)."""
+        if self.servo is not None:
+            raise SceneError(f"{key}.servo: the event engine (scene.engine = \"event\") has no servo-controlled "
+                             f"walls (the wall's motion depends on the forces, which hard spheres do not have)")
+        if self.rotating:
+            d = np.zeros(3)
+            d[:len(direction)] = direction
+            if np.linalg.norm(np.cross(np.asarray(self.angular_velocity, float), d)) > \
+                    1e-12 * np.linalg.norm(self.angular_velocity):
+                raise SceneError(f"{key}.angular_velocity = {fmt(list(self.angular_velocity))}: the event "
+                                 f"engine takes walls that spin about their own {'normal' if kind == 'plane' else 'axis'} "
+                                 f"only (the collision time with a turning wall has no closed form)")
+
+    def to_dict(self) -> dict:
+        dim = self.dimension
+        d: dict = {"velocity": list(self.velocity)}
+        if self.rotating:
+            d["angular_velocity"] = list(self.angular_velocity) if dim == 3 else self.angular_velocity[2]
+            if self.rotation_center is not None:
+                d["rotation_center"] = list(self.rotation_center)
+        if self.servo is not None:
+            d["servo"] = self.servo.to_dict()
+        return d
+
+    def resolved(self, default_area: Optional[float], key: str) -> "Motion":
+        if self.servo is None:
+            return self
+        return replace(self, servo=self.servo.resolved(default_area, key))
+
+    def kernel_row(self, point, pad3) -> np.ndarray:
+        m = np.zeros(NM)
+        m[M_U:M_U + 3] = pad3(self.velocity)
+        m[M_OMEGA:M_OMEGA + 3] = self.angular_velocity
+        m[M_CENTER:M_CENTER + 3] = pad3(self.rotation_center if self.rotation_center is not None else point)
+        m[M_ROT] = 1.0 if self.rotating else 0.0
+        if self.servo is not None:
+            m[M_SERVO] = 1.0
+            m[M_TARGET] = self.servo.load
+            m[M_GAIN] = self.servo.gain
+            m[M_VMAX] = self.servo.max_speed if self.servo.max_speed is not None else NO_LIMIT
+        return m
+
+
+def _parse_servo(v, key: str) -> Servo:
+    t = as_table(v, key)
+    check_keys(t, key, SERVO_KEYS)
+    given = [k for k in ("force", "stress") if k in t]
+    if len(given) != 1:
+        raise SceneError(f"{key} = {fmt(t)}: give exactly one of force (the load the wall carries) or "
+                         f"stress (load per area); given: ({', '.join(given) if given else 'none of them'})")
+    force = positive(t["force"], f"{key}.force") if "force" in t else None
+    stress = positive(t["stress"], f"{key}.stress") if "stress" in t else None
+    area = None
+    if "area" in t:
+        if force is not None:
+            raise SceneError(f"{key}.area = {fmt(t['area'])} is read with {key}.stress only; with "
+                             f"{key}.force remove it")
+        area = positive(t["area"], f"{key}.area")
+    if "gain" not in t:
+        raise SceneError(f"missing required key {key}.gain (the wall's speed per unit load error, "
+                         f"[length/(time·force)], a number > 0)")
+    gain = positive(t["gain"], f"{key}.gain")
+    vmax = positive(t["max_speed"], f"{key}.max_speed") if "max_speed" in t else None
+    return Servo(force, stress, area, gain, vmax)
+
+
+# ------------------------------------------------------------------------------------ kernel part
+@njit(**INLINE)
+def _turn(k0, k1, k2, c, s, u0, u1, u2):
+    """Rodrigues: u turned by the angle with cosine c and sine s about the unit axis k."""
+    kd = k0 * u0 + k1 * u1 + k2 * u2
+    return (u0 * c + (k1 * u2 - k2 * u1) * s + k0 * kd * (1.0 - c),
+            u1 * c + (k2 * u0 - k0 * u2) * s + k1 * kd * (1.0 - c),
+            u2 * c + (k0 * u1 - k1 * u0) * s + k2 * kd * (1.0 - c))
+
+
+@njit(**INLINE)
+def move(g0, mot, sv, t, g, wv):
+    """The walls' geometry rows g (from their rows g0 at t = 0) and translation velocities wv at
+    time t, each by its motion (the module docstring): fixed and translating walls p0 + u t (the
+    direction kept), rotating walls the rigid motion about c(t), servo walls p0 + u t + s n0
+    with velocity u + v_n n0."""
+    for w in range(g0.shape[0]):
+        for c in range(NG):
+            g[w, c] = g0[w, c]
+        for c in range(3):
+            wv[w, c] = mot[w, M_U + c]
+        if mot[w, M_ROT] != 0.0:
+            o0 = mot[w, M_OMEGA]
+            o1 = mot[w, M_OMEGA + 1]
+            o2 = mot[w, M_OMEGA + 2]
+            om = np.sqrt(o0 * o0 + o1 * o1 + o2 * o2)
+            k0 = o0 / om
+            k1 = o1 / om
+            k2 = o2 / om
+            cs = np.cos(om * t)
+            sn = np.sin(om * t)
+            q0 = g0[w, G_P] - mot[w, M_CENTER]
+            q1 = g0[w, G_P + 1] - mot[w, M_CENTER + 1]
+            q2 = g0[w, G_P + 2] - mot[w, M_CENTER + 2]
+            r0, r1, r2 = _turn(k0, k1, k2, cs, sn, q0, q1, q2)
+            g[w, G_P] = mot[w, M_CENTER] + mot[w, M_U] * t + r0
+            g[w, G_P + 1] = mot[w, M_CENTER + 1] + mot[w, M_U + 1] * t + r1
+            g[w, G_P + 2] = mot[w, M_CENTER + 2] + mot[w, M_U + 2] * t + r2
+            d0, d1, d2 = _turn(k0, k1, k2, cs, sn, g0[w, G_D], g0[w, G_D + 1], g0[w, G_D + 2])
+            g[w, G_D] = d0
+            g[w, G_D + 1] = d1
+            g[w, G_D + 2] = d2
+        else:
+            for c in range(3):
+                g[w, G_P + c] = g0[w, G_P + c] + mot[w, M_U + c] * t
+            if mot[w, M_SERVO] != 0.0:
+                for c in range(3):
+                    g[w, G_P + c] += sv[w, S_OFF] * g0[w, G_D + c]
+                    wv[w, c] += sv[w, S_VN] * g0[w, G_D + c]
+
+
+@njit(**INLINE)
+def surface_velocity(mot, wv, w, t, c0, c1, c2):
+    """The velocity of wall w at the point c of its surface at time t: u (+ v_n n0 for a servo
+    wall), plus Ω × (c − c(t)) for a rotating wall."""
+    u0 = wv[w, 0]
+    u1 = wv[w, 1]
+    u2 = wv[w, 2]
+    if mot[w, M_ROT] != 0.0:
+        r0 = c0 - (mot[w, M_CENTER] + mot[w, M_U] * t)
+        r1 = c1 - (mot[w, M_CENTER + 1] + mot[w, M_U + 1] * t)
+        r2 = c2 - (mot[w, M_CENTER + 2] + mot[w, M_U + 2] * t)
+        o0 = mot[w, M_OMEGA]
+        o1 = mot[w, M_OMEGA + 1]
+        o2 = mot[w, M_OMEGA + 2]
+        u0 += o1 * r2 - o2 * r1
+        u1 += o2 * r0 - o0 * r2
+        u2 += o0 * r1 - o1 * r0
+    return u0, u1, u2
+
+
+@njit(**INLINE)
+def servo_step(mot, sv, wload, dt):
+    """After a step: each servo wall's load P = Σ_i wload[w, i] (index order), its normal speed
+    v_n = clip(G (F − P), ±v_max) and its offset s += v_n dt."""
+    for w in range(mot.shape[0]):
+        if mot[w, M_SERVO] != 0.0:
+            p = 0.0
+            for i in range(wload.shape[1]):
+                p += wload[w, i]
+            vn = mot[w, M_GAIN] * (mot[w, M_TARGET] - p)
+            vmax = mot[w, M_VMAX]
+            if vn > vmax:
+                vn = vmax
+            elif vn < -vmax:
+                vn = -vmax
+            sv[w, S_LOAD] = p
+            sv[w, S_VN] = vn
+            sv[w, S_OFF] += vn * dt
+
+
+def has_servo(walls) -> bool:
+    return any(w.motion.servo is not None for w in walls)
