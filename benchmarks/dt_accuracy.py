@@ -11,14 +11,14 @@ which resolves to k = 1e5 exactly (the peers' collision.in). Measured as
 contact duration = t_out - t_in with t_in = gap/2 (exact free flight) and t_out back-extrapolated
 from the final separation, t_out = t_end - (r_end - 1)/v_out.
 
-  reference phase  gap 0.1 (contact starts at t = 0.05), as demos/scenes/collision_r09.toml
+  reference phase  gap 0.1 (contact starts at t = 0.05), as the reference scene collision_r09
   random phases    gap 0.1 + u·v·dt, u uniform in [0, 1) (--phases, default 20, fixed seed):
                    where in a step the contact begins; mean (signed) and max |error| over them
 
 With lmp available the reference phase is also run with the peers' LAMMPS collision.in (LAMMPS
 damps with the half-step velocity; grainbridge with the velocity predicted at the full step).
 
-Cost: the cooling scene N = 2000 (demos/scenes/cooling_n2000.toml, t_c = 0.005) run for a fixed
+Cost: the cooling scene N = 2000 (reference scene cooling_n2000, t_c = 0.005) run for a fixed
 simulated time (--cost-time, default 1.0) at dt = t_c/N, 1 thread, median of --cost-repeats runs:
 wall time per unit simulated time and particle-steps/s. The scene's (k, gamma) law is rewritten as
 the equivalent (r = 0.9, t_c = 0.005) so that the loader's dt <= t_c/10 check admits N = 10.
@@ -47,7 +47,7 @@ sys.path.insert(0, str(REPO))
 PEERS = Path(os.environ.get("GRAINBRIDGE_PEERS", "/work/shared/peers"))
 
 import dem.scene as _dem_scene  # noqa: E402  (only to read/relax the loader's damping limit)
-from dem import SceneError, Simulation, load_scene, scene_from_dict  # noqa: E402
+from dem import SceneError, Simulation, load_scene, reference_scene, scene_from_dict  # noqa: E402
 
 R_LIST = (0.1, 0.5, 0.9)
 N_LIST = (10, 20, 50, 100, 200)
@@ -163,7 +163,7 @@ def lammps_reference(work: Path, analyze, r: float, n: int) -> dict | None:
 
 
 def cost_runs(t_sim: float, repeats: int) -> list[dict]:
-    base = load_scene(REPO / "demos" / "scenes" / "cooling_n2000.toml")
+    base = load_scene(reference_scene("cooling_n2000"))
     d = base.to_dict()
     tc, r = 0.005, 0.9
     it = d["interactions"][0]

@@ -2,7 +2,7 @@
 
     PYTHONPATH=. /usr/bin/python3 benchmarks/settle_compare.py [--threads 2] [--ranks 2] [--steps 75000]
 
-Runs demos/scenes/settle_n10000.toml (the whole 75000 steps unless --steps) with grainbridge and
+Runs the reference scene settle_n10000 (the whole 75000 steps unless --steps) with grainbridge and
 /work/shared/peers/lammps/settle.in (same initial state, from the peers' gen_init.py, with a
 ``final`` dump), then analyses both with the *same code*: the functions of
 /work/shared/peers/tools/analyze.py (imported, not modified; ``cmd_settle`` itself is called on
@@ -75,9 +75,9 @@ def settle_numbers(analyze, ts: Path, final: Path) -> dict:
 
 def run_grainbridge(work: Path, steps: int, threads: int) -> dict:
     """Runs in this process (NUMBA_NUM_THREADS is set by main() before numba is imported)."""
-    from dem import Simulation, load_scene
+    from dem import Simulation, load_scene, reference_scene
     from dem.lammps import write_dump
-    sc = load_scene(REPO / "demos" / "scenes" / "settle_n10000.toml").with_steps(steps)
+    sc = load_scene(reference_scene("settle_n10000")).with_steps(steps)
     t0 = time.perf_counter()
     Simulation(sc, threads=threads).advance(10)          # load (or compile) the kernels: not timed
     t_first = time.perf_counter() - t0

@@ -3,7 +3,7 @@ axis of smallest faces (``dem._kernels.cells.slab_axis``), on the settled pile, 
 
     PYTHONPATH=. /usr/bin/python3 benchmarks/slab_order.py [--threads 2] [--rounds 14] [--start 30000]
 
-The settle scene (demos/scenes/settle_n10000.toml) runs to step --start on --threads threads. Then
+The settle scene (the bundled reference scene settle_n10000) runs to step --start on --threads threads. Then
 each round times --steps steps (a multiple of the 1000-step sort schedule, so each begins with a
 sort in its own order) once with every sort across x and once across the slab axis, after
 --steps steps of warm-up in that order; the two alternate which goes first. A noisy machine
@@ -27,7 +27,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 import dem._kernels.cells as kcells  # noqa: E402
-from dem import Simulation, load_scene  # noqa: E402
+from dem import Simulation, load_scene, reference_scene  # noqa: E402
 
 
 def main(argv=None):
@@ -49,7 +49,7 @@ def main(argv=None):
     mode = {"x": False}
     kcells.slab_axis = lambda *args: 0 if mode["x"] else slab(*args)
 
-    scene = load_scene(REPO / "demos" / "scenes" / "settle_n10000.toml")
+    scene = load_scene(reference_scene("settle_n10000"))
     sim = Simulation(scene, threads=a.threads)
     t0 = time.perf_counter()
     sim.advance(a.start)

@@ -41,12 +41,11 @@ import numpy as np
 
 from continuum.kinetic import haff_energy_ratio, haff_tau
 from continuum.kinetic.haff import solve_haff_ode
-from dem import Simulation, load_scene, scene_from_dict
+from dem import Simulation, load_scene, reference_scene, scene_from_dict
 from dem.event import EventSimulation
 from dem.io import atomic_write, write_series_csv
 
 from .compare import fit_haff_tau
-from .scenes import reference_scene
 
 #: E/E_Haff − 1 at which the long run is said to have left Haff's law (onset of clustering)
 ONSET_DEVIATION = 0.10

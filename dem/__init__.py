@@ -1,7 +1,9 @@
 """grainbridge's particle side: soft-sphere DEM (Numba). Never imports dolfinx.
 
-``load_scene`` / ``scene_from_dict`` read and validate a scene; ``Simulation`` runs it.
+``load_scene`` / ``scene_from_dict`` read and validate a scene; ``Simulation`` runs it;
+``reference_scene(name)`` is the path of a bundled reference scene (``dem/data/scenes/``).
 """
+from .data import reference_scene, reference_scene_names
 from .scene import Scene, SceneError, load_scene, scene_from_dict
 from .simulation import RunInterrupted, Simulation, SimulationError, run_scene
 from .state import ParticleState
@@ -26,5 +28,5 @@ def resume_run(run_dir, threads: int = 1):
     return Simulation.resume(run_dir, threads=threads)
 
 
-__all__ = ["simulation_for", "resume_run", "Scene", "SceneError", "load_scene", "scene_from_dict", "Simulation", "SimulationError",
+__all__ = ["reference_scene", "reference_scene_names", "simulation_for", "resume_run", "Scene", "SceneError", "load_scene", "scene_from_dict", "Simulation", "SimulationError",
            "RunInterrupted", "run_scene", "ParticleState"]

@@ -8,7 +8,7 @@ collision. While it stays homogeneous, kinetic theory gives the granular tempera
 whose solution is Haff's law E(t)/E0 = (1 + t/τ)⁻² with
 τ = √π d / (4 (1 − r²) ν g0(ν)) · √(m/T0) and g0 = (1 − ν/2)/(1 − ν)³ (Carnahan–Starling).
 
-Here: the reference scene demos/scenes/cooling_n2000.toml (N = 2000, ν = 0.25, r = 0.9,
+Here: the bundled reference scene cooling_n2000 (N = 2000, ν = 0.25, r = 0.9,
 t_c = 0.005, dt = t_c/50), run with the soft engine; E(t)/E0 is compared with Haff's law and τ
 fitted over t < 2τ. The gas cools about 4 % slower than the Enskog τ predicts (LAMMPS gives the
 same); the event-driven hard spheres do too, so it is not the soft contacts but what the simple

@@ -57,7 +57,7 @@ def test_haff_tau_three_seeds():
 
 
 def test_reference_scene_reproduces_bit_for_bit(tmp_path):
-    from coupling.scenes import reference_scene
+    from dem import reference_scene
     sc = load_scene(reference_scene("cooling_n2000")).with_steps(5000)
     a = Simulation(sc).run()
     b = Simulation(load_scene(reference_scene("cooling_n2000")).with_steps(5000)).run()

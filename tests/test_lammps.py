@@ -14,11 +14,12 @@ import numpy as np
 import pytest
 
 from dem import lammps as lmp
+from dem.data import scene_dir
 from dem.scene import load_scene, scene_from_dict
 from dem.state import ParticleState, kinetic_energies
 
 ROOT = Path(__file__).resolve().parents[1]
-SCENES = ROOT / "demos" / "scenes"
+SCENES = scene_dir()                       # the bundled reference scenes
 PEERS = ROOT.parent / "shared" / "peers"
 LMP = shutil.which("lmp")
 needs_lmp = pytest.mark.skipif(LMP is None, reason="Debian's lmp is not installed")

@@ -14,8 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coupling.scenes import reference_scene
-from dem import Simulation, load_scene
+from dem import Simulation, load_scene, reference_scene
 from dem.io import read_series_csv
 
 FIXTURES = Path(__file__).parent / "fixtures" / "reference_series"

@@ -13,8 +13,7 @@ import numpy as np
 import pytest
 
 from coupling.cli import main
-from coupling.scenes import reference_scene
-from dem import Simulation, load_scene
+from dem import Simulation, load_scene, reference_scene
 from dem.io import read_checkpoint, read_series_csv
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -165,5 +164,5 @@ def test_readme_python_example(tmp_path, monkeypatch):
     code = re.search(r"```python\n(.*?)```", text, re.S).group(1)
     monkeypatch.chdir(tmp_path)
     ns = {}
-    exec(compile(code.replace("demos/scenes/", str(ROOT / "demos" / "scenes") + "/"), "README", "exec"), ns)
+    exec(compile(code, "README", "exec"), ns)        # as printed, from a folder outside the checkout
     assert ns["sim"].step_count > 0

@@ -1,8 +1,8 @@
 """Scene loader (dem.scene) and generated populations (dem.generate).
 
 Every refusal of the loader has a test here that checks the message names the key and the value.
-Scenes are small dicts built in code (``base_scene`` / ``file_scene``); the reference scenes of
-demos/scenes/ are loaded once each.
+Scenes are small dicts built in code (``base_scene`` / ``file_scene``); the reference scenes
+(dem/data/scenes/) are loaded once each.
 """
 from __future__ import annotations
 
@@ -20,10 +20,11 @@ import pytest
 import tomli_w
 
 from dem import generate
+from dem.data import scene_dir
 from dem.scene import SceneError, load_scene, scene_from_dict
 from dem.species import reduced_mass, stiffness_damping_from
 
-SCENES = Path(__file__).resolve().parent.parent / "demos" / "scenes"
+SCENES = scene_dir()                       # the bundled reference scenes
 DELETE = object()
 
 
