@@ -2,7 +2,7 @@
 
 ::
 
-    grainbridge run SCENE.toml --out DIR [--steps N] [--threads T]
+    grainbridge run SCENE.toml|NAME --out DIR [--steps N] [--threads T]   (NAME: a bundled reference scene)
     grainbridge run --resume DIR [--steps N] [--threads T]
     grainbridge export lammps SCENE.toml --out DIR
     grainbridge demo cooling [--quick] --out DIR [--threads T]
@@ -50,6 +50,7 @@ class Progress:
 
 def _cmd_run(a) -> int:
     from dem import load_scene, resume_run, simulation_for
+    from dem.data import scene_path
     if a.resume:
         if a.scene:
             raise SystemExit("error: give either SCENE or --resume DIR, not both")
@@ -63,7 +64,7 @@ def _cmd_run(a) -> int:
     else:
         if not a.scene or not a.out:
             raise SystemExit("error: `grainbridge run` needs SCENE and --out DIR (or --resume DIR)")
-        scene = load_scene(a.scene)
+        scene = load_scene(scene_path(a.scene))      # a file, else a bundled scene's name
         if a.steps is not None:
             scene = scene.with_steps(a.steps)
         out = Path(a.out)
@@ -141,8 +142,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="grainbridge", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="command", required=True)
 
-    r = sub.add_parser("run", help="run a scene file (or continue a run with --resume)")
-    r.add_argument("scene", nargs="?", help="scene file (TOML)")
+    from dem.data import reference_scene_names
+    r = sub.add_parser("run", help="run a scene file or a bundled reference scene (or continue a run with --resume)")
+    r.add_argument("scene", nargs="?", help="scene file (TOML), or the name of a bundled reference scene: "
+                   + ", ".join(reference_scene_names()))
     r.add_argument("--out", help="output folder")
     r.add_argument("--steps", type=int, help="total number of steps (overrides run.steps)")
     r.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its checkpoint")

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from coupling.cli import main
-from dem import Simulation, load_scene, reference_scene
+from dem import Simulation, load_scene, reference_scene, reference_scene_names
+from dem.data import scene_path
 from dem.io import read_checkpoint, read_series_csv
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -37,6 +38,29 @@ def test_reference_scenes_run_unchanged(tmp_path, name, steps, capsys):
     assert attrs["step"] == s["step"][-1]
     if name == "collision_r09":
         assert s["step"][-1] == 1068 and s["E_trans"][-1] == pytest.approx(0.9 ** 2, rel=1e-3)
+
+
+def test_run_takes_a_bundled_scene_by_name(tmp_path, capsys, monkeypatch):
+    """``grainbridge run NAME``: a bundled reference scene when no file has that name; an existing
+    file wins; anything else is a one-line error listing the bundled names; --help lists them."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "collision_r09", "--steps", "20", "--out", "by_name", "--quiet"]) == 0
+    s = read_series_csv(tmp_path / "by_name" / "series.csv")
+    ref = Simulation(load_scene(reference_scene("collision_r09")).with_steps(20)).run()
+    assert np.array_equal(s["E_trans"], np.asarray(ref.series["E_trans"]))
+    capsys.readouterr()
+    assert main(["run", "no_such_scene", "--out", "x", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1 and "no_such_scene" in err
+    assert reference_scene_names() == ["collision_r09", "cooling_n2000", "cooling_n20000", "settle_n10000"]
+    assert all(n in err for n in reference_scene_names())
+    (tmp_path / "settle_n10000").write_text("")             # a file of that name wins
+    assert scene_path("settle_n10000") == Path("settle_n10000")
+    assert scene_path("cooling_n2000") == reference_scene("cooling_n2000")
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    usage = capsys.readouterr().out
+    assert all(n in usage for n in reference_scene_names())
 
 
 def test_resume_is_bit_identical(tmp_path):
