@@ -1,13 +1,26 @@
 """dem.io: atomic writes, CSV series, VTK (.vtu/.pvd) snapshots, HDF5 checkpoints."""
+import importlib.util
 import os
 import stat
 import time
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from dem import io
+
+FIXTURES = Path(__file__).resolve().parent / "fixtures"
+OLD_VTU = FIXTURES / "vtu_before_meshio"
+
+
+def _old_format():
+    """tests/fixtures/make_vtu_before_meshio.py: the arrays its old-format snapshots hold."""
+    spec = importlib.util.spec_from_file_location("make_vtu_before_meshio", FIXTURES / "make_vtu_before_meshio.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
 
 def _leftovers(folder):
@@ -190,9 +203,136 @@ def test_pvd_lists_the_files(tmp_path):
     ds = root.findall("Collection/DataSet")
     assert [d.get("file") for d in ds] == [e[1] for e in entries]
     assert [float(d.get("timestep")) for d in ds] == [e[0] for e in entries]
+    assert io.read_pvd(p) == entries                       # names unescaped, times exact
     with pytest.raises(ValueError, match="finite"):
         io.write_pvd(p, [(float("nan"), "a.vtu")])
     assert len(ET.parse(p).getroot().findall("Collection/DataSet")) == 3
+
+
+def _assert_snapshot_equal(snap, points, point_data, lines, cell_data):
+    assert snap.points.dtype == np.float64 and np.array_equal(snap.points, points)
+    assert list(snap.point_data) == list(point_data)
+    for k, v in point_data.items():
+        assert snap.point_data[k].dtype == np.asarray(v).dtype and np.array_equal(snap.point_data[k], v), k
+    m = 0 if lines is None else len(lines)
+    assert snap.lines.dtype == np.int64 and snap.lines.shape == (m, 2)
+    if m:
+        assert np.array_equal(snap.lines, lines)
+    assert sorted(snap.cell_data) == sorted(cell_data or {})
+    for k, v in (cell_data or {}).items():
+        assert snap.cell_data[k].dtype == np.asarray(v).dtype and np.array_equal(snap.cell_data[k], v), k
+
+
+def test_read_vtu_inverts_write_vtu(tmp_path):
+    x, pd, lines, cd = _vtu_case()
+    pd["flag"] = np.arange(len(x)) % 2 == 0                  # booleans are stored as UInt8
+    for comp in io.VTU_COMPRESSIONS:
+        p = tmp_path / f"p_{comp}.vtu"
+        io.write_vtu(p, x, pd, lines, cd, compression=comp)
+        snap = io.read_vtu(p)
+        _assert_snapshot_equal(snap, x, dict(pd, flag=pd["flag"].astype(np.uint8)), lines, cd)
+        io.write_vtu(tmp_path / "again.vtu", *snap)          # the reader returns the writer's arguments
+        _assert_snapshot_equal(io.read_vtu(tmp_path / "again.vtu"), *snap)
+    assert os.path.getsize(tmp_path / "p_zlib.vtu") < 0.8 * os.path.getsize(tmp_path / "p_None.vtu")
+    # no contacts, 2D points, no particles
+    io.write_vtu(tmp_path / "a.vtu", x[:3, :2], dict(radius=np.ones(3)))
+    _assert_snapshot_equal(io.read_vtu(tmp_path / "a.vtu"), np.c_[x[:3, :2], np.zeros(3)],
+                           dict(radius=np.ones(3)), None, None)
+    io.write_vtu(tmp_path / "b.vtu", x[:3], {}, lines=np.zeros((0, 2), dtype=np.int64),
+                 cell_data=dict(force=np.zeros((0, 3))))
+    b = io.read_vtu(tmp_path / "b.vtu")
+    assert b.lines.shape == (0, 2) and b.cell_data["force"].shape == (0, 3)
+    for comp in io.VTU_COMPRESSIONS:
+        io.write_vtu(tmp_path / "c.vtu", np.zeros((0, 3)), dict(radius=np.zeros(0)), compression=comp)
+        c = io.read_vtu(tmp_path / "c.vtu")
+        assert c.points.shape == (0, 3) and c.lines.shape == (0, 2)
+    assert _leftovers(tmp_path) == []
+
+
+def test_read_vtu_reads_the_former_hand_written_snapshots(tmp_path):
+    """Run folders written before meshio (the writer of commit 09a0813, kept as fixtures) read
+    exactly as written, and a new file of the same arrays gives the same meshio mesh."""
+    meshio = pytest.importorskip("meshio")
+    old = _old_format()
+    assert ET.parse(OLD_VTU / "snapshots" / "particles_000000100.vtu").getroot().get("version") == "1.0"
+    entries = io.read_pvd(OLD_VTU / "particles.pvd")
+    assert entries == [(step * old.DT, f"snapshots/particles_{step:09d}.vtu") for step in old.STEPS]
+    for step, (_, name) in zip(old.STEPS, entries):
+        a = old.snapshot_arrays(step)
+        snap = io.read_vtu(OLD_VTU / name)
+        _assert_snapshot_equal(snap, a["points"], a["point_data"], a["lines"], a["cell_data"])
+        io.write_vtu(tmp_path / "new.vtu", a["points"], a["point_data"], a["lines"], a["cell_data"])
+        m_old, m_new = meshio.read(OLD_VTU / name), meshio.read(tmp_path / "new.vtu")
+        assert np.array_equal(m_old.points, m_new.points)
+        assert [(c.type, c.data.tolist()) for c in m_old.cells] == [(c.type, c.data.tolist()) for c in m_new.cells]
+        for k in m_old.point_data:
+            assert m_old.point_data[k].dtype == m_new.point_data[k].dtype
+            assert np.array_equal(m_old.point_data[k], m_new.point_data[k]), k
+        assert sorted(m_old.cell_data) == sorted(m_new.cell_data)
+        for k in m_old.cell_data:
+            for b_old, b_new in zip(m_old.cell_data[k], m_new.cell_data[k]):
+                assert b_old.dtype == b_new.dtype and np.array_equal(b_old, b_new), k
+    a = old.snapshot_arrays(300, contacts=False)
+    _assert_snapshot_equal(io.read_vtu(OLD_VTU / "event_000000300.vtu"), a["points"], a["point_data"], None, None)
+
+
+def test_vtk_reads_what_paraview_reads(tmp_path):
+    """VTK's own XML reader (ParaView's) gets the same points, cells, point and cell data from
+    the new files as from the former hand-written ones."""
+    vtk = pytest.importorskip("vtk")
+    from vtk.util.numpy_support import vtk_to_numpy
+
+    def read(path):
+        r = vtk.vtkXMLUnstructuredGridReader()
+        r.SetFileName(str(path))
+        r.Update()
+        assert r.GetErrorCode() == 0
+        g = r.GetOutput()
+        pd, cd = g.GetPointData(), g.GetCellData()
+        return dict(points=vtk_to_numpy(g.GetPoints().GetData()), types=vtk_to_numpy(g.GetCellTypesArray()),
+                    conn=vtk_to_numpy(g.GetCells().GetConnectivityArray()),
+                    pd={pd.GetArrayName(i): vtk_to_numpy(pd.GetArray(i)) for i in range(pd.GetNumberOfArrays())},
+                    cd={cd.GetArrayName(i): vtk_to_numpy(cd.GetArray(i)) for i in range(cd.GetNumberOfArrays())})
+
+    old = _old_format()
+    a = old.snapshot_arrays(100)
+    ref = read(OLD_VTU / "snapshots" / "particles_000000100.vtu")
+    assert ref["types"].tolist() == [io.VTK_VERTEX] * 7 + [io.VTK_LINE] * 7
+    for comp in io.VTU_COMPRESSIONS:
+        io.write_vtu(tmp_path / "new.vtu", a["points"], a["point_data"], a["lines"], a["cell_data"], compression=comp)
+        new = read(tmp_path / "new.vtu")
+        for k in ("points", "types", "conn"):
+            assert np.array_equal(new[k], ref[k]), k
+        for part in ("pd", "cd"):
+            assert list(new[part]) == list(ref[part])
+            for k, v in ref[part].items():
+                assert new[part][k].dtype == v.dtype and np.array_equal(new[part][k], v), (part, k)
+
+
+def test_read_vtu_and_read_pvd_errors(tmp_path):
+    x, pd, lines, cd = _vtu_case(n=4, m=2)
+    with pytest.raises(ValueError, match="field name 'a<b'"):
+        io.write_vtu(tmp_path / "p.vtu", x, {"a<b": np.zeros(4)})
+    with pytest.raises(ValueError, match="compression = 'gzip': allowed None, 'zlib', 'lzma'"):
+        io.write_vtu(tmp_path / "p.vtu", x, pd, compression="gzip")
+    assert not (tmp_path / "p.vtu").exists() and _leftovers(tmp_path) == []
+    (tmp_path / "junk.vtu").write_text("not xml at all")
+    with pytest.raises(ValueError, match=r"junk\.vtu: not a readable VTK XML UnstructuredGrid"):
+        io.read_vtu(tmp_path / "junk.vtu")
+    meshio = pytest.importorskip("meshio")
+    tri = meshio.Mesh(x[:3], [("triangle", np.array([[0, 1, 2]]))])
+    meshio.write(tmp_path / "tri.vtu", tri, file_format="vtu")
+    with pytest.raises(ValueError, match="cells of type triangle"):
+        io.read_vtu(tmp_path / "tri.vtu")
+    with pytest.raises(FileNotFoundError):
+        io.read_vtu(tmp_path / "missing.vtu")
+    io.write_vtu(tmp_path / "p.vtu", x, pd)
+    with pytest.raises(ValueError, match="expected a Collection"):
+        io.read_pvd(tmp_path / "p.vtu")
+    (tmp_path / "bad.pvd").write_text('<VTKFile type="Collection"><Collection><DataSet timestep="x" file="a.vtu"/>'
+                                      '</Collection></VTKFile>')
+    with pytest.raises(ValueError, match="timestep 'x', not a number"):
+        io.read_pvd(tmp_path / "bad.pvd")
 
 
 # ------------------------------------------------------------------------------ checkpoints
