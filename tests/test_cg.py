@@ -19,7 +19,7 @@ from scipy import integrate
 from scipy.spatial import cKDTree
 
 from conftest import RHO_UNIT_MASS, scene_dict
-from coupling import _cg_kernels as K
+from coupling.cg import _kernels as K
 from coupling import cg
 
 KERNELS = ("gaussian", "lucy", "heaviside")
@@ -587,7 +587,7 @@ def test_snapshot_reader_equals_the_live_state(settled):
     for k in ("ij", "force", "branch", "kind"):
         assert np.array_equal(last.contacts[k], fr.contacts[k]), k
     assert np.array_equal(last.periodic, [True, True, False]) and last.upper[2] == 16.0
-    # our XML parser against meshio's
+    # dem.io.read_vtu (meshio) against meshio's own reading of the file
     import meshio
     m = meshio.read(sorted((settled["run"] / "snapshots").glob("particles_*.vtu"))[-1])
     blocks = [c.type for c in m.cells]
@@ -595,6 +595,82 @@ def test_snapshot_reader_equals_the_live_state(settled):
     assert np.array_equal(m.points, last.x) and np.array_equal(m.cells[k].data, last.contacts["ij"])
     assert np.array_equal(m.cell_data["force"][k], last.contacts["force"])
     assert np.array_equal(m.point_data["mass"], last.mass)
+
+
+def test_snapshots_of_the_former_writer(tmp_path):
+    """A run folder written before meshio wrote the snapshots (tests/fixtures/vtu_before_meshio,
+    made with the hand-written writer of commit 09a0813) gives the frames of its arrays, and the
+    same fields as those arrays given directly."""
+    import importlib.util
+    from pathlib import Path
+    fixtures = Path(__file__).resolve().parent / "fixtures"
+    spec = importlib.util.spec_from_file_location("make_vtu_before_meshio", fixtures / "make_vtu_before_meshio.py")
+    old = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(old)
+    frames = cg.load_frames(fixtures / "vtu_before_meshio")
+    assert [fr.step for fr in frames] == list(old.STEPS) and [fr.time for fr in frames] == [s * old.DT for s in old.STEPS]
+    direct = []
+    for fr, step in zip(frames, old.STEPS):
+        a = old.snapshot_arrays(step)
+        pd, cd = a["point_data"], a["cell_data"]
+        assert np.array_equal(fr.x, a["points"]) and np.array_equal(fr.ids, pd["id"])
+        assert np.array_equal(fr.v, pd["velocity"]) and np.array_equal(fr.omega, pd["angular_velocity"])
+        assert np.array_equal(fr.mass, pd["mass"]) and np.array_equal(fr.radius, pd["radius"])
+        assert np.array_equal(fr.contacts["ij"], a["lines"]) and np.array_equal(fr.contacts["kind"], cd["contact_kind"])
+        assert np.array_equal(fr.contacts["force"], cd["force"]) and np.array_equal(fr.contacts["branch"], cd["branch"])
+        assert fr.has_walls and np.array_equal(fr.periodic, [True, True, False]) and np.array_equal(fr.upper, [4, 4, 6])
+        direct.append(cg.frame_from_arrays(a["points"], *old.BOX, [True, True, False], radius=pd["radius"],
+                                           mass=pd["mass"], v=pd["velocity"], omega=pd["angular_velocity"],
+                                           contacts=dict(ij=a["lines"], force=cd["force"], branch=cd["branch"],
+                                                         kind=cd["contact_kind"]), time=step * old.DT,
+                                           ids=pd["id"]))
+    fields = ["density", "velocity", "stress", "fabric", "coordination", "strain"]
+    got = cg.coarse_grain(fixtures / "vtu_before_meshio", fields, width=0.5, grid="z=0:3:7").fields
+    ref = cg.coarse_grain(direct, fields, width=0.5, grid="z=0:3:7").fields
+    for k in fields:
+        assert np.array_equal(got[k], ref[k], equal_nan=True), k
+    ev = cg.read_snapshot(fixtures / "vtu_before_meshio" / "event_000000300.vtu")
+    assert ev.contacts is None and ev.step == 300 and ev.n == 7
+
+
+def test_public_names_and_one_function_per_field(settled):
+    """Every name coupling.cg had as one module is still there; a field is one registered
+    function over the shared sums, and the API, the CSV writer and FIELDS pick it up."""
+    for name in ["SIGN_CONVENTION", "KERNELS", "GAUSSIAN_CUTOFF", "MIN_WIDTH_PER_SPACING", "INERTIA_FACTOR",
+                 "FIELDS", "kernel_cutoff", "kernel_norm", "kernel_value", "Frame", "frame_from_arrays",
+                 "frame_from_simulation", "read_snapshot", "read_pvd", "read_run", "CONTACT_COLUMN_CANDIDATES",
+                 "read_lammps", "load_frames", "Axis", "Grid", "parse_grid", "check_grid", "CELLS_PER_REACH",
+                 "CGResult", "time_weights", "coarse_grain", "coarse_grain_points", "profile_columns",
+                 "write_profile_csv", "plot_profile", "write_hdf5_xdmf", "write_result", "parse_numbers",
+                 "parse_times", "parse_mapping"]:
+        assert hasattr(cg, name), name
+    from coupling.cg import fields as F
+    assert list(cg.FIELDS) == list(F.REGISTRY) and cg.FIELDS["stress"] == ("tensor", "M/(L T^2)",
+                                                                          ("mass", "velocity", "contacts"))
+
+    @cg.cg_field("scalar", "M/(L T^2)", needs=("mass", "velocity", "contacts"), uses=("stress",))
+    def mean_stress(f):
+        """p = tr σ / 3."""
+        return np.trace(f.field("stress"), axis1=1, axis2=2) / 3.0
+
+    try:
+        res = cg.coarse_grain(settled["frame"], ["mean_stress", "stress"], width=0.5, grid="z=0:10:21")
+        assert np.array_equal(res.fields["mean_stress"], np.trace(res.fields["stress"], axis1=1, axis2=2) / 3.0)
+        assert cg.profile_columns(res)[0] == ["z", "mean_stress"] + [f"stress_{a}{b}" for a in "xyz" for b in "xyz"]
+        with pytest.raises(ValueError, match="field 'mean_stress' is registered already"):
+            cg.cg_field("scalar", "-")(mean_stress)
+    finally:
+        F.REGISTRY.pop("mean_stress")
+        cg.FIELDS.pop("mean_stress")
+    for kw, msg in [(dict(kind="matrix"), r"kind = 'matrix'; allowed: scalar, vector, sym, tensor"),
+                    (dict(sums=("moments",)), r"sums \['moments'\] unknown; allowed: base, mom"),
+                    (dict(needs=("charge",)), r"needs \['charge'\] unknown; allowed: mass"),
+                    (dict(uses=("pressure",)), r"uses \['pressure'\], which are not registered")]:
+        args = dict(kind="scalar", units="-")
+        args.update(kw)
+        with pytest.raises(ValueError, match=msg):
+            cg.cg_field(**args)(lambda f: None)
+    assert "<lambda>" not in cg.FIELDS
 
 
 def test_lammps_dump_gives_the_same_fields(settled, tmp_path):

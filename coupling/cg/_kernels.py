@@ -2,11 +2,12 @@
 
 Everything here works in the *resolved* coordinates of a coarse-graining: the D_k ≤ 3 axes that
 are not averaged over (x, z for an x–z field; r, z for a cylindrical one), padded to three
-components with zeros. The Python layer (:mod:`coupling.cg`) chooses the coordinates, builds the
-per-particle and per-contact quantities, normalises and derives the fields; the kernels only sum.
+components with zeros. The Python layer of :mod:`coupling.cg` chooses the coordinates (``grid``),
+builds the per-particle and per-contact quantities (``sums``), normalises and derives the fields
+(``fields``); the kernels only sum.
 
 Kernel profiles f(s) of the distance s = |r − r_i| (unnormalised; the prefactor ``norm`` is
-passed in, see ``coupling.cg.kernel_norm``), with cutoff radius c:
+passed in, see ``coupling.cg.kernel.kernel_norm``), with cutoff radius c:
 
     kind 0  Gaussian   f = exp(−s²/(2w²))              for s < c = 3w   (MercuryDPM ``Gauss``)
     kind 1  Lucy       f = (1 + 3x)(1 − x)³, x = s/c   for s < c        (MercuryDPM ``Lucy``)

@@ -1,0 +1,190 @@
+"""Writers of coarse-grained results: CSV profiles, PNG plots, HDF5 + XDMF grids.
+
+``write_result(out, res)``        by the grid: 0 or 1 resolved axes → CSV (+ PNG), 2 or 3 → HDF5 + XDMF
+``write_profile_csv(path, res)``  1D profiles and box averages (``profile_columns``): the
+                                  series format of :mod:`dem.io.series` (exact floats)
+``plot_profile(path, res)``       a PNG of every field against the coordinate (matplotlib, Agg)
+``write_hdf5_xdmf(path, res)``    2D/3D grids for ParaView (h5py; XDMF 3 description beside it)
+
+Every file is written atomically (:mod:`dem.io.atomic`). The layouts are in docs/cg.md
+(*Outputs*).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from dem.io import atomic_path, atomic_write, atomic_write_text, write_series_csv
+
+from .average import CGResult
+from .fields import FIELDS
+from .sums import _SYM
+
+__all__ = ["profile_columns", "write_profile_csv", "plot_profile", "write_hdf5_xdmf", "write_result"]
+
+
+def profile_columns(res: CGResult) -> tuple[list[str], list[np.ndarray]]:
+    """CSV columns of a 1D profile (or a box average): [t,] coordinate, then ``<field>`` or
+    ``<field>_<component>``; one row per grid point (and output time)."""
+    if len(res.grid.axes) > 1:
+        raise ValueError(f"grid {res.grid} has {len(res.grid.axes)} axes: a CSV profile needs one (or none)")
+    names, cols = [], []
+    nt = 1 if res.times is None else len(res.times)
+    npts = int(np.prod(res.grid.shape)) if res.grid.axes else 1
+    if res.times is not None:
+        names.append("t")
+        cols.append(np.repeat(res.times, npts))
+    for ax in res.grid.axes:
+        names.append(ax.name)
+        cols.append(np.tile(ax.coords, nt))
+    for nm in res.fields:
+        for cname, arr in res.components(nm):
+            names.append(cname)
+            cols.append(np.asarray(arr, dtype=np.float64).reshape(-1))
+    return names, cols
+
+
+def write_profile_csv(path, res: CGResult) -> Path:
+    """Write a 1D profile (or box averages) as CSV (dem.io series format: exact floats, atomic)."""
+    names, cols = profile_columns(res)
+    rows = [[float(c[k]) for c in cols] for k in range(len(cols[0]))]
+    write_series_csv(path, names, rows)
+    return Path(path)
+
+
+def plot_profile(path, res: CGResult, title: Optional[str] = None) -> Path:
+    """PNG of a 1D profile: one panel per field, its components as lines, against the coordinate
+    (a time-smoothed result: its last output time)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    if len(res.grid.axes) != 1:
+        raise ValueError(f"grid {res.grid}: a profile plot needs exactly one resolved axis")
+    ax_name = res.grid.axes[0].name
+    x = res.grid.axes[0].coords
+    names = list(res.fields)
+    ncol = min(3, len(names))
+    nrow = int(math.ceil(len(names) / ncol))
+    fig, axs = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.2 * nrow), squeeze=False)
+    for k, nm in enumerate(names):
+        a = axs[k // ncol][k % ncol]
+        for cname, arr in res.components(nm):
+            arr = np.asarray(arr)
+            y = arr[-1] if res.times is not None else arr
+            a.plot(x, y, label=cname)
+        a.set_xlabel(ax_name)
+        a.set_title(f"{nm} [{FIELDS[nm][1]}]", fontsize=9)
+        if len(res.components(nm)) > 1:
+            a.legend(fontsize=6, ncol=2)
+    for k in range(len(names), nrow * ncol):
+        axs[k // ncol][k % ncol].axis("off")
+    fig.suptitle(title or f"{res.kernel} w = {res.width:g}, {res.nframes} snapshot(s), "
+                          f"stress {res.sign_convention}", fontsize=9)
+    fig.tight_layout()
+    with atomic_write(path, "wb") as f:
+        fig.savefig(f, format="png", dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def write_hdf5_xdmf(path, res: CGResult) -> tuple[Path, Path]:
+    """Write a 2D/3D (or any) grid result as HDF5 plus an XDMF file for ParaView.
+
+    HDF5 layout: ``/coordinates/<axis>`` (1D), ``/geometry`` (grid.shape + (3,)) the Cartesian
+    position of every grid point (cylindrical: (r, 0, z)), and ``/fields/<name>`` of shape
+    grid.shape (+ 3 for vectors, + 9 for tensors σ_ab row-major, + 6 for symmetric tensors
+    xx xy xz yy yz zz: XDMF's Tensor6); with time smoothing a group ``/t<k>`` per output time.
+    Attributes: kernel, width, cutoff, sign_convention, grid, nframes. The XDMF file (same name,
+    .xdmf) describes a 3DSMesh so ParaView shows the fields on the grid points.
+    """
+    import h5py
+    path = Path(path)
+    xdmf = path.with_suffix(".xdmf")
+    shape = res.grid.shape
+    if not shape:
+        raise ValueError("a box average has no grid: write it with write_profile_csv")
+    pts = res.grid.points()
+    geo = np.zeros((pts.shape[0], 3))
+    for k, nm in enumerate(res.grid.names):
+        geo[:, {"x": 0, "y": 1, "z": 2, "r": 0}[nm]] = pts[:, k]
+    dims3 = tuple(shape) + (1,) * (3 - len(shape))
+    geo = geo.reshape(dims3 + (3,))
+    nt = 1 if res.times is None else len(res.times)
+
+    def flat(nm, arr):
+        kind = FIELDS[nm][0]
+        a = np.asarray(arr, dtype=np.float64).reshape(dims3 + np.shape(arr)[len(shape):])
+        if kind == "tensor":
+            return a.reshape(dims3 + (9,)), "Tensor", 9
+        if kind == "sym":
+            return np.stack([a[..., i, j] for i, j in _SYM], axis=-1), "Tensor6", 6
+        if kind == "vector":
+            return a, "Vector", 3
+        return a, "Scalar", 1
+
+    grids_xml = []
+    with atomic_path(path) as tmp:
+        with h5py.File(tmp, "w") as f:
+            for k, v in dict(kernel=res.kernel, width=res.width, cutoff=res.cutoff, nframes=res.nframes,
+                             sign_convention=res.sign_convention, grid=str(res.grid),
+                             system=res.grid.system).items():
+                f.attrs[k] = v
+            cg_ = f.create_group("coordinates")
+            for ax in res.grid.axes:
+                cg_.create_dataset(ax.name, data=ax.coords)
+            f.create_dataset("geometry", data=geo)
+            dstr = " ".join(str(d) for d in dims3)
+            for t in range(nt):
+                grp = f.create_group("fields" if res.times is None else f"t{t:04d}")
+                attrs_xml = []
+                for nm, arr in res.fields.items():
+                    a, xtype, ncomp = flat(nm, arr if res.times is None else arr[t])
+                    grp.create_dataset(nm, data=a)
+                    comp = "" if ncomp == 1 else f" {ncomp}"
+                    attrs_xml.append(
+                        f'      <Attribute Name="{nm}" AttributeType="{xtype}" Center="Node">\n'
+                        f'        <DataItem Dimensions="{dstr}{comp}" NumberType="Float" Precision="8" '
+                        f'Format="HDF">{path.name}:/{grp.name.strip("/")}/{nm}</DataItem>\n'
+                        f'      </Attribute>\n')
+                tline = "" if res.times is None else f'      <Time Value="{float(res.times[t])!r}"/>\n'
+                grids_xml.append(
+                    f'    <Grid Name="cg{"" if res.times is None else t}" GridType="Uniform">\n{tline}'
+                    f'      <Topology TopologyType="3DSMesh" Dimensions="{dstr}"/>\n'
+                    f'      <Geometry GeometryType="XYZ">\n'
+                    f'        <DataItem Dimensions="{dstr} 3" NumberType="Float" Precision="8" '
+                    f'Format="HDF">{path.name}:/geometry</DataItem>\n      </Geometry>\n'
+                    + "".join(attrs_xml) + '    </Grid>\n')
+    if res.times is None:
+        body = grids_xml[0]
+    else:
+        body = ('    <Grid Name="series" GridType="Collection" CollectionType="Temporal">\n'
+                + "".join(grids_xml) + '    </Grid>\n')
+    atomic_write_text(xdmf, '<?xml version="1.0" ?>\n<Xdmf Version="3.0">\n  <Domain>\n'
+                      + body + '  </Domain>\n</Xdmf>\n')
+    return path, xdmf
+
+
+def write_result(out, res: CGResult) -> list[Path]:
+    """Write a result by its grid: 0 or 1 resolved axes → ``out`` as CSV (+ a PNG of the profile
+    beside it, same name .png); 2 or 3 axes → ``out`` as HDF5 (+ .xdmf). The suffix of ``out``
+    must fit (.csv; .h5/.hdf5), or be absent (then it is added). Returns the written paths."""
+    out = Path(out)
+    nax = len(res.grid.axes)
+    if nax <= 1:
+        if out.suffix == "":
+            out = out.with_suffix(".csv")
+        if out.suffix != ".csv":
+            raise ValueError(f"--out {out}: a {'1D profile' if nax else 'box average'} is written as CSV; "
+                             f"name it *.csv")
+        paths = [write_profile_csv(out, res)]
+        if nax == 1:
+            paths.append(plot_profile(out.with_suffix(".png"), res))
+        return paths
+    if out.suffix == "":
+        out = out.with_suffix(".h5")
+    if out.suffix not in (".h5", ".hdf5"):
+        raise ValueError(f"--out {out}: a {nax}D grid is written as HDF5 + XDMF; name it *.h5")
+    return list(write_hdf5_xdmf(out, res))
