@@ -307,6 +307,19 @@ def test_vtk_reads_what_paraview_reads(tmp_path):
             assert list(new[part]) == list(ref[part])
             for k, v in ref[part].items():
                 assert new[part][k].dtype == v.dtype and np.array_equal(new[part][k], v), (part, k)
+    # and read_vtu reads what VTK's writer (ParaView's Save Data) writes: appended or inline, zlib or raw, ascii
+    r = vtk.vtkXMLUnstructuredGridReader()
+    r.SetFileName(str(OLD_VTU / "snapshots" / "particles_000000100.vtu"))
+    r.Update()
+    for mode, compressed in (("Appended", True), ("Appended", False), ("Binary", True), ("Ascii", False)):
+        w = vtk.vtkXMLUnstructuredGridWriter()
+        w.SetInputData(r.GetOutput())
+        w.SetFileName(str(tmp_path / "vtk.vtu"))
+        getattr(w, f"SetDataModeTo{mode}")()
+        if not compressed:
+            w.SetCompressorTypeToNone()
+        assert w.Write() == 1
+        _assert_snapshot_equal(io.read_vtu(tmp_path / "vtk.vtu"), a["points"], a["point_data"], a["lines"], a["cell_data"])
 
 
 def test_read_vtu_and_read_pvd_errors(tmp_path):

@@ -16,8 +16,9 @@ A snapshot is one VTK XML UnstructuredGrid:
 
 :func:`write_vtu` and :func:`read_vtu` are inverses: ``write_vtu(p, *read_vtu(p))`` writes the same
 arrays again. The files are meshio's binary encoding (inline base64, ``header_type="UInt64"``,
-little endian on the usual machines), uncompressed by default (``compression="zlib"`` halves the
-file and costs about five times the write time: docs/io.md). :func:`read_vtu` reads ours, the
+little endian on the usual machines), uncompressed by default, as fast as the former writer
+(``compression="zlib"`` makes a snapshot 2.5–3.5 times smaller and its write 4–5 times slower:
+docs/io.md, benchmarks/snapshot_write.py). :func:`read_vtu` reads ours, the
 snapshots of grainbridge before meshio wrote them (a hand-written writer of the same layout,
 ``version="1.0"``), and whatever else meshio reads (appended or compressed data, as VTK's own
 writer and ParaView's *Save Data* produce).
