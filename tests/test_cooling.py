@@ -65,4 +65,4 @@ def test_reference_scene_reproduces_bit_for_bit(tmp_path):
         assert a.series[k] == b.series[k]
     assert np.array_equal(a.state.x, b.state.x) and np.array_equal(a.state.v, b.state.v)
     # frictionless: no tangential history, no rotation is carried
-    assert a._tang is None and a._hist.size == 0 and a._whist.size == 0
+    assert not a.laws.rotation and a._hist.size == 0 and a._whist.size == 0

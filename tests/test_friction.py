@@ -89,15 +89,20 @@ def test_tangential_spring_is_objective_under_rigid_rotation():
     contact velocity (lever arms a − δ/2 to the contact point); its spring ξ turns with the
     contact, also about the normal, and keeps |ξ| (drift < 1e-10 per step): the tangential force
     keeps its magnitude."""
-    from dem._kernels.soft import NPARAM, KT, MU, K_ABS, _pair_force
+    from dem._kernels.forces import pair_force
+    from dem._kernels.laws import OUTW
+    from dem.laws import NPARAM, LawSet
+    from dem.laws.linear import K_ABS
+    from dem.laws.sliding import KT, MU
     dt, omega, steps = 1e-3, 2.0, 2000
     pp = np.zeros((1, 1, NPARAM))
     pp[0, 0, K_ABS] = 1e4
     pp[0, 0, KT] = 3e3
     pp[0, 0, MU] = 1e3                       # never sliding
     hist = np.zeros((1, 3))
-    out = np.zeros((1, 7))
+    out = np.zeros((1, OUTW))
     species = np.zeros(2, dtype=np.int32)
+    law = LawSet("linear", "linear")
     Om = np.array([0.3, -0.2, 1.0])
     Om *= omega / np.linalg.norm(Om)
     K = np.array([[0, -Om[2], Om[1]], [Om[2], 0, -Om[0]], [-Om[1], Om[0], 0]])
@@ -119,7 +124,7 @@ def test_tangential_spring_is_objective_under_rigid_rotation():
         pk[:, 6] = 0.5
         pk[:, 7] = 1.0
         wp = np.tile(Om, (2, 1))
-        assert _pair_force(0, 1, 0.0, 0.0, 0.0, pk, wp, species, pp, np.zeros(1), hist, 0, dt, out, 0)
+        assert pair_force(law, 0, 1, 0.0, 0.0, 0.0, pk, wp, species, pp, hist, 0, dt, out, 0)
         norms.append(np.linalg.norm(hist[0]))
         n = (x[0] - x[1]) / np.linalg.norm(x[0] - x[1])
         assert abs(hist[0] @ n) < 1e-12 * np.linalg.norm(hist[0])

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from dem import SceneError, Simulation
-from dem.scene import rayleigh_time
+from dem.laws.hertz import rayleigh_time
 
 from conftest import scene_dict
 

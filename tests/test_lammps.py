@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from dem import lammps as lmp
+from dem.laws.hertz import Hertz
 from dem.data import scene_dir
 from dem.scene import load_scene, scene_from_dict
 from dem.state import ParticleState, kinetic_energies
@@ -239,6 +240,11 @@ def _two_species_scene(tmp_path):
     return scene_from_dict(d, base_dir=tmp_path)
 
 
+def moving(wall, velocity):
+    """The wall translating at velocity (its motion replaced)."""
+    return dataclasses.replace(wall, motion=dataclasses.replace(wall.motion, velocity=velocity))
+
+
 def test_export_refuses_what_lammps_cannot_represent(tmp_path):
     sc = _two_species_scene(tmp_path)
     text = Path(lmp.export_lammps(sc, tmp_path / "ok")["input"]).read_text()
@@ -258,7 +264,7 @@ def test_export_refuses_what_lammps_cannot_represent(tmp_path):
         lmp.export_lammps(dataclasses.replace(sc, interactions=tuple(
             stiff if k == ("b", "b") else v for k, v in it.items())), tmp_path / "x")
 
-    hertz = dataclasses.replace(it[("a", "a")], normal=dataclasses.replace(it[("a", "a")].normal, law="hertz"))
+    hertz = dataclasses.replace(it[("a", "a")], normal=Hertz(stiffness=1e5, restitution=0.9))
     with pytest.raises(ValueError, match="normal law 'hertz'"):
         lmp.export_lammps(dataclasses.replace(sc, interactions=(hertz,) + sc.interactions[1:]), tmp_path / "x")
 
@@ -271,12 +277,12 @@ def test_export_refuses_what_lammps_cannot_represent(tmp_path):
 
     w = sc.walls[0]
     for wall, msg in [(dataclasses.replace(w, normal=(0.6, 0.0, 0.8)), "not along x, y or z"),
-                      (dataclasses.replace(w, velocity=(0.0, 0.0, 0.1)), "along its normal"),
-                      (dataclasses.replace(w, velocity=(0.1, 0.2, 0.0)), "two tangential components"),
+                      (moving(w, (0.0, 0.0, 0.1)), "along its normal"),
+                      (moving(w, (0.1, 0.2, 0.0)), "two tangential components"),
                       (dataclasses.replace(w, normal=(1.0, 0.0, 0.0)), "periodic axis x")]:
         with pytest.raises(ValueError, match=msg):
             lmp.export_lammps(dataclasses.replace(sc, walls=(wall,)), tmp_path / "x")
-    out = lmp.export_lammps(dataclasses.replace(sc, walls=(dataclasses.replace(w, velocity=(0.0, -0.5, 0.0)),)),
+    out = lmp.export_lammps(dataclasses.replace(sc, walls=(moving(w, (0.0, -0.5, 0.0)),)),
                             tmp_path / "shear")
     assert "zplane 0.0 NULL shear y -0.5" in Path(out["input"]).read_text()
     with pytest.raises(ValueError, match="engine"):

@@ -78,17 +78,18 @@ def test_momentum_conserved_with_size_ratio_100(tmp_path):
 
 
 def test_scene_compiles_only_declared_laws():
-    """kernel_laws: None for every part a scene does not declare; history sized by what it does."""
-    from dem.contact import build_tables, kernel_laws
-    cases = [(LINEAR, {}, (None, None, None, None, None, None), False, 0),
-             (LUDING, {}, (None, "on", None, None, None, None), False, 1),
-             ({"law": "hertz", "stiffness": 1e5, "restitution": 0.5}, {}, ("on", None, None, None, None, None),
-              False, 0),
-             (LINEAR, {"tangential": FRICTION["tangential"]}, (None, None, None, None, None, "on"), True, 4),
-             (LINEAR, FRICTION, (None, None, "on", "on", None, "on"), True, 10)]
-    for normal, tables, want, tang_on, width in cases:
+    """The LawSet the kernels compile names only the parts a scene declares (the kernels dispatch
+    on its type, dem._kernels.laws); the history is sized by what it declares."""
+    from dem.laws import LawSet, build_tables
+    cases = [(LINEAR, {}, LawSet("linear"), 0),
+             (LUDING, {}, LawSet("luding"), 1),
+             ({"law": "hertz", "stiffness": 1e5, "restitution": 0.5}, {}, LawSet("hertz"), 0),
+             (LINEAR, {"tangential": FRICTION["tangential"]}, LawSet("linear", "linear", static=True), 4),
+             (LINEAR, FRICTION, LawSet("linear", "linear", rolling=True, torsion=True, static=True), 10)]
+    for normal, tables, want, width in cases:
         t = build_tables(scene_from_dict(packing(normal, **tables)))
-        tang, laws = kernel_laws(t)
-        assert (tang is not None) == tang_on
-        assert tuple(None if x is None else "on" for x in laws) == want
+        assert t.laws == want
         assert t.history_width == width
+        assert t.has_tangential == (want.sliding is not None)
+    assert LawSet("linear").linear_family and LawSet("linear", "linear").linear_family
+    assert not LawSet("linear", "linear", static=True).linear_family and not LawSet("hertz").linear_family

@@ -1,7 +1,7 @@
 """Luding's hysteretic elasto-plastic adhesive normal law (validation cases 11 and 12).
 
 The force–overlap path is checked branch by branch and at every switch on the kernel's own law
-(``dem._kernels.soft._luding``, the function the pair and wall forces call), against the
+(``dem.laws.luding.hysteresis``, the function the pair and wall forces call), against the
 piecewise formulas written out here; the restitution against impact speed (including the
 sticking window) and the dissipated energy through head-on collisions in the engine.
 
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from dem import SceneError, Simulation
-from dem._kernels.laws import _luding
+from dem.laws.luding import NO_PLASTIC_LIMIT, hysteresis as _luding
 
 from conftest import scene_dict
 
@@ -116,11 +116,10 @@ def test_pull_off_force_and_macro_cohesion(kc_over_k1, ratio, cohesion):
 
 def test_elastic_when_k2max_equals_k1():
     """k1/k2 = 1: no plasticity and no adhesion (the k2 line is the k1 line)."""
-    from dem.contact import _NO_PLASTIC_LIMIT
     path = np.concatenate([np.linspace(0.001, 0.05, 30), np.linspace(0.05, 0.0001, 30)])
     dm = 0.0
     for delta in path:
-        fh, dm = _luding(K1, K1, 10 * K1, PHI, _NO_PLASTIC_LIMIT, delta, A12, dm)
+        fh, dm = _luding(K1, K1, 10 * K1, PHI, NO_PLASTIC_LIMIT, delta, A12, dm)
         assert fh == pytest.approx(K1 * delta, rel=1e-14)
 
 
@@ -234,13 +233,15 @@ def test_friction_limit_uses_adhesion_shifted_normal_force():
     """With the Luding law the Coulomb limit is μ (f_n + kc δ) (Luding 2008): a sliding contact on
     the loading branch carries |f_t| = μ (k1 + kc) δ, not μ k1 δ; on the adhesive branch
     (f_n = −kc δ) the limit is 0, not μ kc δ."""
-    from dem._kernels.forces import _pair_force_ext
-    from dem._kernels.laws import (KT, LU_DSF, LU_G, LU_K1, LU_K2, LU_KC, LU_PHI, MU, MU_S, NPARAM,
-                                   OUTW)
+    from dem._kernels.forces import pair_force
+    from dem._kernels.laws import OUTW
+    from dem.laws import NPARAM, LawSet
+    from dem.laws.luding import LU_DSF, LU_G, LU_K1, LU_K2, LU_KC, LU_PHI
+    from dem.laws.sliding import KT, MU, MU_S
     pp = np.zeros((1, 1, NPARAM))
     pp[0, 0, [LU_K1, LU_K2, LU_KC, LU_PHI, LU_DSF, LU_G]] = [K1, K2, K1, PHI, DSF, 0.0]
     pp[0, 0, [KT, MU, MU_S]] = [1e4, 0.5, 0.5]
-    on = np.zeros(1)
+    law = LawSet("luding", "linear")                           # the history row: ξ_t (3), δ_max
     species = np.zeros(2, dtype=np.int32)
     out = np.zeros((1, OUTW))
     for delta, dm in [(0.9 * DSTAR, 0.9 * DSTAR), (0.02 * DSTAR, DSTAR)]:   # loading; adhesive branch
@@ -249,8 +250,7 @@ def test_friction_limit_uses_adhesion_shifted_normal_force():
         pk[:, 6] = 0.5
         pk[:, 7] = 1.0
         hist = np.array([[0.0, 1.0, 0.0, dm]])                 # ξ_t far beyond the limit, δ_max
-        assert _pair_force_ext(0, 1, 0.0, 0.0, 0.0, pk, np.zeros((2, 3)), species, pp, on, None, on, None,
-                               None, None, None, hist, 0, 0.0, out, 0)
+        assert pair_force(law, 0, 1, 0.0, 0.0, 0.0, pk, np.zeros((2, 3)), species, pp, hist, 0, 0.0, out, 0)
         fh, _ = _luding(K1, K2, K1, PHI, DSF, delta, A12, dm)
         assert out[0, 0] == pytest.approx(fh, rel=1e-12)      # normal force along x
         assert abs(out[0, 1]) == pytest.approx(0.5 * abs(fh + K1 * delta), rel=1e-12)

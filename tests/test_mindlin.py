@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from dem import SceneError, scene_from_dict
-from dem.contact import build_tables, kernel_laws
+from dem.laws import build_tables
 
 from conftest import scene_dict
 
@@ -26,11 +26,10 @@ def mindlin_scene(nu, E=1e7):
 
 @pytest.mark.parametrize("nu, ratio", [(0.3, 0.823529), (0.23, 0.870056)])
 def test_tangential_to_normal_stiffness_ratio(nu, ratio):
-    from dem._kernels.forces import _pair_force_ext
+    from dem._kernels.forces import pair_force
     from dem._kernels.laws import OUTW
     sc = mindlin_scene(nu)
     t = build_tables(sc)
-    tang, laws = kernel_laws(t)
     assert t.mindlin and t.normal_law == "hertz" and t.history_width == 3
     delta, xi = 1e-3, 1e-5
     pk = np.zeros((2, 8))
@@ -39,8 +38,8 @@ def test_tangential_to_normal_stiffness_ratio(nu, ratio):
     pk[:, 7] = 1.0
     hist = np.array([[0.0, xi, 0.0]])
     out = np.zeros((1, OUTW))
-    assert _pair_force_ext(0, 1, 0.0, 0.0, 0.0, pk, np.zeros((2, 3)), np.zeros(2, dtype=np.int32), t.pair,
-                           tang, *laws, hist, 0, 0.0, out, 0)
+    assert pair_force(t.laws, 0, 1, 0.0, 0.0, 0.0, pk, np.zeros((2, 3)), np.zeros(2, dtype=np.int32), t.pair,
+                      hist, 0, 0.0, out, 0)
     kt = -out[0, 1] / xi                                  # v_t = 0, dt = 0: f_t = −k_t ξ
     K = t.pair[0, 0, 17]                                  # (4/3) E* (per √R*)
     dfn = 1.5 * K * math.sqrt(0.25) * math.sqrt(delta)    # dF_n/dδ = (3/2) K √(R*) √δ

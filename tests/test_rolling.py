@@ -127,8 +127,13 @@ def test_oblique_impact_tangential_restitution(tmp_scene, beta):
 # ---------------------------------------------------------------------- objectivity (kernel level)
 
 def _pair(x, v, w, hist, dt=1e-3):
-    from dem._kernels.forces import _pair_force_ext
-    from dem._kernels.laws import NPARAM, K_ABS, KT, MU, MU_S, KR, MUR, MUR_S, KO, MUO, MUO_S, OUTW
+    from dem._kernels.forces import pair_force
+    from dem._kernels.laws import OUTW
+    from dem.laws import NPARAM, LawSet
+    from dem.laws.linear import K_ABS
+    from dem.laws.rolling import KR, MUR, MUR_S
+    from dem.laws.sliding import KT, MU, MU_S
+    from dem.laws.torsion import KO, MUO, MUO_S
     pp = np.zeros((1, 1, NPARAM))
     pp[0, 0, K_ABS] = 1e4
     pp[0, 0, [KT, KR, KO]] = 3e3
@@ -140,9 +145,8 @@ def _pair(x, v, w, hist, dt=1e-3):
     pk[:, 6] = 0.5
     pk[:, 7] = 1.0
     out = np.zeros((1, OUTW))
-    on = np.zeros(1)
-    assert _pair_force_ext(0, 1, 0.0, 0.0, 0.0, pk, w, np.zeros(2, dtype=np.int32), pp, on, None, None, on,
-                           on, None, on, hist, 0, dt, out, 0)
+    law = LawSet("linear", "linear", rolling=True, torsion=True, static=True)   # history width 10
+    assert pair_force(law, 0, 1, 0.0, 0.0, 0.0, pk, w, np.zeros(2, dtype=np.int32), pp, hist, 0, dt, out, 0)
     return out[0]
 
 

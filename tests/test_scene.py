@@ -320,7 +320,7 @@ REFUSALS = [
      "interactions[0].rolling.friction = -0.1"),
     ("torsion", [(("interactions", 1, "torsion"), {"stiffness": 1.0, "friction": 0.1, "static_friction": 0.05})],
      "interactions[1].torsion.static_friction = 0.05 is smaller than interactions[1].torsion.friction = 0.1"),
-    ("wall-kind", [(("walls", 0, "kind"), "cylinder")], 'walls[0].kind = "cylinder" is not an allowed value; allowed: "plane"'),
+    ("wall-kind", [(("walls", 0, "kind"), "cone")], 'walls[0].kind = "cone" is not an allowed value; allowed: "plane", "cylinder"'),
     ("placement", [(("particles", "placement"), "lattice")], 'particles.placement = "lattice" is not an allowed value'),
     ("distribution", [(("particles", "size", "distribution"), "gamma")],
      'particles.size.distribution = "gamma" is not an allowed value'),

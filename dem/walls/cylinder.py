@@ -49,9 +49,13 @@ class Cylinder:
     radius: float             # R [length]
     side: str                 # "inside" or "outside": where the particles are
     species: str
-    velocity: tuple
     motion: Motion = Motion()
     kind: str = NAME
+
+    @property
+    def velocity(self) -> tuple:
+        """The translation velocity (its motion's)."""
+        return self.motion.velocity
 
     @classmethod
     def parse(cls, t: dict, key: str, dim: int, periodic: tuple, species: str, motion: Motion) -> "Cylinder":
@@ -79,7 +83,7 @@ class Cylinder:
                                  f"periodic axis {_AXES[a]} (domain.periodic[{a}] = true); allowed: periodic axes "
                                  f"parallel to the cylinder's axis ({key}.axis = {fmt(list(axis))}) only")
         motion.check_for(key, NAME, axis, periodic, dim)
-        return cls(point, axis, radius, side, species, motion.velocity, motion)
+        return cls(point, axis, radius, side, species, motion)
 
     def to_dict(self) -> dict:
         d = {"kind": NAME, "point": list(self.point)}

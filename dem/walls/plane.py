@@ -39,9 +39,13 @@ class Plane:
     point: tuple              # a point of the plane at t = 0 (dimension entries)
     normal: tuple             # unit normal (normalised by the loader)
     species: str
-    velocity: tuple           # prescribed translation velocity (zeros when absent)
     motion: Motion = Motion()
     kind: str = NAME
+
+    @property
+    def velocity(self) -> tuple:
+        """The translation velocity (its motion's)."""
+        return self.motion.velocity
 
     @classmethod
     def parse(cls, t: dict, key: str, dim: int, periodic: tuple, species: str, motion: Motion) -> "Plane":
@@ -61,7 +65,7 @@ class Plane:
         if abs(norm - 1.0) > 4.0 * np.finfo(float).eps:
             normal = tuple(c / norm for c in normal)
         motion.check_for(key, NAME, normal, periodic, dim)
-        return cls(point, normal, species, motion.velocity, motion)
+        return cls(point, normal, species, motion)
 
     def to_dict(self) -> dict:
         d = {"kind": NAME, "point": list(self.point), "normal": list(self.normal), "species": self.species}
