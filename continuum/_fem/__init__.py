@@ -21,8 +21,16 @@ not dolfinx_mpc: dolfinx_mpc 0.5.0 (Debian's python3-dolfinx-mpc) and ≥ 0.8 di
 constraint and assembly API, and the restriction needs nothing version-specific.
 
 Everything else the solvers use (``mesh.create_interval/rectangle/box``, ``locate_entities_boundary``,
-``locate_dofs_topological``, ``dirichletbc``, ``meshtags``, ``io.XDMFFile``, ``Function.x.array``,
-``x.scatter_forward``) has the same signature in 0.5.2 … 0.10.
+``locate_dofs_topological``, ``dirichletbc``, ``meshtags``, ``io.XDMFFile``, ``fem.Function``,
+``Function.x.array``, ``x.scatter_forward``, ``fem.assemble_scalar``, ``fem.petsc.set_bc(b, bcs)``,
+``FunctionSpace.sub(i).collapse()`` → ``(V, dofs)``, ``dofmap.index_map.size_local/size_global``,
+``dofmap.index_map_bs``, ``mesh.geometry.x``) has the same signature in 0.5.2 … 0.10 (checked
+against the 0.9 and 0.10 API reference: ``set_bc(b, bcs, x0=None, alpha=1)`` keeps its first two
+positional arguments, ``collapse()`` returns the pair since 0.5).
+
+Users of the continuum never import this package: :mod:`continuum.solver` (the solver layer),
+:mod:`continuum.fields` (meshes, spaces, Functions as numpy, point evaluation) and the physics
+packages are the public API; only they call in here.
 """
 from __future__ import annotations
 
@@ -45,10 +53,12 @@ VECTOR_FROM_SPACE = DOLFINX_VERSION >= (0, 10)   # fem.petsc.create_vector(V) in
 TESTED_VERSIONS = ("0.5.2",)
 ScalarType = PETSc.ScalarType
 
-__all__ = ["DOLFINX_VERSION", "TESTED_VERSIONS", "ScalarType", "create_mesh", "scalar_space",
-           "vector_space", "mixed_space", "subspace_collapse", "petsc_vector", "constant",
-           "interpolate", "boundary_facets", "dirichlet_bc", "SNESSolver", "XDMFWriter",
-           "gather_dofs", "assemble_scalar", "form", "PeriodicRestriction"]
+__all__ = ["DOLFINX_VERSION", "TESTED_VERSIONS", "ScalarType", "create_mesh", "mesh_extent",
+           "scalar_space", "vector_space", "mixed_space", "field_space", "sub_space", "collapse",
+           "subspace_collapse", "function", "is_expression", "petsc_vector", "constant", "interpolate",
+           "boundary_facets", "facet_tags", "dirichlet_bc", "apply_dirichlet", "SNESSolver",
+           "XDMFWriter", "gather_dofs", "assemble_scalar", "assemble_form", "form", "global_size",
+           "owned_size", "PeriodicRestriction"]
 
 
 # --- meshes -----------------------------------------------------------------------------------------
@@ -72,6 +82,16 @@ def create_mesh(comm, lower, upper, n, cell=None):
         ct = CT.hexahedron if cell == "hexahedron" else CT.tetrahedron
         return dolfinx.mesh.create_box(comm, [np.array(lower), np.array(upper)], n, ct)
     raise ValueError(f"mesh dimension = {dim}: allowed 1, 2 or 3")
+
+
+def mesh_extent(msh):
+    """(lower, upper) corners of the mesh's bounding box over all ranks, arrays [gdim]."""
+    comm = msh.comm
+    gdim = msh.geometry.dim
+    X = msh.geometry.x[:, :gdim]
+    lo = np.array([comm.allreduce(X[:, k].min() if len(X) else np.inf, op=MPI.MIN) for k in range(gdim)])
+    hi = np.array([comm.allreduce(X[:, k].max() if len(X) else -np.inf, op=MPI.MAX) for k in range(gdim)])
+    return lo, hi
 
 
 # --- function spaces --------------------------------------------------------------------------------
@@ -123,10 +143,69 @@ def mixed_space(msh, degree, vector_dim):
     return _space(msh, ufl.MixedElement(elems))
 
 
+def field_space(msh, fields):
+    """The space of a list of fields [(degree, components)] (components 0: scalar, n ≥ 1: a
+    vector of n components): the plain Lagrange space for one field, the mixed space of all
+    fields otherwise (the elements in the order given)."""
+    elems = [_scalar_element(msh, k) if n == 0 else _vector_element(msh, k, n) for k, n in fields]
+    if len(elems) == 1:
+        return _space(msh, elems[0])
+    if NEW_ELEMENTS:
+        import basix.ufl
+        return _space(msh, basix.ufl.mixed_element(elems))
+    return _space(msh, ufl.MixedElement(elems))
+
+
+def sub_space(W, path):
+    """The sub-space of W along ``path`` (indices of .sub(), e.g. (1, 0)); W itself for ()."""
+    sub = W
+    for i in path:
+        sub = sub.sub(int(i))
+    return sub
+
+
+def _local_dofs(V):
+    im = V.dofmap.index_map
+    return np.arange((im.size_local + im.num_ghosts) * V.dofmap.index_map_bs, dtype=np.int32)
+
+
+def collapse(W, path):
+    """(collapsed space, local dof indices into W) of the sub-space along ``path``; for () the
+    space W itself and all its local dofs (dolfinx refuses collapse() of a space that is no
+    sub-space)."""
+    if not path:
+        return W, _local_dofs(W)
+    V, dofs = sub_space(W, path).collapse()
+    return V, np.asarray(dofs, dtype=np.int32)
+
+
 def subspace_collapse(W, i):
     """(collapsed space, dof map into W) of sub-space i (same return shape in 0.5 … 0.10)."""
     V, dofs = W.sub(i).collapse()
     return V, np.asarray(dofs, dtype=np.int32)
+
+
+def function(V, name=None):
+    """A Function on V, zero."""
+    f = dolfinx.fem.Function(V)
+    if name is not None:
+        f.name = name
+    return f
+
+
+def is_expression(value):
+    """True for a UFL expression (a Function, Constant or anything built from them)."""
+    return isinstance(value, ufl.core.expr.Expr)
+
+
+def owned_size(V):
+    """Number of dofs (nodes × block size) this rank owns."""
+    return V.dofmap.index_map.size_local * V.dofmap.index_map_bs
+
+
+def global_size(V):
+    """Number of dofs of V over all ranks."""
+    return V.dofmap.index_map.size_global * V.dofmap.index_map_bs
 
 
 def petsc_vector(f):
@@ -164,6 +243,11 @@ def assemble_scalar(a, comm):
     return comm.allreduce(dolfinx.fem.assemble_scalar(dolfinx.fem.form(a)), op=MPI.SUM)
 
 
+def assemble_form(compiled, comm):
+    """Value of a functional compiled once by :func:`form`, summed over all ranks."""
+    return comm.allreduce(dolfinx.fem.assemble_scalar(compiled), op=MPI.SUM)
+
+
 # --- boundaries -------------------------------------------------------------------------------------
 def boundary_facets(msh, marker):
     """Facet indices (local) on the boundary where ``marker(x)`` is true."""
@@ -187,10 +271,19 @@ def facet_tags(msh, tagged):
 
 def dirichlet_bc(W_sub, V_collapsed, facets, value_function):
     """Dirichlet condition on a (sub-)space of a mixed space, value from a Function on the collapsed
-    space."""
+    space. ``W_sub is V_collapsed`` (a plain space, no sub-space): the condition on the space itself."""
     fdim = V_collapsed.mesh.topology.dim - 1
+    if W_sub is V_collapsed:
+        dofs = dolfinx.fem.locate_dofs_topological(V_collapsed, fdim, facets)
+        return dolfinx.fem.dirichletbc(value_function, dofs)
     dofs = dolfinx.fem.locate_dofs_topological((W_sub, V_collapsed), fdim, facets)
     return dolfinx.fem.dirichletbc(value_function, dofs, W_sub)
+
+
+def apply_dirichlet(w, bcs):
+    """Set the Dirichlet values of ``bcs`` in the Function w (owned dofs), then update ghosts."""
+    dolfinx.fem.petsc.set_bc(petsc_vector(w), bcs)
+    w.x.scatter_forward()
 
 
 # --- periodic boundaries: a restriction matrix ---------------------------------------------------------
@@ -204,7 +297,8 @@ class PeriodicRestriction:
     ``W.sub(...).collapse()``, ``tabulate_dof_coordinates()`` of scalar collapsed spaces and the
     index map's ``size_local`` — the same in dolfinx 0.5.2 … 0.10 — and petsc4py.
 
-    ``components``: paths of the scalar sub-spaces of W, e.g. ``[(0,), (1, 0), (1, 1), (2,)]``;
+    ``components``: paths of the scalar sub-spaces of W, e.g. ``[(0,), (1, 0), (1, 1), (2,)]``
+    (``[()]`` for a plain scalar space, ``[(0,), (1,)]`` for a plain vector space);
     ``axes``: periodic mesh axes; ``lower/upper``: the box. A dof on an upper face x_a = upper_a is
     the *slave* of the dof of the same component at x_a = lower_a (corners and edges: all periodic
     coordinates reduced at once). Matching is geometric (tolerance ``tol``) over all ranks: the
@@ -228,10 +322,7 @@ class PeriodicRestriction:
         comp_of = np.full(n_own, -1, dtype=np.int64)
         coords = np.zeros((n_own, 3))
         for c, path in enumerate(components):
-            sub = W
-            for i in path:
-                sub = sub.sub(i)
-            V, dofs = sub.collapse()
+            V, dofs = collapse(W, path)
             dofs = np.asarray(dofs, dtype=np.int64)
             X = V.tabulate_dof_coordinates()
             own = dofs < n_own
@@ -331,7 +422,7 @@ class SNESSolver:
         self.x = self.b.duplicate()
         comm = w.function_space.mesh.comm
         SNESSolver._count += 1
-        self.prefix = f"gb_kinetic_{SNESSolver._count}_"
+        self.prefix = f"gb_continuum_{SNESSolver._count}_"
         opts = {"snes_type": "newtonls", "snes_linesearch_type": "bt", "snes_rtol": 1e-9,
                 "snes_atol": 1e-12, "snes_stol": 0.0, "snes_max_it": 30, "ksp_type": "preonly",
                 "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}
