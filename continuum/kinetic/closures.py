@@ -342,3 +342,69 @@ def dissipation_rate_gd99(nu, T, e, d, rho_p, g0):
     of case 20, c* = 2a₂) [energy/(volume·time)]. Garzó & Dufty (1999); arithmetic only."""
     _check_state(nu=nu, T=T, e=e, d=d, rho_p=rho_p, g0=g0)
     return dissipation_rate_lun(nu, T, e, d, rho_p, g0) * (1.0 + 3.0 * _c_star_gd99(e) / 32.0)
+
+
+def pressure_gd99(nu, T, e, rho_p, g0):
+    """Granular pressure of Garzó & Dufty (1999), p = n T p* with p* = 1 + 2(1 + e) ν χ, i.e.
+    ρ_p ν T (1 + 2(1 + e) ν g0) [mass/(length·time²)] — the same as :func:`pressure_lun`
+    (4η = 2(1 + e)). Arithmetic only."""
+    return pressure_lun(nu, T, e, rho_p, g0)
+
+
+def dg0_polydisperse_dnu(nu, O1, O2):
+    """dg0/dν of :func:`g0_polydisperse` [-]: with N = (1 − ν)² + 3 O1 (1 − ν) + O2 (3 − ν) ν,
+
+        dg0/dν = [N'(1 − ν) + 3N] / (4 (1 − ν)⁴),   N' = −2(1 − ν) − 3 O1 + O2 (3 − 2ν);
+
+    O1 = O2 = 1 gives :func:`dg0_cs_dnu`. Arithmetic only."""
+    _check_state(nu=nu)
+    N = (1.0 - nu) ** 2 + 3.0 * O1 * (1.0 - nu) + O2 * (3.0 - nu) * nu
+    dN = -2.0 * (1.0 - nu) - 3.0 * O1 + O2 * (3.0 - 2.0 * nu)
+    return (dN * (1.0 - nu) + 3.0 * N) / (4.0 * (1.0 - nu) ** 4)
+
+
+# ---------------------------------------------------------------------------------------------
+# closure sets: the transport coefficients a continuum solver takes together, by paper
+# ---------------------------------------------------------------------------------------------
+
+class Lun1984:
+    """Lun, Savage, Jeffrey & Chepurniy, J. Fluid Mech. 140 (1984) 223 (with Jenkins & Richman
+    1985): p, μ, μ_b, κ, Γ of :func:`pressure_lun` … :func:`dissipation_rate_lun`; no
+    density-gradient heat flux (``heat_flux_nu is None``). Validation cases 22 and 24."""
+
+    key = "lun"
+    pressure = staticmethod(pressure_lun)
+    shear_viscosity = staticmethod(shear_viscosity_lun)
+    bulk_viscosity = staticmethod(bulk_viscosity_lun)
+    conductivity = staticmethod(conductivity_lun)
+    dissipation_rate = staticmethod(dissipation_rate_lun)
+    heat_flux_nu = None
+
+
+class GarzoDufty1999:
+    """Garzó & Dufty, PRE 59 (1999) 5895: the inelastic Enskog coefficients in the first Sonine
+    approximation (3D) — :func:`pressure_gd99`, :func:`shear_viscosity_gd99`,
+    :func:`bulk_viscosity_gd99`, :func:`conductivity_gd99`, :func:`dissipation_rate_gd99` (the
+    cooling rate with its Sonine correction 1 + 3c*/32) and the density-gradient heat flux
+    q = −κ∇T − μ_ν∇ν (:func:`heat_flux_nu_coefficient_gd99`, its ``dg0_dnu`` argument dχ/dν).
+    e = 1 gives the Enskog values of :class:`Lun1984` and μ_ν = 0."""
+
+    key = "garzo-dufty"
+    pressure = staticmethod(pressure_gd99)
+    shear_viscosity = staticmethod(shear_viscosity_gd99)
+    bulk_viscosity = staticmethod(bulk_viscosity_gd99)
+    conductivity = staticmethod(conductivity_gd99)
+    dissipation_rate = staticmethod(dissipation_rate_gd99)
+    heat_flux_nu = staticmethod(heat_flux_nu_coefficient_gd99)
+
+
+#: the closure sets a kinetic-theory solver can take, by key (``Gas(closures=...)``)
+CLOSURES = {"lun": Lun1984, "garzo-dufty": GarzoDufty1999}
+
+
+def closure_set(key):
+    """The closure set of ``key`` (:data:`CLOSURES`); a clear error naming the allowed keys."""
+    if key not in CLOSURES:
+        allowed = " or ".join(repr(k) for k in CLOSURES)
+        raise ValueError(f"closures = {key!r}: allowed {allowed}")
+    return CLOSURES[key]

@@ -3,7 +3,8 @@
 Interface note (for :mod:`coupling.exchange` and the particle comparisons)
 ------------------------------------------------------------------------
 ``couette_steady(gap, mean_nu, e, *, d=1.0, rho_p=1.0, wall_speed=None, walls="johnson-jackson",
-specularity=0.5, wall_restitution=None, dirichlet=None, n_cells=64, degree=1, comm=None)``
+specularity=0.5, wall_restitution=None, dirichlet=None, n_cells=64, degree=1, comm=None,
+closures="lun")``
 
 * Geometry: plane Couette between walls at z = 0 and z = gap (a 1D mesh along z). The walls move
   along x with velocities −wall_speed (z = 0) and +wall_speed (z = gap): relative speed
@@ -14,11 +15,14 @@ specularity=0.5, wall_restitution=None, dirichlet=None, n_cells=64, degree=1, co
   ``dirichlet=dict(u=(u_lo, u_hi), T=(T_lo, T_hi))`` instead imposes u_x and T at z = 0 and z = gap
   (e.g. the particle values at the edges of the bulk, with gap = the bulk width); ``u`` or ``T``
   may be left out, that end then has no condition (traction-free / adiabatic).
+* ``closures``: the transport coefficients, "lun" (Lun et al. 1984) or "garzo-dufty" (Garzó &
+  Dufty 1999) — :class:`continuum.kinetic.balance.Gas`.
 * Mean ν is enforced exactly: the steady state is reached by pseudo-transient continuation from
   a uniform ν = mean_nu, and every backward-Euler step conserves ∫ν dz in the closed gap.
 * Returns :class:`CouetteResult`: numpy arrays ``z, nu, u, T`` (the dofs, gathered from all ranks,
   sorted by z, present on every rank), ``u`` is the x (flow) component; plus ``balance`` (the
-  solver), ``functions`` = (ν, u, T) dolfinx Functions, ``steps`` and ``mean_nu_achieved``.
+  solver, a :class:`continuum.solver.Problem`), ``functions`` = (ν, u, T) Functions (for
+  :mod:`continuum.fields` and :mod:`coupling.exchange`), ``steps`` and ``mean_nu_achieved``.
 
 Other problems: :func:`homogeneous_cooling` (the PDE solve of a uniform gas; reduces to Haff's
 ODE), :func:`perturbed_cooling_shear` (growth of a transverse shear mode in a cooling gas, mirror
@@ -113,20 +117,23 @@ def _gather_sorted(balance):
     return out, (nu, u, T)
 
 
-def shear_temperature_guess(nu, e, d, rate):
-    """T of uniform shear where shear heating balances dissipation, μγ̇² = Γ (Lun et al.),
-    [velocity²]; for e = 1 (no dissipation) returns (γ̇ d)²."""
+def shear_temperature_guess(nu, e, d, rate, closures="lun"):
+    """T of uniform shear where shear heating balances dissipation, μγ̇² = Γ (closure set
+    ``closures``, Carnahan–Starling g0) [velocity²]; for e = 1 (no dissipation) returns (γ̇ d)².
+    Since μ ∝ √T and Γ ∝ T^(3/2): T = μ(T=1) γ̇² / Γ(T=1)."""
+    cs = _cl.closure_set(closures)
     g0 = _cl.g0_cs(nu)
     if e >= 1.0:
         return (rate * d) ** 2
-    mu1 = _cl.shear_viscosity_lun(nu, 1.0, e, d, 1.0, g0)      # μ at T = 1, ρ_p = 1
-    gam1 = _cl.dissipation_rate_lun(nu, 1.0, e, d, 1.0, g0)
+    mu1 = cs.shear_viscosity(nu, 1.0, e, d, 1.0, g0)      # μ at T = 1, ρ_p = 1
+    gam1 = cs.dissipation_rate(nu, 1.0, e, d, 1.0, g0)
     return mu1 * rate ** 2 / gam1
 
 
 def couette_steady(gap, mean_nu, e, *, d=1.0, rho_p=1.0, wall_speed=None, walls="johnson-jackson",
                    specularity=0.5, wall_restitution=None, dirichlet=None, n_cells=64, degree=1,
-                   comm=None, tol=1e-9, solver_options=None, continuation=()) -> CouetteResult:
+                   comm=None, tol=1e-9, solver_options=None, continuation=(),
+                   closures="lun") -> CouetteResult:
     """Steady plane Couette flow of a granular gas (see the interface note at the top).
 
     ``continuation``: restitutions to pass through (steady state at each) before e — e.g.
@@ -149,7 +156,7 @@ def couette_steady(gap, mean_nu, e, *, d=1.0, rho_p=1.0, wall_speed=None, walls=
         raise ValueError(f"walls = {walls!r}: allowed 'johnson-jackson' or 'specular'")
     if not (isinstance(n_cells, numbers.Integral) and n_cells >= 2):
         raise ValueError(f"n_cells = {n_cells!r} outside the allowed range [2, ...)")
-    gas = Gas(restitution=e, diameter=d, material_density=rho_p)
+    gas = Gas(restitution=e, diameter=d, material_density=rho_p, closures=closures)
     msh = _fem.create_mesh(comm, [0.0], [gap], [n_cells])
     wall_list, bcs = [], []
     if dirichlet is None:
@@ -159,7 +166,7 @@ def couette_steady(gap, mean_nu, e, *, d=1.0, rho_p=1.0, wall_speed=None, walls=
                           restitution=wall_restitution)]
         u_lo, u_hi = -U, U
         T0 = shear_temperature_guess(mean_nu, continuation[0] if len(continuation) else e, d,
-                                     2.0 * U / gap) if U > 0 else 1.0
+                                     2.0 * U / gap, closures) if U > 0 else 1.0
     else:
         unknown = set(dirichlet) - {"u", "T"}
         if unknown:
@@ -175,7 +182,7 @@ def couette_steady(gap, mean_nu, e, *, d=1.0, rho_p=1.0, wall_speed=None, walls=
             bcs += [Dirichlet("T", "x-", T_lo), Dirichlet("T", "x+", T_hi)]
             T0 = 0.5 * (T_lo + T_hi)
         else:
-            T0 = shear_temperature_guess(mean_nu, e, d, abs(u_hi - u_lo) / gap)
+            T0 = shear_temperature_guess(mean_nu, e, d, abs(u_hi - u_lo) / gap, closures)
         # the normal velocity is zero at both ends (closed gap) also when u is not given
         if "u" not in dirichlet:
             wall_list = [Wall("x-", (0.0, 0.0, 0.0), kind="specular"),
@@ -185,7 +192,7 @@ def couette_steady(gap, mean_nu, e, *, d=1.0, rho_p=1.0, wall_speed=None, walls=
         if not (0.0 < v <= 1.0):
             raise ValueError(f"continuation value e = {v!r} outside the allowed range (0, 1]")
     if path:
-        gas = Gas(restitution=path[0], diameter=d, material_density=rho_p)
+        gas = Gas(restitution=path[0], diameter=d, material_density=rho_p, closures=closures)
     bal = KineticBalance(msh, gas, degree=degree, velocity_dim=3, walls=wall_list, dirichlet=bcs,
                          solver_options=solver_options)
     ul, uh = float(u_lo), float(u_hi)
@@ -203,7 +210,7 @@ def couette_steady(gap, mean_nu, e, *, d=1.0, rho_p=1.0, wall_speed=None, walls=
                          params=dict(gap=gap, mean_nu=mean_nu, e=e, d=d, rho_p=rho_p, wall_speed=U,
                                      walls=walls, specularity=specularity,
                                      wall_restitution=wall_restitution, dirichlet=dirichlet,
-                                     n_cells=n_cells, degree=degree))
+                                     n_cells=n_cells, degree=degree, closures=closures))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -248,7 +255,7 @@ def _mirror_walls(dim):
 def homogeneous_cooling(nu, e, T0, t_end, *, d=1.0, rho_p=1.0, dim=1, n=4, length=None,
                         method="pde", scheme="bdf2", dt=None, adaptive=True, rtol=1e-5,
                         comm=None, output_dir=None, xdmf_every=10, g0="cs", solver_options=None,
-                        boundary="periodic"):
+                        boundary="periodic", closures="lun"):
     """Free cooling of a uniform granular gas (ν, T0, u = 0) to t_end [time].
 
     method="ode": the homogeneous reduction (Haff's ODE, :func:`continuum.kinetic.haff.
@@ -256,12 +263,15 @@ def homogeneous_cooling(nu, e, T0, t_end, *, d=1.0, rho_p=1.0, dim=1, n=4, lengt
     on a dim-dimensional box of n cells per side, periodic along every axis (boundary="periodic")
     or closed by specular (mirror) walls (boundary="mirror"), which must keep the state uniform
     and follow T0 (1 + t/τ)⁻². dt defaults to τ/50 (adaptive: the first step).
+    closures: "lun" (Lun et al.: ζ = (1 − e²) ω_E/3) or "garzo-dufty" (Garzó & Dufty: ζ times the
+    Sonine factor 1 + 3c*/32 = 1 + 3a₂/16); τ = 2/ζ(T0) and the ODE are those of the closure set
+    (:func:`continuum.kinetic.haff.haff_time` with ``sonine`` for Garzó–Dufty).
     output_dir: CSV series (cooling.csv), XDMF fields (cooling.xdmf, PDE only) and a PNG.
     """
     from continuum.kinetic import haff as _haff
 
     comm = MPI.COMM_WORLD if comm is None else comm
-    gas = Gas(restitution=e, diameter=d, material_density=rho_p, g0=g0)
+    gas = Gas(restitution=e, diameter=d, material_density=rho_p, g0=g0, closures=closures)
     gas.check_nu(nu, nu, "homogeneous state")
     _check_positive("T0", T0)
     if not (t_end >= 0):
@@ -272,10 +282,12 @@ def homogeneous_cooling(nu, e, T0, t_end, *, d=1.0, rho_p=1.0, dim=1, n=4, lengt
         raise ValueError(f"dim = {dim!r}: allowed 1, 2 or 3")
     if boundary not in ("periodic", "mirror"):
         raise ValueError(f"boundary = {boundary!r}: allowed 'periodic' or 'mirror'")
-    tau = _haff.haff_time(nu, e, d, T0, g0=gas.g0_of(nu))
+    # Garzó–Dufty's Γ is Lun's times 1 + 3c*/32 (c* = 2a₂): the Sonine-corrected Haff law
+    sonine = closures == "garzo-dufty"
+    tau = _haff.haff_time(nu, e, d, T0, g0=gas.g0_of(nu), sonine=sonine)
     if method == "ode":
         t = np.linspace(0.0, t_end, 201)
-        T = _haff.solve_haff_ode(t, nu, e, d, rho_p, T0, g0=gas.g0_of(nu))
+        T = _haff.solve_haff_ode(t, nu, e, d, rho_p, T0, g0=gas.g0_of(nu), sonine=sonine)
         z = np.zeros_like(t)
         res = CoolingResult(t, T, T, T, z, z, tau, T0, "ode")
     else:
@@ -289,8 +301,7 @@ def homogeneous_cooling(nu, e, T0, t_end, *, d=1.0, rho_p=1.0, dim=1, n=4, lengt
                                  solver_options=solver_options)
         bal.set_state(nu, (0.0, 0.0, 0.0), T0)
         vol = length ** dim
-        import ufl
-        Tform = _fem.form(ufl.split(bal.w)[2] * bal.dx)
+        T_integral = bal.functional(bal.unknowns()[2] * bal.dx)
         rows = []
         writer = None
         if output_dir is not None:
@@ -298,12 +309,11 @@ def homogeneous_cooling(nu, e, T0, t_end, *, d=1.0, rho_p=1.0, dim=1, n=4, lengt
             writer = _fem.XDMFWriter(comm, Path(output_dir) / "cooling.xdmf", msh)
 
         def record(b):
-            import dolfinx.fem as dfem
-            Tm = comm.allreduce(dfem.assemble_scalar(Tform), op=MPI.SUM) / vol
-            Tlo, Thi = b._minmax(b.dofs_T)
-            nlo, nhi = b._minmax(b.dofs_nu)
-            _, umax = b._minmax(b.dofs_u)
-            ulo, _ = b._minmax(b.dofs_u)
+            Tm = T_integral() / vol
+            Tlo, Thi = b.field_range("T")
+            nlo, nhi = b.field_range("nu")
+            _, umax = b.field_range("u")
+            ulo, _ = b.field_range("u")
             rows.append((float(b.t.value), Tm, Tlo, Thi, nhi - nlo, max(abs(ulo), abs(umax))))
             if writer is not None and (len(rows) - 1) % max(1, int(xdmf_every)) == 0:
                 writer.write(b.fields(), float(b.t.value))
@@ -426,7 +436,6 @@ def perturbed_cooling_shear(nu, e, T0, k_over_kperp, t_end_over_tau, *, d=1.0, r
     sine a sine (no spurious reflection at the box faces)."""
     from continuum.kinetic import haff as _haff
     import ufl
-    import dolfinx.fem as dfem
 
     comm = MPI.COMM_WORLD if comm is None else comm
     gas = Gas(restitution=e, diameter=d, material_density=rho_p)
@@ -472,17 +481,17 @@ def perturbed_cooling_shear(nu, e, T0, k_over_kperp, t_end_over_tau, *, d=1.0, r
                                  solver_options=solver_options)
             bal.set_state(nu, lambda x: np.vstack([A0 * shape(k * x[1]), 0 * x[0]]), T0)
             ax, comp, vol = 1, 0, L * L
-    nu_, u_, T_ = ufl.split(bal.w)
-    z = ufl.SpatialCoordinate(msh)[ax]
-    amp_form = _fem.form(2.0 / vol * u_[comp] * ushape(k * z) * bal.dx)
-    oth_form = _fem.form(2.0 / vol * u_[comp] * uother(k * z) * bal.dx)
-    T_form = _fem.form(T_ / vol * bal.dx)
+    nu_, u_, T_ = bal.unknowns()
+    z = bal.x[ax]
+    amp_form = bal.functional(2.0 / vol * u_[comp] * ushape(k * z) * bal.dx)
+    oth_form = bal.functional(2.0 / vol * u_[comp] * uother(k * z) * bal.dx)
+    T_form = bal.functional(T_ / vol * bal.dx)
     rows = []
 
     def record(b):
-        A = comm.allreduce(dfem.assemble_scalar(amp_form), op=MPI.SUM)
-        B = comm.allreduce(dfem.assemble_scalar(oth_form), op=MPI.SUM)
-        Tm = comm.allreduce(dfem.assemble_scalar(T_form), op=MPI.SUM)
+        A = amp_form()
+        B = oth_form()
+        Tm = T_form()
         rows.append((float(b.t.value), A, Tm, B))
 
     record(bal)
@@ -551,17 +560,20 @@ class MMSResult:
 
 
 def mms_errors(n, dim=2, kind="space", scheme="bdf2", dt=0.05, t_end=0.2, e=0.8, comm=None,
-               quadrature_degree=None, solver_options=None, cell=None, degree=1) -> MMSResult:
+               quadrature_degree=None, solver_options=None, cell=None, degree=1,
+               closures="lun") -> MMSResult:
     """Run the balance with the manufactured source of :func:`mms_exact` from the exact initial
     state, Dirichlet data = exact on the whole boundary, to t_end; return the L2 errors of
-    ν, u, T and the mean wall time per step (excluding form compilation and the first step)."""
+    ν, u, T and the mean wall time per step (excluding form compilation and the first step).
+    ``closures``: the closure set of the gas (the source is built from the same set)."""
     import time
     import ufl
     comm = MPI.COMM_WORLD if comm is None else comm
     exact, nc = mms_exact(dim, kind)
     msh = _fem.create_mesh(comm, [0.0] * dim, [1.0] * dim, [n] * dim, cell=cell)
     bcs = [Dirichlet(f, "all", (lambda x, t, i=i: exact(x, t)[i])) for i, f in enumerate(("nu", "u", "T"))]
-    bal = KineticBalance(msh, Gas(restitution=e), degree=degree, velocity_dim=nc, dirichlet=bcs,
+    bal = KineticBalance(msh, Gas(restitution=e, closures=closures), degree=degree, velocity_dim=nc,
+                         dirichlet=bcs,
                          manufactured=exact, quadrature_degree=quadrature_degree,
                          solver_options=solver_options)
     X = ufl.SpatialCoordinate(msh)
@@ -572,12 +584,12 @@ def mms_errors(n, dim=2, kind="space", scheme="bdf2", dt=0.05, t_end=0.2, e=0.8,
     for _ in range(steps - 1):
         bal.step(dt, scheme)
     sec = (time.perf_counter() - t0) / max(steps - 1, 1)
-    nu, u, T = ufl.split(bal.w)
+    nu, u, T = bal.unknowns()
     ne, ue, Te = exact(X, bal.t)
     errs = {}
     for name, a, c in (("nu", nu, ne), ("u", u, ue), ("T", T, Te)):
         errs[name] = math.sqrt(_fem.assemble_scalar(ufl.inner(a - c, a - c) * bal.dx, comm))
-    dofs = bal.W.dofmap.index_map.size_global * bal.W.dofmap.index_map_bs
+    dofs = bal.num_dofs()
     return MMSResult(n, dim, dofs, 1.0 / n, dt, steps, errs, sec)
 
 
@@ -661,7 +673,6 @@ def clustering_onset(N, nu=0.25, e=0.9, *, d=1.0, rho_p=1.0, T0=1.0, dim=3, cell
     from continuum.kinetic import haff as _haff
     import time
     import ufl
-    import dolfinx.fem as dfem
 
     comm = MPI.COMM_WORLD if comm is None else comm
     if not (isinstance(N, numbers.Integral) and N >= 2):
@@ -708,17 +719,17 @@ def clustering_onset(N, nu=0.25, e=0.9, *, d=1.0, rho_p=1.0, T0=1.0, dim=3, cell
     bal = KineticBalance(msh, gas, velocity_dim=3, periodic=AXES[:dim], solver_options=solver_options,
                          quadrature_degree=quadrature_degree)
     bal.set_state(nu_init, u_init, T_init)
-    nu_, u_, T_ = ufl.split(bal.w)
+    nu_, u_, T_ = bal.unknowns()
     rho = bal.c_rho
     vol = L ** dim
-    forms = [_fem.form(rho * nu_ * 1.5 * T_ * bal.dx), _fem.form(rho * nu_ * 0.5 * ufl.dot(u_, u_) * bal.dx),
-             _fem.form(T_ / vol * bal.dx)]
+    forms = [bal.functional(rho * nu_ * 1.5 * T_ * bal.dx),
+             bal.functional(rho * nu_ * 0.5 * ufl.dot(u_, u_) * bal.dx), bal.functional(T_ / vol * bal.dx)]
     tau = _haff.haff_time(nu, e, d, T0)
     rows = []
 
     def record(b):
-        th, fl, Tm = (comm.allreduce(dfem.assemble_scalar(f), op=MPI.SUM) for f in forms)
-        lo, hi = b._minmax(b.dofs_nu)
+        th, fl, Tm = (f() for f in forms)
+        lo, hi = b.field_range("nu")
         t = float(b.t.value)
         w = float(_haff.collision_frequency(nu, max(Tm, 0.0), d))
         C = 0.0 if not rows else rows[-1][1] + 0.5 * (w + rows[-1][-1]) * (t - rows[-1][0])
