@@ -7,7 +7,7 @@ compared on one mesh, with L2 and max norms per field.
 
 Continuum → particles (:func:`sample_at_particles`, :func:`particles_from_continuum`,
 :func:`drive_walls`): FE fields evaluated at particle positions (parallel-safe point evaluation,
-:mod:`continuum._fem.evaluate`); a particle start drawn from a continuum state (positions from ν,
+:func:`continuum.fields.eval_at_points`); a particle start drawn from a continuum state (positions from ν,
 velocities Maxwellian around u with temperature T); wall velocities taken from the FE velocity at
 the wall.
 
@@ -20,7 +20,9 @@ Coordinates. A mesh of geometric dimension g describes g of the particle box's a
 (default ``"xyz"[:g]``): mesh coordinate k is the particle coordinate along ``axes[k]``. A 1D mesh
 on [0, H] with ``axes="z"`` holds z-profiles of a box that is averaged over x and y.
 
-This module imports dolfinx; :mod:`dem` and :mod:`coupling.cg` do not.
+The FE side goes through the public :mod:`continuum.fields` (meshes, spaces, Functions as numpy,
+point evaluation, integrals): this module calls no dolfinx, UFL or PETSc itself, but needs
+FEniCSx installed; :mod:`dem` and :mod:`coupling.cg` do not.
 """
 from __future__ import annotations
 
@@ -31,7 +33,7 @@ from typing import Mapping, Optional, Sequence
 
 import numpy as np
 
-from continuum._fem import evaluate as _ev
+from continuum import fields as _fields
 from coupling.cg import coarse_grain_points, frame_from_arrays
 
 #: Continuum field names and what they are made of on the particle side.
@@ -49,7 +51,7 @@ _AXIS = {"x": 0, "y": 1, "z": 2}
 
 def mesh_axes(mesh, axes: Optional[Sequence[str]] = None) -> tuple:
     """The particle axes of the mesh coordinates (validated)."""
-    g = _ev.geometric_dimension(mesh)
+    g = _fields.geometric_dimension(mesh)
     ax = tuple("xyz"[:g]) if axes is None else tuple(axes)
     if len(ax) != g or any(a not in _AXIS for a in ax) or len(set(ax)) != len(ax):
         raise ValueError(f"axes = {axes!r}: need {g} distinct names from x, y, z (one per mesh coordinate)")
@@ -117,11 +119,10 @@ def cg_to_functions(inputs, V, fields=("nu", "u_x", "T"), kernel: str = "gaussia
     scalar space V (P1: vertices, DG0: cell midpoints) as Functions {name: Function}.
 
     NaN (no particle within reach: velocity and T undefined) is an error naming the field."""
-    from dolfinx import fem
-    if _ev.block_size(V) != 1:
-        raise ValueError(f"V has block size {_ev.block_size(V)}: pass a scalar space (one Function per component)")
-    ax = mesh_axes(V.mesh, axes)
-    xyz = _ev.dof_coordinates(V)
+    if _fields.block_size(V) != 1:
+        raise ValueError(f"V has block size {_fields.block_size(V)}: pass a scalar space (one Function per component)")
+    ax = mesh_axes(_fields.mesh_of(V), axes)
+    xyz = _fields.dof_coordinates(V)
     vals = cg_at_points(inputs, _to_particle(xyz, ax), ax, fields, kernel, width)
     out = {}
     for name, v in vals.items():
@@ -130,10 +131,7 @@ def cg_to_functions(inputs, V, fields=("nu", "u_x", "T"), kernel: str = "gaussia
             raise ValueError(f"field {name!r} is undefined at {bad.size} degrees of freedom (first at "
                              f"{xyz[bad[0], :len(ax)]}): no particle within the kernel's reach "
                              f"(width {width}); widen the kernel or restrict the mesh")
-        f = fem.Function(V)
-        f.name = name
-        _ev.set_values(f, v)
-        out[name] = f
+        out[name] = _fields.function(V, v, name=name)
     return out
 
 
@@ -145,26 +143,22 @@ def error_norms(particle, continuum, region: Optional[Mapping[int, tuple]] = Non
 
     Ω' the whole mesh or the box ``region`` = {mesh coordinate index: (lo, hi)} (e.g. the bulk
     {0: (3, 7)} of a 1D profile). ``max`` needs a and b on the same space."""
-    import ufl
     a, b = particle, continuum
-    mesh = a.function_space.mesh
-    chi = 1.0
-    if region:
-        xs = ufl.SpatialCoordinate(mesh)
-        for k, (lo, hi) in region.items():
-            chi = chi * ufl.conditional(ufl.And(ufl.ge(xs[k], lo), ufl.le(xs[k], hi)), 1.0, 0.0)
-    l2 = math.sqrt(max(_ev.integrate(chi * (a - b) ** 2, mesh), 0.0))
-    nb = math.sqrt(max(_ev.integrate(chi * b ** 2, mesh), 0.0))
+    mesh = _fields.mesh_of(a)
+    l2 = math.sqrt(max(_fields.integrate((a - b) ** 2, mesh, region=region), 0.0))
+    nb = math.sqrt(max(_fields.integrate(b ** 2, mesh, region=region), 0.0))
     out = {"L2": l2, "L2_rel": l2 / nb if nb > 0 else math.inf}
-    if hasattr(b, "x") and b.function_space == a.function_space:
+    if _fields.same_space(a, b):
         from mpi4py import MPI
-        xyz = _ev.dof_coordinates(a.function_space)
-        n_own = _ev.num_owned_nodes(a.function_space)
+        V = _fields.space_of(a)
+        xyz = _fields.dof_coordinates(V)
+        n_own = _fields.num_owned_nodes(V)
         keep = np.ones(n_own, dtype=bool)
         for k, (lo, hi) in (region or {}).items():
             keep &= (xyz[:n_own, k] >= lo) & (xyz[:n_own, k] <= hi)
-        da = np.abs(a.x.array[:n_own] - b.x.array[:n_own])[keep]
-        mb = np.abs(b.x.array[:n_own])[keep]
+        va, vb = _fields.owned_values(a), _fields.owned_values(b)
+        da = np.abs(va - vb)[keep]
+        mb = np.abs(vb)[keep]
         mx = mesh.comm.allreduce(float(da.max()) if da.size else 0.0, op=MPI.MAX)
         mbx = mesh.comm.allreduce(float(mb.max()) if mb.size else 0.0, op=MPI.MAX)
         out["max"] = mx
@@ -184,11 +178,11 @@ def sample_at_particles(f, x, axes: Optional[Sequence[str]] = None, replicated: 
     passes the same particles; ``False``: each rank passes its own. ``periodic_box`` =
     (lower, upper, periodic) folds positions into the box along periodic axes first. NaN for
     particles outside the mesh."""
-    ax = mesh_axes(f.function_space.mesh, axes)
+    ax = mesh_axes(_fields.mesh_of(f), axes)
     x = np.atleast_2d(np.asarray(x, dtype=np.float64))
     if periodic_box is not None:
         x = _fold(x, *periodic_box)
-    vals = _ev.eval_at_points(f, _to_mesh(x, ax), replicated=replicated)
+    vals = _fields.eval_at_points(f, _to_mesh(x, ax), replicated=replicated)
     return vals[:, 0] if vals.shape[1] == 1 else vals
 
 
@@ -269,7 +263,7 @@ def particles_from_continuum(nu, u, T, lower, upper, periodic, diameter: float =
     One seed: ``SeedSequence(seed).spawn(3)`` → counts, positions, velocities.
     Refused: ν above ``nu_max`` (RSA does not reach dense packings) or below 0, T < 0."""
     from scipy.special import roots_legendre
-    mesh = nu.function_space.mesh
+    mesh = _fields.mesh_of(nu)
     ax = mesh_axes(mesh, axes)
     lower = np.asarray(lower, dtype=np.float64)
     upper = np.asarray(upper, dtype=np.float64)

@@ -23,6 +23,7 @@ with Johnson–Jackson walls. The demo (docs/exchange.md):
 writes DIR/couette.png (profiles) and DIR/couette.csv, and prints where they are.
 """
 import argparse
+import os
 from pathlib import Path
 
 import numpy as np
@@ -36,9 +37,7 @@ def main(argv=None):
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
 
-    from mpi4py import MPI
-    from dolfinx import fem, mesh as dmesh
-    from continuum._fem import evaluate as ev
+    from continuum import fields
     from continuum.kinetic.problems import couette_steady
     from coupling import exchange as ex
     from coupling.couette import CouetteSetup, compare_bulk, run_couette
@@ -49,13 +48,11 @@ def main(argv=None):
                         walls="johnson-jackson", specularity=0.5, n_cells=64)
 
     # The profiles as P1 Functions on a mesh of the gap (z = the mesh coordinate).
-    m = dmesh.create_interval(MPI.COMM_WORLD, 64, [0.0, s.gap])
-    V = ev.scalar_space(m, "P1")
-    zd = ev.dof_coordinates(V)[:, 0]
-    F = {}
-    for name, vals in (("nu", kt.nu), ("u_x", kt.u), ("T", kt.T)):
-        F[name] = fem.Function(V)
-        ev.set_values(F[name], np.interp(zd, kt.z, vals))
+    m = fields.create_mesh([0.0], [s.gap], [64])
+    V = fields.scalar_space(m, "P1")
+    zd = fields.dof_coordinates(V)[:, 0]
+    F = {name: fields.function(V, np.interp(zd, kt.z, vals), name=name)
+         for name, vals in (("nu", kt.nu), ("u_x", kt.u), ("T", kt.T))}
 
     # 2. Particles from the continuum state, then the event-driven run between rough walls.
     start = ex.particles_from_continuum(F["nu"], {"x": F["u_x"]}, F["T"], [0, 0, 0], [s.length, s.length, s.gap],
@@ -100,7 +97,9 @@ def main(argv=None):
     fig.suptitle(f"plane Couette, ν̄ = {s.nu}, r = {s.restitution}, walls at ∓{0.5 * s.wall_speed:g}")
     fig.tight_layout()
     png = out / "couette.png"
-    fig.savefig(png, dpi=110)
+    tmp = out / ".couette.tmp.png"          # written beside, then renamed: no half-written picture
+    fig.savefig(tmp, dpi=110)
+    os.replace(tmp, png)
     plt.close(fig)
     from dem.io import write_series_csv
     write_series_csv(out / "couette.csv", ["z", "nu_particles", "u_particles", "T_particles", "nu_kt", "u_kt", "T_kt"],

@@ -177,24 +177,18 @@ def test_bad_input_names_the_key(call, key):
 
 @pytest.mark.fem
 def test_closures_on_ufl_expressions():
-    """The same functions build UFL integrands from dolfinx Constants/Functions."""
-    dolfinx = pytest.importorskip("dolfinx")
-    import dolfinx.fem as fem
-    import ufl
-    from mpi4py import MPI
-    from petsc4py import PETSc
+    """The same functions build UFL integrands from dolfinx Constants/Functions (through the
+    public continuum.fields; without FEniCSx this test fails, not skips)."""
+    from continuum import fields
 
-    mesh = dolfinx.mesh.create_unit_interval(MPI.COMM_WORLD, 4)
-    space = getattr(fem, "functionspace", None)
-    V = space(mesh, ("Lagrange", 1)) if space is not None else fem.FunctionSpace(mesh, ("Lagrange", 1))
-    nu = fem.Function(V)
-    nu.x.array[:] = 0.3
-    T = fem.Constant(mesh, PETSc.ScalarType(0.7))
+    mesh = fields.create_mesh([0.0], [1.0], [4])
+    V = fields.scalar_space(mesh, "P1")
+    nu = fields.function(V, 0.3)
+    T = fields.constant(mesh, 0.7)
     e, d, rho = 0.85, 1.2, 2.0
 
     def integral(expr):
-        val = fem.assemble_scalar(fem.form(expr * ufl.dx))
-        return mesh.comm.allreduce(val, op=MPI.SUM)
+        return fields.integrate(expr, mesh)
 
     g = g0_cs(nu)
     g_poly = g0_polydisperse(nu, 0.9, 0.8)

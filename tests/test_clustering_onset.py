@@ -48,7 +48,6 @@ def test_continuum_clustering_onset_against_event_driven_and_linear_theory():
     smoke test: < 3 % from Haff's law for C < 30, > 10 % by C = 300. Order of magnitude per
     case 21; the continuum has no noise after t = 0 and the particles' τ is fitted (dense-gas
     offset, docs/event.md)."""
-    pytest.importorskip("dolfinx")
     from continuum.kinetic.problems import clustering_onset
     from continuum.kinetic.closures import haff_tau
     from coupling.cooling import gas_parameters, long_scene, restitution_of, run_long

@@ -81,7 +81,9 @@ def test_spins_turn_the_gas_into_a_roller_bearing_unless_reset():
 
 @pytest.fixture(scope="module")
 def fem():
-    return pytest.importorskip("dolfinx")
+    # FEniCSx is part of the stack (make test installs it): without it these tests fail, not skip
+    import dolfinx
+    return dolfinx
 
 
 @pytest.mark.fem

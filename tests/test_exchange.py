@@ -23,14 +23,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("dolfinx")
 pytestmark = pytest.mark.fem
 
-from mpi4py import MPI
-from dolfinx import fem, mesh as dmesh
-
-from continuum._fem import evaluate as ev
-from coupling import exchange as ex
+# the FE side through the public continuum.fields (FEniCSx is part of the stack: without it these
+# tests fail, not skip)
+from continuum import fields  # noqa: E402
+from coupling import exchange as ex  # noqa: E402
 from coupling.cg import kernel_value
 
 RHO = 6.0 / math.pi
@@ -50,18 +48,15 @@ def profile_T(z):
     return 0.2 * (1 + 0.3 * np.cos(K * z))
 
 
-def function(V, vals, name=""):
-    f = fem.Function(V)
-    f.name = name
-    ev.set_values(f, vals)
-    return f
+def function(V, vals, name=None):
+    return fields.function(V, vals, name=name)
 
 
 @pytest.fixture(scope="module")
 def state():
-    m = dmesh.create_interval(MPI.COMM_WORLD, 32, [0.0, H])
-    V = ev.scalar_space(m, "P1")
-    z = ev.dof_coordinates(V)[:, 0]
+    m = fields.create_mesh([0.0], [H], [32])
+    V = fields.scalar_space(m, "P1")
+    z = fields.dof_coordinates(V)[:, 0]
     return m, V, z, function(V, profile_nu(z)), function(V, profile_u(z)), function(V, profile_T(z))
 
 
@@ -83,10 +78,10 @@ def phi(dz):
 def test_error_norms_against_integrals():
     """f = 1 + x, g = 1 on [0, 2]: L2 = (∫ x² dx)^½ = √(8/3), max = 2; in the region [1, 2]:
     L2 = √(7/3), L2_rel = √(7/3); on DG0 the max is the last midpoint's."""
-    m = dmesh.create_interval(MPI.COMM_WORLD, 20, [0.0, 2.0])
+    m = fields.create_mesh([0.0], [2.0], [20])
     for kind, mx in (("P1", 2.0), ("DG0", 1.95)):
-        V = ev.scalar_space(m, kind)
-        x = ev.dof_coordinates(V)[:, 0]
+        V = fields.scalar_space(m, kind)
+        x = fields.dof_coordinates(V)[:, 0]
         f, g = function(V, 1 + x), function(V, np.ones_like(x))
         n = ex.error_norms(f, g)
         l2 = math.sqrt(8 / 3) if kind == "P1" else math.sqrt(np.sum(0.1 * (np.arange(20) * 0.1 + 0.05) ** 2))
@@ -110,22 +105,22 @@ def test_particle_fields_on_dofs_conserve_mass(kind):
     v = rng.standard_normal((n, 3))
     from coupling.cg import frame_from_arrays
     fr = frame_from_arrays(x, [0, 0, 0], [LX, LX, H], [True] * 3, radius=0.5, mass=1.0, v=v)
-    m = dmesh.create_interval(MPI.COMM_WORLD, 128, [0.0, H])
-    V = ev.scalar_space(m, kind)
+    m = fields.create_mesh([0.0], [H], [128])
+    V = fields.scalar_space(m, kind)
     F = ex.cg_to_functions(fr, V, fields=("nu", "rho", "u_x"), width=W, axes="z")
     vp = math.pi / 6
     bound = (H / 128) * kernel_value("gaussian", 1, W, np.array([3 * W * (1 - 1e-12)]))[0]
     assert bound < 6e-4
-    total = ev.integrate(F["nu"], m) if kind == "DG0" else _trapezoid_periodic(F["nu"], V)
+    total = fields.integrate(F["nu"], m) if kind == "DG0" else _trapezoid_periodic(F["nu"], V)
     assert abs(total - n * vp / LX ** 2) <= bound * n * vp / LX ** 2
-    j = _trapezoid_periodic(F["rho"], V, weight=F["u_x"]) if kind == "P1" else ev.integrate(F["rho"] * F["u_x"], m)
+    j = _trapezoid_periodic(F["rho"], V, weight=F["u_x"]) if kind == "P1" else fields.integrate(F["rho"] * F["u_x"], m)
     assert abs(j - v[:, 0].sum() / LX ** 2) <= bound * np.abs(v[:, 0]).sum() / LX ** 2
 
 
 def _trapezoid_periodic(f, V, weight=None):
     """Σ h f_i over the nodes of a periodic profile (the node at H is the node at 0)."""
-    z = ev.dof_coordinates(V)[:, 0]
-    vals = f.x.array.copy() if weight is None else f.x.array * weight.x.array
+    z = fields.dof_coordinates(V)[:, 0]
+    vals = fields.values(f) if weight is None else fields.values(f) * fields.values(weight)
     keep = z < H - 1e-12
     return float(np.sum(vals[keep]) * (H / 128))
 
@@ -163,7 +158,7 @@ def test_round_trip_nu_within_sampling_error(state, round_trip):
             e2 = np.sum(wk * ph[s] ** 2)
             var[i] += lam[k] * (e2 - e1 ** 2) + p[k] * (1 - p[k]) * e1 ** 2
     sigma = vp / A * np.sqrt(var)
-    zs = (F["nu"].x.array - mean) / sigma
+    zs = (fields.values(F["nu"]) - mean) / sigma
     assert np.max(np.abs(zs)) < 4.0, zs
     assert 0.1 < np.mean(zs ** 2) < 3.0
     # a sampler ignoring ν (uniform at the mean) would be off by ≫ 4σ where ν deviates most
@@ -186,8 +181,8 @@ def test_round_trip_velocity_and_temperature_within_sampling_error(state, round_
         su = math.sqrt(np.sum(w ** 2 * Ti))
         Tm = np.sum(w * Ti) - np.sum(w ** 2 * Ti) + np.sum(w * (ui - ubar) ** 2) / 3
         sT = math.sqrt(2 / 3 * np.sum(w ** 2 * Ti ** 2))
-        zs_u.append((F["u_x"].x.array[i] - ubar) / su)
-        zs_T.append((F["T"].x.array[i] - Tm) / sT)
+        zs_u.append((fields.values(F["u_x"])[i] - ubar) / su)
+        zs_T.append((fields.values(F["T"])[i] - Tm) / sT)
     zs_u, zs_T = np.array(zs_u), np.array(zs_T)
     assert np.max(np.abs(zs_u)) < 4.0, zs_u
     assert np.max(np.abs(zs_T)) < 4.0, zs_T
@@ -247,21 +242,19 @@ def test_wall_velocity_from_continuum(state):
 MPI_SCRIPT = r"""
 import numpy as np
 from mpi4py import MPI
-from dolfinx import fem, mesh
-from continuum._fem import evaluate as ev
-m = mesh.create_unit_square(MPI.COMM_WORLD, 9, 7)
-V = ev.scalar_space(m, "P1")
-xy = ev.dof_coordinates(V)
-f = fem.Function(V)
-ev.set_values(f, 1 + 2 * xy[:, 0] - 3 * xy[:, 1])
+from continuum import fields
+m = fields.create_mesh([0.0, 0.0], [1.0, 1.0], [9, 7], comm=MPI.COMM_WORLD)
+V = fields.scalar_space(m, "P1")
+xy = fields.dof_coordinates(V)
+f = fields.function(V, 1 + 2 * xy[:, 0] - 3 * xy[:, 1])
 rng = np.random.default_rng(MPI.COMM_WORLD.rank)
 mine = rng.random((5 + MPI.COMM_WORLD.rank, 2)) * 1.2 - 0.1     # some outside the unit square
-vals = ev.eval_at_points(f, mine)[:, 0]
+vals = fields.eval_at_points(f, mine)[:, 0]
 inside = np.all((mine >= 0) & (mine <= 1), axis=1)
 exact = 1 + 2 * mine[:, 0] - 3 * mine[:, 1]
 assert np.all(np.isnan(vals[~inside]))
 assert np.allclose(vals[inside], exact[inside], atol=1e-12)
-rep = ev.eval_at_points(f, np.array([[0.5, 0.5], [0.0, 1.0]]), replicated=True)[:, 0]
+rep = fields.eval_at_points(f, np.array([[0.5, 0.5], [0.0, 1.0]]), replicated=True)[:, 0]
 assert np.allclose(rep, [0.5, -2.0], atol=1e-12)
 from coupling import exchange as ex
 start = sampled_start()
@@ -271,20 +264,17 @@ print("ok", MPI.COMM_WORLD.size, start.n, repr(float(np.sum(start.x * [1, 2, 3])
 SAMPLED_START = r"""
 import numpy as np
 from mpi4py import MPI
-from dolfinx import fem, mesh
 
 
 def sampled_start():
-    from continuum._fem import evaluate as ev
+    from continuum import fields
     from coupling import exchange as ex
-    m = mesh.create_interval(MPI.COMM_WORLD, 24, [0.0, 8.0])
-    V = ev.scalar_space(m, "P1")
-    z = ev.dof_coordinates(V)[:, 0]
+    m = fields.create_mesh([0.0], [8.0], [24], comm=MPI.COMM_WORLD)
+    V = fields.scalar_space(m, "P1")
+    z = fields.dof_coordinates(V)[:, 0]
     fs = []
     for vals in (0.1 + 0.02 * z / 8, 0.3 * (z / 8 - 0.5), 0.1 + 0.05 * z / 8):
-        f = fem.Function(V)
-        ev.set_values(f, vals)
-        fs.append(f)
+        fs.append(fields.function(V, vals))
     return ex.particles_from_continuum(fs[0], {"x": fs[1]}, fs[2], [0, 0, 0], [6.0, 6.0, 8.0],
                                        [True, True, False], seed=7, axes="z")
 """

@@ -170,7 +170,6 @@ def test_demo_reduction_needs_no_dolfinx():
 def test_pde_homogeneous_cooling_follows_the_reduction():
     """Cross-check with the solver: the (ν, u, T) balance on a uniform box keeps the state uniform
     and follows this module's closed form within 0.5 % (issue 6) up to t = 5τ."""
-    pytest.importorskip("dolfinx")
     from continuum.kinetic.problems import homogeneous_cooling
     nu, r, T0 = 0.25, 0.9, 1 / 3
     tau = H.haff_time(nu, r, 1.0, T0)
@@ -188,7 +187,6 @@ def test_pde_shear_mode_follows_linear_theory(q):
     """Perturbed cooling (issue 6): the solver's transverse mode u_x ∝ cos(kz), k = q k_⊥, against
     :func:`shear_mode_amplitude`: u/u0 = (1 + t/τ)^(−q²) within 1 % to t = 3τ, and u/√T grows
     (q < 1) or decays (q > 1) with the exponent 1 − q² within 0.01."""
-    pytest.importorskip("dolfinx")
     from continuum.kinetic.problems import perturbed_cooling_shear
     nu, r, T0 = 0.25, 0.9, 1 / 3
     res = perturbed_cooling_shear(nu, r, T0, q, 3.0, rho_p=RHO)

@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-dolfinx = pytest.importorskip("dolfinx")
+# FEniCSx is part of the stack (make test installs it): without it these tests fail, not skip
+import dolfinx  # noqa: E402,F401
 
 from continuum.kinetic import haff  # noqa: E402
 from continuum.kinetic.balance import Gas, KineticBalance, Wall  # noqa: E402
@@ -110,8 +111,8 @@ def test_bad_input_names_key_and_range():
     with pytest.raises(ValueError, match="dirichlet keys"):
         couette_steady(10.0, 0.2, 0.9, dirichlet=dict(nu=(0.1, 0.2)))
     from mpi4py import MPI
-    from continuum import _fem
-    msh = _fem.create_mesh(MPI.COMM_WORLD, [0.0, 0.0], [1.0, 1.0], [2, 2])
+    from continuum import fields
+    msh = fields.create_mesh([0.0, 0.0], [1.0, 1.0], [2, 2], comm=MPI.COMM_WORLD)
     with pytest.raises(ValueError, match="face 'x-' carries a wall .* axis is periodic"):
         KineticBalance(msh, Gas(restitution=0.9), walls=[Wall("x-")], periodic=("x",))
     with pytest.raises(ValueError, match=r"periodic axis = 'z': allowed \['x', 'y'\]"):
@@ -222,14 +223,14 @@ def test_couette_periodic_along_the_flow_matches_1d():
     """Plane Couette with the flow crossing periodic faces: 2D (x periodic, walls y±) and 3D
     (x, y periodic, walls z±), wall motion along x: the steady state equals the 1D solution."""
     from mpi4py import MPI
-    from continuum import _fem
+    from continuum import fields
     gap, nu, e, U = 20.0, 0.2, 0.9, 1.0
     r1 = couette_steady(gap, nu, e, n_cells=32)
     T0 = shear_temperature_guess(nu, e, 1.0, 2 * U / gap)
     for dim in (2, 3):
         ax = dim - 1
-        msh = _fem.create_mesh(MPI.COMM_WORLD, [0.0] * dim, [4.0] * (dim - 1) + [gap],
-                               [2] * (dim - 1) + [32])
+        msh = fields.create_mesh([0.0] * dim, [4.0] * (dim - 1) + [gap], [2] * (dim - 1) + [32],
+                                 comm=MPI.COMM_WORLD)
         lo, hi = ("y-", "y+") if dim == 2 else ("z-", "z+")
         b = KineticBalance(msh, Gas(restitution=e), velocity_dim=3, periodic=("x", "y")[: dim - 1],
                            walls=[Wall(lo, (-U, 0, 0)), Wall(hi, (U, 0, 0))])
@@ -238,7 +239,7 @@ def test_couette_periodic_along_the_flow_matches_1d():
         assert b.mass() / (4.0 ** (dim - 1) * gap) == pytest.approx(nu, rel=1e-12)
         nu_f, u_f, T_f = b.fields()
         for f, comp, ref in ((nu_f, None, r1.nu), (T_f, None, r1.T), (u_f, 0, r1.u), (u_f, 1, 0 * r1.u)):
-            X, v = _fem.gather_dofs(f, component=comp)
+            X, v = fields.gather(f, component=comp)
             i = np.abs(X[:, ax][:, None] - r1.z[None, :]).argmin(axis=1)
             assert np.max(np.abs(v - ref[i])) < 1e-6 * max(np.abs(ref).max(), 1.0)
 
@@ -302,18 +303,18 @@ def test_gravity_barometric_profile_with_carnahan_starling_pressure():
     d/dz[ρ_p ν T (1 + 4ν g0)] = −ρ_p ν g (case 22 EoS) — compared with a scipy integration."""
     from mpi4py import MPI
     from scipy.integrate import solve_ivp
-    from continuum import _fem
+    from continuum import fields
     H, g = 10.0, 0.1
-    msh = _fem.create_mesh(MPI.COMM_WORLD, [0.0], [H], [64])
+    msh = fields.create_mesh([0.0], [H], [64], comm=MPI.COMM_WORLD)
     walls = [Wall("x-", (0.0,), kind="specular"), Wall("x+", (0.0,), kind="specular")]
     b = KineticBalance(msh, Gas(restitution=1.0), velocity_dim=1, walls=walls, gravity=(-g,))
     b.set_state(0.1, (0.0,), 1.0)
     b.steady(1.0, tol=1e-10)
     assert b.mass() / H == pytest.approx(0.1, rel=1e-12)
     nu, u, T = b.fields()
-    X, vn = _fem.gather_dofs(nu)
-    _, vT = _fem.gather_dofs(T)
-    _, vu = _fem.gather_dofs(u)
+    X, vn = fields.gather(nu)
+    _, vT = fields.gather(T)
+    _, vu = fields.gather(u)
     o = np.argsort(X[:, 0])
     z, vn, vT = X[o, 0], vn[o], vT[o]
     assert np.ptp(vT) / vT.mean() < 1e-10 and np.abs(vu).max() < 1e-9
@@ -359,10 +360,10 @@ def test_couette_on_a_2d_mesh_matches_1d():
     planes x±): x-independent and equal to the 1D solution (Johnson–Jackson walls with the
     padded normal in 2D; per-field dof coordinates)."""
     from mpi4py import MPI
-    from continuum import _fem
+    from continuum import fields
     gap, nu, e, U = 20.0, 0.2, 0.9, 1.0
     r1 = couette_steady(gap, nu, e, n_cells=32)
-    msh = _fem.create_mesh(MPI.COMM_WORLD, [0.0, 0.0], [2.0, gap], [2, 32])
+    msh = fields.create_mesh([0.0, 0.0], [2.0, gap], [2, 32], comm=MPI.COMM_WORLD)
     walls = [Wall("y-", (0, 0, -U)), Wall("y+", (0, 0, U)),
              Wall("x-", (0, 0, 0), kind="specular"), Wall("x+", (0, 0, 0), kind="specular")]
     b = KineticBalance(msh, Gas(restitution=e), velocity_dim=3, walls=walls)
@@ -371,7 +372,7 @@ def test_couette_on_a_2d_mesh_matches_1d():
     b.steady(0.5 / math.sqrt(T0))
     assert b.mass() / (2 * gap) == pytest.approx(nu, rel=1e-12)
     nu_f, u_f, T_f = b.fields()
-    data = {"nu": _fem.gather_dofs(nu_f), "u": _fem.gather_dofs(u_f, component=2), "T": _fem.gather_dofs(T_f)}
+    data = {"nu": fields.gather(nu_f), "u": fields.gather(u_f, component=2), "T": fields.gather(T_f)}
 
     def column(key, xv):
         X, v = data[key]

@@ -1,6 +1,7 @@
 """Version-specific dolfinx calls for moving values between numpy and Functions.
 
-Three operations, the only ones :mod:`coupling.exchange` needs from dolfinx:
+Behind :mod:`continuum.fields` (the public API that :mod:`coupling.exchange` and the demos use);
+three operations:
 
 * the coordinates of the degrees of freedom of a space (P1: the mesh vertices; DG0: the cell
   midpoints) and writing values at them into a Function (``dof_coordinates``, ``set_values``);
@@ -161,3 +162,38 @@ def integrate(expr, mesh) -> float:
     import ufl
     local = fem.assemble_scalar(fem.form(expr * ufl.dx(domain=mesh)))
     return float(mesh.comm.allreduce(local, op=MPI.SUM))
+
+
+def box_indicator(mesh, region):
+    """UFL χ = 1 where lo ≤ x_k ≤ hi for every {k: (lo, hi)} of ``region``, else 0."""
+    import ufl
+    xs = ufl.SpatialCoordinate(mesh)
+    chi = 1.0
+    for k, (lo, hi) in region.items():
+        chi = chi * ufl.conditional(ufl.And(ufl.ge(xs[k], lo), ufl.le(xs[k], hi)), 1.0, 0.0)
+    return chi
+
+
+def local_values(f) -> np.ndarray:
+    """A copy of a Function's values at all local nodes (owned and ghost) × block size."""
+    return np.array(f.x.array, dtype=np.float64, copy=True)
+
+
+def space_of(f):
+    """The function space of a Function."""
+    return f.function_space
+
+
+def mesh_of(obj):
+    """The mesh of a Function or a function space."""
+    return getattr(obj, "function_space", obj).mesh
+
+
+def is_function(obj) -> bool:
+    """True for a dolfinx Function."""
+    return isinstance(obj, fem.Function)
+
+
+def same_space(a, b) -> bool:
+    """True when two Functions live on the same function space."""
+    return is_function(a) and is_function(b) and a.function_space == b.function_space
