@@ -65,7 +65,7 @@ class Problem:
       in steady solves);
     * ``tests()`` — the test functions, each times its balance's row scale;
     * ``x`` (SpatialCoordinate), ``t`` (time Constant), ``facet_normal``, ``dx``, ``ds_on(face)``,
-      ``gdim``.
+      ``gdim``; ``constant(value)`` makes a Constant (in :meth:`Physics.setup`).
 
     Attributes after construction: ``domain``, ``mesh``, ``comm``, ``physics``, ``W`` (the space),
     ``spaces`` and ``dofs`` (collapsed space and local dof indices into W per field), ``w``,
@@ -165,6 +165,11 @@ class Problem:
         """The test functions per field, each times its row scale."""
         vs = ufl.TestFunctions(self.W) if self._mixed else (ufl.TestFunction(self.W),)
         return tuple(sc * v for sc, v in zip(self.row_scale, vs))
+
+    def constant(self, value):
+        """A Constant on the mesh (number or array): a parameter a physics can change later
+        through ``.value`` without recompiling the forms."""
+        return _fem.constant(self.mesh, value)
 
     def ds_on(self, face):
         """The boundary measure on one face (quadrature degree of the problem)."""
