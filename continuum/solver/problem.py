@@ -262,10 +262,12 @@ class Problem:
 
     def field_range(self, name, component=None):
         """(min, max) of a field's dofs (or of one component of a vector field) over all ranks."""
-        i = self._index(name)
-        a = self.w.x.array[self.dofs[name]]
+        dofs = self.dofs.get(name)
+        if dofs is None:
+            self._index(name)               # raises, naming the fields
+        a = self.w.x.array[dofs]
         if component is not None:
-            a = a.reshape(-1, self.field_specs[i].components)[:, component]
+            a = a.reshape(-1, self.field_specs[self.field_names.index(name)].components)[:, component]
         lo = self.comm.allreduce(a.min() if a.size else np.inf, op=MPI.MIN)
         hi = self.comm.allreduce(a.max() if a.size else -np.inf, op=MPI.MAX)
         return lo, hi
