@@ -12,7 +12,8 @@ Checked against analytic results:
   the discrete rate of uniform periodic P1, λ_h = 6(1 − cos kh)/(h²(2 + cos kh)) — cos(kx_j) is an
   eigenvector of the mass and stiffness matrices — with adaptive BDF2, and the mean is kept;
 * steady states: pseudo-transient continuation, one Newton solve and parameter continuation in D
-  reach c = sin(πx)/D for −D c'' = π² sin(πx).
+  reach c = sin(πx)/D for −D c'' = π² sin(πx);
+* 2 MPI ranks give the serial answer (marker mpi).
 
 Marker fem: without FEniCSx these tests fail, not skip.
 """
@@ -234,3 +235,62 @@ def test_bdf_coefficients_are_exact_for_polynomials_of_their_order():
     np.testing.assert_allclose(stepping.extrapolate(1.1, [0.3, 0.8], ys[1:])[1], 2.2, atol=1e-13)
     assert stepping.step_factor(1e-4, 1e-4, 2) == pytest.approx(0.9)
     assert stepping.step_factor(1e-4, 1e-12, 2) == 2.0 and stepping.reduced_factor(1e-4, 1.0, 2) == 0.2
+
+
+# --- MPI: the layer gives the serial answer on 2 ranks -------------------------------------------
+_MPI_SCRIPT = """
+import math, sys
+import numpy as np
+import ufl
+from mpi4py import MPI
+sys.path.insert(0, TESTS)
+from test_continuum_solver import Diffusion, _l2_error
+from continuum import fields
+from continuum.solver import Domain, Problem
+k = 2 * math.pi
+mesh = fields.create_mesh([0.0, 0.0], [1.0, 1.0], [12, 12])
+p = Problem(Domain(mesh, periodic=("x", "y")), Diffusion(D=1 / k ** 2, components=2))
+p.set_state({"c": lambda x: np.vstack([np.cos(k * x[0]) * np.sin(k * x[1]), 0.5 * np.sin(k * x[0])])})
+A = []
+p.run(1.0, 0.05, adaptive=True, rtol=1e-6, callback=lambda pr: A.append(pr.field_range("c", 0)))
+def exact(x, t):
+    return ufl.sin(math.pi * x[0]) * ufl.sin(math.pi * x[1]) * (1.0 + 0.5 * t)
+q = Problem(Domain(mesh), Diffusion(D=0.7, degree=2, exact=exact, boundary=("all",)))
+q.set_state({"c": exact(q.x, q.t)})
+for _ in range(3):
+    q.step(0.1, "bdf2")
+err = _l2_error(q, exact)
+if MPI.COMM_WORLD.rank == 0:
+    np.savez(OUT, A=np.array(A), t=np.array(p.history.t), err=err, size=MPI.COMM_WORLD.size,
+             slaves=p.restriction.n_slaves)
+"""
+
+
+@pytest.mark.mpi
+def test_mpi_two_ranks_same_as_serial(tmp_path):
+    """A doubly periodic square (vector field, corners identified; slaves with masters on the other
+    rank) with adaptive BDF2, and P2 MMS with Dirichlet data: the same number of steps at the same
+    times (1e-9: the parallel LU's round-off enters the step controller), the mode amplitudes
+    within 1e-10 and the L2 error within 1e-10 relative on 1 and 2 ranks."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    assert subprocess.run(["which", "mpirun"], capture_output=True).returncode == 0, \
+        "mpirun not found: `make test` installs it (Debian package openmpi-bin)"
+    env = dict(os.environ, PYTHONPATH=str(root), OMP_NUM_THREADS="1")
+    res = {}
+    for nproc in (1, 2):
+        out = tmp_path / f"r{nproc}.npz"
+        script = tmp_path / f"run{nproc}.py"
+        script.write_text(f"OUT = {str(out)!r}\nTESTS = {str(root / 'tests')!r}\n" + _MPI_SCRIPT)
+        cmd = ["mpirun", "--allow-run-as-root", "--oversubscribe", "-n", str(nproc), sys.executable, str(script)]
+        r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, r.stderr[-3000:]
+        res[nproc] = np.load(out)
+    assert int(res[2]["size"]) == 2 and int(res[1]["slaves"]) == int(res[2]["slaves"]) == 2 * (2 * 12 + 1)
+    np.testing.assert_array_equal(res[1]["t"].shape, res[2]["t"].shape)
+    np.testing.assert_allclose(res[2]["t"], res[1]["t"], rtol=1e-9)     # parallel LU: round-off only
+    np.testing.assert_allclose(res[2]["A"], res[1]["A"], rtol=0, atol=1e-10)
+    assert abs(float(res[2]["err"]) / float(res[1]["err"]) - 1) < 1e-10
