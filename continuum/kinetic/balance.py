@@ -239,15 +239,13 @@ class KineticTheory(Physics):
         self.gdim = gdim
 
     def setup(self, problem):
-        mesh = problem.mesh
         gas = self.gas
-        self.g = _fem.constant(mesh, self.gravity)
+        self.g = problem.constant(self.gravity)
         # material parameters as Constants: one compiled form serves every e, d, ρ_p
-        self.c_e = _fem.constant(mesh, gas.restitution)
-        self.c_d = _fem.constant(mesh, gas.diameter)
-        self.c_rho = _fem.constant(mesh, gas.material_density)
-        self.c_numax = _fem.constant(mesh, gas.nu_max)
-        self.x, self.t = problem.x, problem.t
+        self.c_e = problem.constant(gas.restitution)
+        self.c_d = problem.constant(gas.diameter)
+        self.c_rho = problem.constant(gas.material_density)
+        self.c_numax = problem.constant(gas.nu_max)
 
     def dirichlet(self, problem):
         """u·n = 0 on every wall (the normal component, strongly), then the given conditions."""
@@ -379,10 +377,9 @@ class KineticTheory(Physics):
             if w.kind != "johnson-jackson":
                 continue
             ds = problem.ds_on(w.face)
-            phi = _fem.constant(problem.mesh, w.specularity)
-            ew = _fem.constant(problem.mesh, self.gas.restitution if w.restitution is None
-                               else w.restitution)
-            uw = _fem.constant(problem.mesh, np.asarray(w.velocity, dtype=float))
+            phi = problem.constant(w.specularity)
+            ew = problem.constant(self.gas.restitution if w.restitution is None else w.restitution)
+            uw = problem.constant(np.asarray(w.velocity, dtype=float))
             self.wall_constants.append(dict(specularity=phi, restitution=ew, velocity=uw))
             rel = u - uw
             slip = rel - ufl.dot(rel, n3) * n3
