@@ -181,6 +181,36 @@ def test_steady_newton_and_continuation_are_generic():
     assert np.max(np.abs(fields.values(p.fields()[0]) - exact_over(4.0)(X))) < 1e-5
 
 
+def test_a_physics_jacobian_replaces_the_ufl_derivative():
+    """The linear diffusion step with its hand-written Jacobian (D∇δc·∇v + a0 δc v) takes one Newton
+    iteration and equals the UFL-derivative solve to 1e-12; the same Jacobian scaled by 5/4 (a
+    wrong one: each Newton step 4/5 of the right one) needs more iterations but converges to the
+    same state: the hook is used."""
+    def source(x, t):
+        return math.pi ** 2 * ufl.sin(math.pi * x[0])
+
+    class HandJacobian(Diffusion):
+        scale = 1.0
+
+        def jacobian(self, p):
+            dc, v = ufl.TrialFunction(p.W), ufl.TestFunction(p.W)
+            return self.scale * (p.a0 * dc * v + self.D * ufl.dot(ufl.grad(dc), ufl.grad(v))) * p.dx
+
+    mesh = fields.create_mesh([0.0], [1.0], [8])
+    walls = [Dirichlet("c", "x-", 0.0), Dirichlet("c", "x+", 0.0)]
+    out = {}
+    for key, phys in (("ufl", Diffusion(source=source, dirichlet=walls)),
+                      ("hand", HandJacobian(source=source, dirichlet=walls)),
+                      ("wrong", type("Wrong", (HandJacobian,), {"scale": 1.25})(source=source, dirichlet=walls))):
+        p = Problem(Domain(mesh), phys, solver_options={"snes_rtol": 1e-12, "snes_atol": 1e-14})
+        p.set_state({"c": 0.0})
+        its = p.step(0.1, "be")
+        out[key] = (its, fields.values(p.fields()[0]))
+    assert out["ufl"][0] == 1 and out["hand"][0] == 1 and out["wrong"][0] > 3
+    np.testing.assert_allclose(out["hand"][1], out["ufl"][1], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(out["wrong"][1], out["ufl"][1], rtol=0, atol=1e-9)
+
+
 def test_bad_input_names_key_and_allowed_values():
     mesh = fields.create_mesh([0.0], [1.0], [4])
 
