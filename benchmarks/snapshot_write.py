@@ -3,7 +3,7 @@
 Until commit 09a0813 ``dem.io.write_vtu`` built the VTK XML itself (inline base64, uncompressed);
 now meshio writes it (``dem.io.vtk``). This script times both in one process, interleaved repeat
 by repeat (old, new, new zlib, new lzma, ...), on exactly the arrays the soft engine's run writer
-passes (``dem/simulation.py``, ``_RunWriter.snapshot``: point data id, radius, velocity,
+passes (``dem/simulation.py``, ``Simulation.snapshot_arrays``: point data id, radius, velocity,
 angular_velocity, species, mass; line cells with force, branch, contact_kind):
 
 * settle: ``demos/scenes/settle_n10000.toml``, N = 10⁴ — the particle arrays of the scene's state;

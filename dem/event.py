@@ -42,18 +42,15 @@ import json
 import logging
 import math
 import os
-import time
-from pathlib import Path
 from typing import Callable, Optional
 
 import numpy as np
 
-from . import io as dio
+from . import run as runloop
 from ._kernels import event as kev
-from .scene import Scene, load_scene
-from .simulation import (CHECKPOINT_NAME, SimulationError, _RunWriter, _pad3,
-                         install_interrupt_flag, stop_if_interrupted)
-from .state import ParticleState, wrapped_positions
+from .scene import Scene
+from .simulation import SimulationError
+from .state import ParticleState, pad3, wrapped_positions
 from .walls import kernel_walls
 from .walls.motion import M_U
 
@@ -95,7 +92,7 @@ def cell_grid(lower, upper, periodic, dimension: int, sigma_max: float, n: int):
     [lower, upper] and the first and last cells reach to infinity (particles outside an open axis
     stay in them).
     """
-    L = _pad3(np.subtract(upper, lower), 1.0)
+    L = pad3(np.subtract(upper, lower), 1.0)
     nc = np.ones(3, dtype=np.int64)
     for a in range(dimension):
         nc[a] = max(1, int(math.floor(L[a] / sigma_max)))
@@ -143,12 +140,12 @@ class EventSimulation:
         n = p0.n
         d = scene.dimension
         self.dimension = d
-        self._lo = _pad3(scene.lower)
+        self._lo = pad3(scene.lower)
         self._periodic = np.array([bool(x) for x in scene.periodic] + [False] * (3 - d), dtype=np.bool_)
-        self._g = _pad3(scene.gravity)
+        self._g = pad3(scene.gravity)
         sigma_max = 2.0 * float(p0.radius.max())
         self._nc, self._cs = cell_grid(scene.lower, scene.upper, scene.periodic, d, sigma_max, n)
-        self._L = _pad3(np.subtract(scene.upper, scene.lower), 1.0)
+        self._L = pad3(np.subtract(scene.upper, scene.lower), 1.0)
         self._nbt, self._nbs = kev.neighbour_tables(self._nc, self._periodic, self._L, d)
         self._wkind, self._wgeo0, self._wmot = kernel_walls(scene.walls)
         self._ptab, self._wtab = collision_tables(scene)
@@ -324,6 +321,12 @@ class EventSimulation:
         return t if t < T * (1.0 - 1e-12) else T
 
     # ------------------------------------------------------------------ the run loop
+    SERIES_COLUMNS = SERIES_COLUMNS
+    INTEGER_COLUMNS = INTEGER_COLUMNS
+    COUNTER = "event"
+    #: chunks of events: the first, the smallest, the largest (about 0.5 s each)
+    CHUNK = (4096, 1024, 1 << 26)
+
     def run(self, steps: Optional[int] = None, out: Optional[str | os.PathLike] = None,
             progress: Optional[Callable[[int, Optional[int]], None]] = None,
             handle_signals: bool = True) -> "EventSimulation":
@@ -335,16 +338,22 @@ class EventSimulation:
         ``output.checkpoint_every`` events and at the end. With ``out`` everything is written
         into that folder (``scene.toml``, ``series.csv``, ``snapshots/``, ``particles.pvd``,
         ``checkpoint.h5``); without it the series stays in memory (``self.series``).
-        ``progress(events, cap)`` is called after every chunk (cap None without a cap).
+        ``progress(events, cap)`` is called after every chunk (cap None without a cap). The loop
+        is :func:`dem.run.run`; the events of a chunk run in time order as the event loop of
+        :mod:`dem._kernels.event` says (the next event from the queue; a stale candidate
+        predicted anew; a collision applied and both partners predicted; a cell crossing moves the
+        particle and predicts the new neighbours), a chunk stopping at the next row's time.
         """
-        cap = self.scene.run.steps if steps is None else int(steps)
+        return runloop.run(self, steps, out, progress, handle_signals)
+
+    def _loop_begin(self, total):
+        cap = self.scene.run.steps if total is None else int(total)
         if cap is not None and cap < self.step_count:
             raise ValueError(f"steps = {cap} is before the current event count {self.step_count}")
-        T = float(self.scene.run.duration)
-        o = self.scene.output
-        writer = _EventRunWriter(Path(out), self) if out is not None else None
-        if writer is not None and self.step_count == 0 and not self.series["step"]:
-            writer.start()
+        self._run_cap = cap
+        return cap
+
+    def _loop_first_row(self):
         if len(self.series["step"]) > self._rows_on_schedule >= 1:
             # an earlier run stopped by an events cap ended with a row off the schedule
             for c in SERIES_COLUMNS:
@@ -352,65 +361,41 @@ class EventSimulation:
         if not self.series["step"]:
             self.record()
             self._rows_on_schedule = 1
-        if writer is not None and o.snapshots_every and self.step_count % o.snapshots_every == 0 \
-                and not writer.has_snapshot(self.step_count):
-            writer.snapshot()
-        restore = self._install_signals() if (handle_signals and writer is not None) else None
-        try:
-            chunk_cap = 4096
-            last_flush = time.monotonic()
-            while True:
-                finished = self.series["t"][-1] >= T and self._rows_on_schedule == len(self.series["t"])
-                if finished or (cap is not None and self.step_count >= cap):
-                    break
-                s = self.step_count
-                limit = [s + chunk_cap]
-                if cap is not None:
-                    limit.append(cap)
-                if o.snapshots_every:
-                    limit.append((s // o.snapshots_every + 1) * o.snapshots_every)
-                if o.checkpoint_every:
-                    limit.append((s // o.checkpoint_every + 1) * o.checkpoint_every)
-                t_row = self._row_time(self._rows_on_schedule)
-                t0 = time.perf_counter()
-                try:
-                    st = self.advance(t_stop=t_row, max_events=min(limit) - s)
-                except InelasticCollapse:
-                    if writer is not None:
-                        writer.write_series()
-                    raise
-                el = time.perf_counter() - t0
-                done = self.step_count - s
-                if st == kev.ST_COUNT:
-                    # keep chunks around 0.5 s so that signals and progress stay responsive
-                    chunk_cap = max(1024, min(1 << 26, int(chunk_cap * 2 if el < 0.25 else
-                                                           max(1, done * 0.5 / max(el, 1e-9)))))
-                else:
-                    self.record()
-                    self._rows_on_schedule += 1
-                ev = self.step_count
-                if writer is not None:
-                    if o.snapshots_every and ev % o.snapshots_every == 0 and not writer.has_snapshot(ev):
-                        writer.snapshot()
-                    if o.checkpoint_every and ev % o.checkpoint_every == 0 and done:
-                        writer.checkpoint()
-                    if time.monotonic() - last_flush > 2.0:
-                        writer.write_series()
-                        last_flush = time.monotonic()
-                if progress is not None:
-                    progress(ev, cap)
-                stop_if_interrupted(self, writer, f"event {ev}")
-            if self.series["t"][-1] != self.time or self.series["step"][-1] != self.step_count:
-                self.record()        # stopped by the events cap: a row at the end, off the schedule
-            if writer is not None:
-                writer.checkpoint()
-        finally:
-            if restore is not None:
-                restore()
-        return self
 
-    def _install_signals(self):
-        return install_interrupt_flag(self)
+    def _loop_finished(self) -> bool:
+        T = float(self.scene.run.duration)
+        if self.series["t"][-1] >= T and self._rows_on_schedule == len(self.series["t"]):
+            return True
+        return self._run_cap is not None and self.step_count >= self._run_cap
+
+    def _loop_limit(self) -> int:
+        return self._run_cap if self._run_cap is not None else np.iinfo(np.int64).max
+
+    def _loop_advance(self, n: int) -> bool:
+        st = self.advance(t_stop=self._row_time(self._rows_on_schedule), max_events=n)
+        return st != kev.ST_COUNT
+
+    def _loop_after(self, at_time: bool) -> None:
+        if at_time:
+            self.record()
+            self._rows_on_schedule += 1
+
+    def _loop_end(self) -> None:
+        if self.series["t"][-1] != self.time or self.series["step"][-1] != self.step_count:
+            self.record()        # stopped by the events cap: a row at the end, off the schedule
+
+    def _resume_rows(self, old: dict) -> slice:
+        """The rows on the schedule that the checkpoint had written."""
+        return slice(0, self._rows_on_schedule)
+
+    def snapshot_arrays(self):
+        """What a VTK snapshot holds now: the positions at ``time`` folded into the box and the
+        particles' point data (hard spheres have no lasting contacts)."""
+        p = self.state
+        sc = self.scene
+        xw = wrapped_positions(p.x, pad3(sc.lower), pad3(sc.upper), list(sc.periodic) + [False] * (3 - sc.dimension))
+        return (xw, dict(id=p.ids, radius=p.radius, velocity=p.v, angular_velocity=p.omega, species=p.species,
+                         mass=p.mass), None, None)
 
     # ------------------------------------------------------------------ checkpoints
     def checkpoint_arrays(self) -> tuple[dict, dict]:
@@ -450,45 +435,7 @@ class EventSimulation:
     def resume(cls, run_dir, threads: int = 1) -> "EventSimulation":
         """Continue the run in ``run_dir`` from its checkpoint (scene.toml + checkpoint.h5 +
         the series rows written before the checkpoint)."""
-        run_dir = Path(run_dir)
-        ck = run_dir / CHECKPOINT_NAME
-        if not ck.exists():
-            raise FileNotFoundError(f"{ck} not found: nothing to resume in {run_dir}")
-        scene = load_scene(run_dir / "scene.toml")
-        arrays, attrs = dio.read_checkpoint(ck)
-        sim = cls(scene, threads=threads, _state=dict(arrays=arrays, attrs=attrs))
-        sp = run_dir / "series.csv"
-        if sp.exists():
-            old = dio.read_series_csv(sp)
-            keep = sim._rows_on_schedule
-            for c in SERIES_COLUMNS:
-                vals = np.asarray(old[c])[:keep]
-                sim.series[c] = [int(v) for v in vals] if c in INTEGER_COLUMNS else [float(v) for v in vals]
-        return sim
-
-
-class _EventRunWriter(_RunWriter):
-    """The soft engine's run folder writer with the event engine's series and snapshots."""
-
-    def write_series(self):
-        s = self.sim.series
-        rows = list(zip(*[s[c] for c in SERIES_COLUMNS]))
-        dio.write_series_csv(self.dir / "series.csv", SERIES_COLUMNS, rows)
-
-    def snapshot(self):
-        sim = self.sim
-        p = sim.state
-        sc = sim.scene
-        (self.dir / "snapshots").mkdir(exist_ok=True)
-        name = f"snapshots/particles_{sim.step_count:09d}.vtu"
-        xw = wrapped_positions(p.x, _pad3(sc.lower), _pad3(sc.upper),
-                               list(sc.periodic) + [False] * (3 - sc.dimension))
-        dio.write_vtu(self.dir / name, xw,
-                      dict(id=p.ids, radius=p.radius, velocity=p.v, angular_velocity=p.omega,
-                           species=p.species, mass=p.mass))
-        self._snapshots = [e for e in self._snapshots if e[2] != sim.step_count]
-        self._snapshots.append((sim.time, name, sim.step_count))
-        dio.write_pvd(self._pvd, [(t, nm) for t, nm, _ in self._snapshots])
+        return runloop.resume(cls, run_dir, threads)
 
 
 def collision_tables(scene: Scene) -> tuple[np.ndarray, np.ndarray]:

@@ -1,9 +1,10 @@
 """Scene files (TOML) → a validated, frozen :class:`Scene`.
 
-The format is documented in ``docs/scenes.md`` (the contract is ``SCHEMA.md`` of the reference
-scenes, copied in ``demos/scenes/``). Every check happens here, before any computation: an
-unknown key, a wrong type or an out-of-range value raises :class:`SceneError` naming the key, the
-value and the allowed range.
+The format is documented in ``docs/scenes.md``; the reference scenes ship in ``dem/data/scenes/``.
+Every check happens here, before any computation: an unknown key, a wrong type or an out-of-range
+value raises :class:`SceneError` naming the key, the value and the allowed range. The keys of a
+contact law are read and checked by its own module (:mod:`dem.laws`), those of a wall by its kind's
+(:mod:`dem.walls`).
 
 Public API
 ----------

@@ -2,14 +2,15 @@
 
 ::
 
-    from dem import load_scene, Simulation
-    sim = Simulation(load_scene("demos/scenes/cooling_n2000.toml"))
+    from dem import load_scene, reference_scene, Simulation
+    sim = Simulation(load_scene(reference_scene("cooling_n2000")))
     sim.run(steps=2000, out="out/cooling")      # series.csv, scene.toml, checkpoint.h5 in out/
     sim.series["E_trans"], sim.state.x
 
 A run is a sequence of compiled chunks of steps (``dem._kernels.soft.run_steps``); between chunks
-the Python layer writes the outputs that are due (series rows, VTK snapshots, checkpoints), shows
-progress, and reacts to SIGINT/SIGTERM by writing a checkpoint. Chunking never changes a number:
+the run loop both engines share (:func:`dem.run.run`) writes the outputs that are due (series
+rows, VTK snapshots, checkpoints), shows progress, and reacts to SIGINT/SIGTERM by writing a
+checkpoint. Chunking never changes a number:
 the state after n steps is the same however the n steps were split, and a run resumed from a
 checkpoint reproduces the uninterrupted series bit for bit.
 """
@@ -19,25 +20,19 @@ import json
 import logging
 import math
 import os
-import shutil
-import signal
-import threading
-import time
-from dataclasses import replace
-from pathlib import Path
 from typing import Callable, Optional
 
 import numba
 import numpy as np
 
-from . import io as dio
 from . import jit, neighbors
+from . import run as runloop
 from ._kernels import cells as kcells
 from ._kernels import hgrid as khgrid
 from ._kernels import soft as ksoft
 from .laws import build_tables
 from .scene import Scene, load_scene
-from .state import ParticleState, kinetic_energies, wrapped_positions
+from .state import ParticleState, kinetic_energies, pad3, wrapped_positions
 from .walls import kernel_walls, servo_state
 from .walls.motion import has_servo
 
@@ -46,57 +41,12 @@ log = logging.getLogger(__name__)
 SERIES_COLUMNS = ["step", "t", "E_trans", "E_rot", "E_el", "contacts", "max_overlap"]
 #: a run stops when an overlap exceeds this fraction of the smaller radius (contacts far too soft)
 MAX_OVERLAP_FRACTION = 0.5
-CHECKPOINT_NAME = "checkpoint.h5"
 #: 2: walls' servo state and loads in the checkpoint (version 1 files, which have none, still load)
 FORMAT_VERSION = 2
 
 
 class SimulationError(RuntimeError):
     """The run cannot go on (unstable time step, contacts too soft, ...); the message says why."""
-
-
-class RunInterrupted(RuntimeError):
-    """SIGINT/SIGTERM arrived; a checkpoint was written before stopping."""
-
-
-def install_interrupt_flag(run) -> Optional[Callable[[], None]]:
-    """Make SIGINT/SIGTERM set ``run._interrupt`` (the signal's name) instead of stopping the
-    process, so that the run loop can write a checkpoint first. Returns the function that puts
-    the previous handlers back (None outside the main thread, where signals cannot be caught)."""
-    if threading.current_thread() is not threading.main_thread():
-        return None
-    old = {}
-
-    def handler(signum, frame):
-        run._interrupt = signal.Signals(signum).name
-
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        old[sig] = signal.signal(sig, handler)
-
-    def restore():
-        for sig, h in old.items():
-            signal.signal(sig, h)
-
-    return restore
-
-
-def stop_if_interrupted(run, writer, where: str) -> None:
-    """After a chunk: if a signal arrived (``run._interrupt``), write the checkpoint and raise
-    :class:`RunInterrupted` saying where the run stopped and how to continue it."""
-    if run._interrupt is None:
-        return
-    if writer is not None:
-        writer.checkpoint()
-    raise RunInterrupted(
-        f"{run._interrupt} at {where} (t = {run.time:g}); checkpoint written to "
-        f"{writer.dir / CHECKPOINT_NAME if writer else '(none)'}; continue with "
-        f"`grainbridge run --resume {writer.dir if writer else 'DIR'}`")
-
-
-def _pad3(v, fill=0.0):
-    out = np.full(3, fill, dtype=np.float64)
-    out[: len(v)] = v
-    return out
 
 
 class Simulation:
@@ -140,11 +90,11 @@ class Simulation:
         p: ParticleState = scene.particles.copy()
         self.state = p
         d = scene.dimension
-        self._lo = _pad3(scene.lower)
-        L = _pad3(np.subtract(scene.upper, scene.lower), 1.0)
+        self._lo = pad3(scene.lower)
+        L = pad3(np.subtract(scene.upper, scene.lower), 1.0)
         self._L = L
         self._periodic = np.array([bool(x) for x in scene.periodic] + [False] * (3 - d), dtype=np.bool_)
-        self._gravity = _pad3(scene.gravity)
+        self._gravity = pad3(scene.gravity)
         self._skin = float(scene.run.skin)
         self._cutoff = 2.0 * float(p.radius.max()) + self._skin if p.n else 1.0
         method = neighbor_method if neighbor_method is not None else scene.run.neighbor_method
@@ -365,70 +315,87 @@ class Simulation:
         return (self.state.mass[:, None] * self.state.v).sum(axis=0)
 
     # ------------------------------------------------------------------ the run loop
+    SERIES_COLUMNS = SERIES_COLUMNS
+    INTEGER_COLUMNS = ("step", "contacts")
+    COUNTER = "step"
+    #: chunks of steps: the first, the smallest, the largest (about 0.5 s each)
+    CHUNK = (64, 1, 1_000_000)
+
     def run(self, steps: Optional[int] = None, out: Optional[str | os.PathLike] = None,
             progress: Optional[Callable[[int, int], None]] = None, handle_signals: bool = True):
         """Run until step ``steps`` (total, default: the scene's ``run.steps``).
 
-        Series rows every ``output.series_every`` steps (row 0 is the initial state), VTK
-        snapshots every ``output.snapshots_every`` (0: none), checkpoints every
+        Series rows every ``output.series_every`` steps (row 0 is the initial state) and at the
+        end, VTK snapshots every ``output.snapshots_every`` (0: none), checkpoints every
         ``output.checkpoint_every`` and at the end. With ``out`` everything is written into that
         folder (``scene.toml``, ``series.csv``, ``snapshots/``, ``particles.pvd``,
         ``checkpoint.h5``); without it the series stays in memory (``self.series``).
+        ``progress(step, total)`` is called after every chunk. The loop is :func:`dem.run.run`.
+
+        One step, in the order it runs (``dem._kernels.soft``)::
+
+            v += dt/2 a,  ω += dt/2 α                         first half-kick
+            x += dt v                                          drift (positions stay unwrapped)
+            v_pred = v + dt/2 a,  ω_pred = ω + dt/2 α          the velocity the dashpots see
+            if any particle moved more than skin/2 since the last list: rebuild the Verlet list
+            servo walls set their speed from the last step's load; every wall moves to t + dt
+            f, τ = Σ pair contacts + Σ wall contacts           (the scene's laws, :mod:`dem.laws`)
+            a = f/m + g,  α = τ/I
+            v += dt/2 a,  ω += dt/2 α                          second half-kick
+
+        Every ``sort_every`` steps (before the step) the particles are re-ordered along the cells
+        of the neighbour grid; chunks, sorts, threads and resumes change no number.
         """
-        total = self.scene.run.steps if steps is None else int(steps)
+        return runloop.run(self, steps, out, progress, handle_signals)
+
+    def _loop_begin(self, total):
+        total = self.scene.run.steps if total is None else int(total)
         if total < self.step_count:
             raise ValueError(f"steps = {total} is before the current step {self.step_count}")
-        o = self.scene.output
-        writer = _RunWriter(Path(out), self) if out is not None else None
-        if writer is not None and self.step_count == 0 and not self.series["step"]:
-            writer.start()
-        if not self.series["step"] or self.series["step"][-1] != self.step_count:
-            if self.step_count % o.series_every == 0 or self.step_count == total:
-                self.record()
-        if writer is not None and o.snapshots_every and self.step_count % o.snapshots_every == 0 \
-                and not writer.has_snapshot(self.step_count):
-            writer.snapshot()
-        restore = self._install_signals() if (handle_signals and writer is not None) else None
-        try:
-            chunk_cap = 64
-            last_flush = time.monotonic()
-            while self.step_count < total:
-                s = self.step_count
-                nxt = [total, (s // o.series_every + 1) * o.series_every]
-                if o.snapshots_every:
-                    nxt.append((s // o.snapshots_every + 1) * o.snapshots_every)
-                if o.checkpoint_every:
-                    nxt.append((s // o.checkpoint_every + 1) * o.checkpoint_every)
-                n = min(min(nxt) - s, chunk_cap)
-                t0 = time.perf_counter()
-                self.advance(n)
-                el = time.perf_counter() - t0
-                # keep chunks around 0.5 s so that signals and progress stay responsive
-                chunk_cap = max(1, min(1_000_000, int(chunk_cap * 2 if el < 0.25 else
-                                                      max(1, n * 0.5 / max(el, 1e-9)))))
-                st = self.step_count
-                if st % o.series_every == 0 or st == total:
-                    self.record()
-                if writer is not None:
-                    if o.snapshots_every and st % o.snapshots_every == 0:
-                        writer.snapshot()
-                    if o.checkpoint_every and st % o.checkpoint_every == 0:
-                        writer.checkpoint()
-                    if time.monotonic() - last_flush > 2.0:
-                        writer.write_series()
-                        last_flush = time.monotonic()
-                if progress is not None:
-                    progress(st, total)
-                stop_if_interrupted(self, writer, f"step {st}")
-            if writer is not None:
-                writer.checkpoint()
-        finally:
-            if restore is not None:
-                restore()
-        return self
+        self._run_total = total
+        return total
 
-    def _install_signals(self):
-        return install_interrupt_flag(self)
+    def _loop_first_row(self):
+        o = self.scene.output
+        if not self.series["step"] or self.series["step"][-1] != self.step_count:
+            if self.step_count % o.series_every == 0 or self.step_count == self._run_total:
+                self.record()
+
+    def _loop_finished(self) -> bool:
+        return self.step_count >= self._run_total
+
+    def _loop_limit(self) -> int:
+        every = self.scene.output.series_every
+        return min(self._run_total, (self.step_count // every + 1) * every)
+
+    def _loop_advance(self, n: int) -> bool:
+        self.advance(n)
+        return False
+
+    def _loop_after(self, at_time: bool) -> None:
+        st = self.step_count
+        if st % self.scene.output.series_every == 0 or st == self._run_total:
+            self.record()
+
+    def _loop_end(self) -> None:
+        return None
+
+    def _resume_rows(self, old: dict) -> np.ndarray:
+        """Rows up to the checkpoint, on the series schedule (an off-schedule last row of a
+        stopped run is not part of the uninterrupted series)."""
+        st = np.asarray(old["step"])
+        return (st <= self.step_count) & (st % self.scene.output.series_every == 0)
+
+    def snapshot_arrays(self):
+        """What a VTK snapshot holds now: the positions folded into the box, the particles' point
+        data, and every touching contact as a line with its force, branch and kind."""
+        p = self.state
+        sc = self.scene
+        c = self.contacts()
+        xw = wrapped_positions(p.x, pad3(sc.lower), pad3(sc.upper), list(sc.periodic) + [False] * (3 - sc.dimension))
+        return (xw, dict(id=p.ids, radius=p.radius, velocity=p.v, angular_velocity=p.omega, species=p.species,
+                         mass=p.mass),
+                c["ij"], dict(force=c["force"], branch=c["branch"], contact_kind=c["kind"]))
 
     # ------------------------------------------------------------------ checkpoints
     def checkpoint_arrays(self) -> tuple[dict, dict]:
@@ -478,24 +445,7 @@ class Simulation:
     def resume(cls, run_dir, threads: int = 1) -> "Simulation":
         """Continue the run in ``run_dir`` from its checkpoint (scene.toml + checkpoint.h5 +
         series.csv rows up to the checkpoint step)."""
-        run_dir = Path(run_dir)
-        ck = run_dir / CHECKPOINT_NAME
-        if not ck.exists():
-            raise FileNotFoundError(f"{ck} not found: nothing to resume in {run_dir}")
-        scene = load_scene(run_dir / "scene.toml")
-        arrays, attrs = dio.read_checkpoint(ck)
-        sim = cls(scene, threads=threads, _state=dict(arrays=arrays, attrs=attrs))
-        sp = run_dir / "series.csv"
-        if sp.exists():
-            old = dio.read_series_csv(sp)
-            st = np.asarray(old["step"])
-            # rows up to the checkpoint, on the series schedule (an off-schedule last row of a
-            # stopped run is not part of the uninterrupted series)
-            keep = (st <= sim.step_count) & (st % scene.output.series_every == 0)
-            for c in SERIES_COLUMNS:
-                vals = np.asarray(old[c])[keep]
-                sim.series[c] = [int(v) for v in vals] if c in ("step", "contacts") else [float(v) for v in vals]
-        return sim
+        return runloop.resume(cls, run_dir, threads)
 
 
 def n_species_used(species: np.ndarray) -> int:
@@ -518,78 +468,6 @@ def _remap_history(ci, cj, hist, new_ptr, new_nbr, n, flip):
     ptr = np.zeros(n + 1, dtype=np.int64)
     np.add.at(ptr, a + 1, 1)
     return kcells.transfer_history(np.cumsum(ptr), b.astype(np.int64), h, new_ptr, new_nbr, h.shape[1])
-
-
-class _RunWriter:
-    """Writes a run's folder; every file atomically."""
-
-    def __init__(self, out: Path, sim: Simulation):
-        self.dir = out
-        self.sim = sim
-        out.mkdir(parents=True, exist_ok=True)
-        self._pvd = out / "particles.pvd"
-        self._snapshots: list[tuple[float, str, int]] = []
-        if self._pvd.exists():
-            self._snapshots = _read_pvd_entries(self._pvd)
-
-    def start(self):
-        import tomli_w
-        sc = self.sim.scene
-        pfile = sc.particles_spec.get("file") if sc.particles_spec else None
-        if pfile:
-            shutil.copyfile(pfile, self.dir / "particles.csv.tmp")
-            os.replace(self.dir / "particles.csv.tmp", self.dir / "particles.csv")
-            d = sc.to_dict(particle_file="particles.csv")
-        else:
-            d = sc.to_dict()
-        # the method this run uses (Simulation(neighbor_method=...) may override the scene's): a
-        # resumed run then sorts its particles in the same order, so it continues bit for bit
-        plan = getattr(self.sim, "neighbor_plan", None)     # the event engine has none
-        if plan is not None:
-            d["run"]["neighbor_method"] = plan.requested
-        dio.atomic_write_text(self.dir / "scene.toml",
-                              f"# resolved scene written by grainbridge (every default filled in)\n"
-                              + tomli_w.dumps(d))
-
-    def has_snapshot(self, step: int) -> bool:
-        return any(s == step for _, _, s in self._snapshots)
-
-    def write_series(self):
-        s = self.sim.series
-        rows = list(zip(*[s[c] for c in SERIES_COLUMNS]))
-        dio.write_series_csv(self.dir / "series.csv", SERIES_COLUMNS, rows)
-
-    def snapshot(self):
-        sim = self.sim
-        p = sim.state
-        sc = sim.scene
-        (self.dir / "snapshots").mkdir(exist_ok=True)
-        name = f"snapshots/particles_{sim.step_count:09d}.vtu"
-        c = sim.contacts()
-        xw = wrapped_positions(p.x, _pad3(sc.lower), _pad3(sc.upper), list(sc.periodic) + [False] * (3 - sc.dimension))
-        dio.write_vtu(self.dir / name, xw,
-                      dict(id=p.ids, radius=p.radius, velocity=p.v, angular_velocity=p.omega,
-                           species=p.species, mass=p.mass),
-                      lines=c["ij"], cell_data=dict(force=c["force"], branch=c["branch"],
-                                                    contact_kind=c["kind"]))
-        self._snapshots = [e for e in self._snapshots if e[2] != sim.step_count]
-        self._snapshots.append((sim.time, name, sim.step_count))
-        dio.write_pvd(self._pvd, [(t, nm) for t, nm, _ in self._snapshots])
-
-    def checkpoint(self):
-        arrays, attrs = self.sim.checkpoint_arrays()
-        self.write_series()
-        dio.write_checkpoint(self.dir / CHECKPOINT_NAME, arrays, attrs)
-
-
-def _read_pvd_entries(path: Path):
-    import re
-    out = []
-    for m in re.finditer(r'timestep="([^"]+)"[^>]*file="([^"]+)"', path.read_text()):
-        t, name = float(m.group(1)), m.group(2)
-        st = re.search(r"_(\d+)\.vtu$", name)
-        out.append((t, name, int(st.group(1)) if st else -1))
-    return out
 
 
 def run_scene(scene, out=None, steps: Optional[int] = None, threads: int = 1, progress=None) -> Simulation:

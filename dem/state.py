@@ -74,6 +74,13 @@ class ParticleState:
                              dimension)
 
 
+def pad3(v, fill: float = 0.0) -> np.ndarray:
+    """A vector of 2 or 3 entries as 3 (the state's vectors are (N, 3) in both dimensions)."""
+    out = np.full(3, fill, dtype=np.float64)
+    out[: len(v)] = v
+    return out
+
+
 def wrapped_positions(x, lower, upper, periodic):
     """Positions folded into the box along periodic axes (for output only)."""
     out = np.array(x, dtype=np.float64, copy=True)

@@ -17,7 +17,7 @@ from typing import Mapping, Optional
 
 import numpy as np
 
-from dem.state import wrapped_positions
+from dem.state import pad3, wrapped_positions
 
 __all__ = ["Frame", "frame_from_arrays", "frame_from_simulation", "INERTIA_FACTOR"]
 
@@ -98,10 +98,7 @@ class Frame:
 
 
 def _pad3(v, fill=0.0) -> np.ndarray:
-    out = np.full(3, fill, dtype=np.float64)
-    v = list(v)
-    out[: len(v)] = v
-    return out
+    return pad3(list(v), fill)
 
 
 def _vec3(a, n) -> np.ndarray:

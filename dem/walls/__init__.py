@@ -22,6 +22,7 @@ import dataclasses
 import numpy as np
 
 from dem.errors import SceneError
+from dem.state import pad3
 from dem.validate import as_tables, check_keys, choice, require, species_name
 
 from . import cylinder, geometry, motion, plane
@@ -76,19 +77,13 @@ def check_event_walls(walls, gravity, dim: int) -> None:
             w.motion.check_event(key, w.kind, w.normal, dim)
 
 
-def _pad3(v, fill=0.0):
-    out = np.full(3, fill, dtype=np.float64)
-    out[: len(v)] = v
-    return out
-
-
 def kernel_walls(walls) -> tuple:
     """The kernels' wall arrays: kind ids (nw,), geometry rows at t = 0 (nw, NG), motion rows
     (nw, NM)."""
     nw = len(walls)
     kind = np.array([_MODULES[w.kind].KIND for w in walls], dtype=np.int64).reshape(nw)
-    geo = np.array([w.geometry_row(_pad3) for w in walls]).reshape(nw, NG)
-    mot = np.array([w.motion.kernel_row(w.point, _pad3) for w in walls]).reshape(nw, NM)
+    geo = np.array([w.geometry_row(pad3) for w in walls]).reshape(nw, NG)
+    mot = np.array([w.motion.kernel_row(w.point, pad3) for w in walls]).reshape(nw, NM)
     return kind, geo, mot
 
 
