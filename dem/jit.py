@@ -52,11 +52,11 @@ def prefer_short_spin():
 
 def guard_cache(cache_folder: Path, sources: Iterable[Path]) -> None:
     """Drop the Numba cache files of the kernels defined in ``cache_folder`` (its ``__pycache__``,
-    and their copies under ``NUMBA_CACHE_DIR``, which Numba files under a folder named after
-    ``cache_folder``) unless ``sources`` — every file whose code those kernels compile — are byte
-    for byte what they were when the cache was written."""
-    cache_folder = Path(cache_folder).resolve()
-    tag = cache_folder.name
+    and under ``NUMBA_CACHE_DIR`` the folder Numba names after it) unless ``sources`` — every file
+    whose code those kernels compile — are byte for byte what they were when the cache was
+    written."""
+    given = Path(cache_folder)
+    cache_folder = given.resolve()
     digest = hashlib.sha256()
     for src in sorted({Path(s).resolve() for s in sources}):
         digest.update(src.name.encode())
@@ -64,17 +64,19 @@ def guard_cache(cache_folder: Path, sources: Iterable[Path]) -> None:
     stamp_value = digest.hexdigest()
     cache_dirs = [cache_folder / "__pycache__"]
     if os.environ.get("NUMBA_CACHE_DIR"):
-        cache_dirs.append(Path(os.environ["NUMBA_CACHE_DIR"]))
+        # Numba's user-provided cache locator files a source folder's kernels under
+        # <folder name>_<sha1 of the folder's absolute path> (as imported, or with links resolved)
+        for folder in {os.path.abspath(str(given)), str(cache_folder)}:
+            sub = os.path.basename(folder) + "_" + hashlib.sha1(folder.encode()).hexdigest()
+            cache_dirs.append(Path(os.environ["NUMBA_CACHE_DIR"]) / sub)
     for d in cache_dirs:
-        stamp = d / f"grainbridge-{tag}.sha256"
+        stamp = d / "grainbridge-kernels.sha256"
         try:
             if stamp.exists() and stamp.read_text() == stamp_value:
                 continue
             d.mkdir(parents=True, exist_ok=True)
-            own = d == cache_folder / "__pycache__"
-            for f in list(d.rglob("*.nbi")) + list(d.rglob("*.nbc")):
-                if own or tag in str(f.relative_to(d)):
-                    f.unlink(missing_ok=True)
+            for f in list(d.glob("*.nbi")) + list(d.glob("*.nbc")):
+                f.unlink(missing_ok=True)
             stamp.write_text(stamp_value)
         except OSError:
             pass  # read-only install: Numba then compiles in memory
