@@ -129,20 +129,22 @@ def check_same_start(data: Path, toml: Path) -> float:
     return float(max(np.abs(x - xs).max(), np.abs(v - vs).max()))
 
 
-def env_for(threads: int, extra: dict | None = None) -> dict:
+def env_for(threads: int, extra: dict | None = None, tree: Path = REPO) -> dict:
     env = dict(os.environ)
-    env["PYTHONPATH"] = str(REPO) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    env["PYTHONPATH"] = str(tree) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     env["NUMBA_NUM_THREADS"] = str(threads)
     env["OMP_NUM_THREADS"] = "1"
     env.update(extra or {})
     return env
 
 
-def run_worker(spec: dict, threads: int, extra_env: dict | None = None) -> dict:
+def run_worker(spec: dict, threads: int, extra_env: dict | None = None, tree: Path = REPO) -> dict:
+    """One grainbridge run in a fresh process, with the package of ``tree`` (this checkout, or
+    the exported tree of --baseline) first on its path; the worker uses the public API only."""
     load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
     p = subprocess.run([PY, str(Path(__file__).resolve()), "--worker", json.dumps(spec)],
-                       capture_output=True, text=True, env=env_for(threads, extra_env))
+                       capture_output=True, text=True, env=env_for(threads, extra_env, tree))
     wall = time.perf_counter() - t0
     if p.returncode != 0:
         raise RuntimeError(f"grainbridge worker failed ({spec}):\n{p.stderr[-3000:]}")
@@ -249,6 +251,9 @@ def main(argv=None):
     ap.add_argument("--threads", default="1,2", help="grainbridge threads = LAMMPS ranks (default 1,2)")
     ap.add_argument("--work", default=str(REPO / "benchmarks" / "work"), help="work/output folder")
     ap.add_argument("--no-cold-compile", action="store_true", help="skip the cold-cache compile timing")
+    ap.add_argument("--baseline", metavar="REV",
+                    help="also time the grainbridge of git revision REV (exported into the work dir), "
+                         "interleaved with this checkout and LAMMPS: the ratios to LAMMPS before and after")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.worker:
@@ -274,6 +279,21 @@ def main(argv=None):
           f"LAMMPS {meta['lammps']}; code {meta['code_start']['label']} "
           f"(kernels {meta['code_start']['kernels_sha256']})", flush=True)
 
+    base = None
+    if a.baseline:
+        rev = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", a.baseline], capture_output=True,
+                             text=True, check=True).stdout.strip()
+        base = work / f"tree-{rev}"
+        if not base.exists():
+            tmp = work / f"tree-{rev}.tmp"
+            shutil.rmtree(tmp, ignore_errors=True)
+            tmp.mkdir()
+            arch = subprocess.run(["git", "-C", str(REPO), "archive", rev], capture_output=True, check=True).stdout
+            subprocess.run(["tar", "-x", "-C", str(tmp)], input=arch, check=True)
+            tmp.rename(base)
+        meta["baseline"] = dict(rev=rev, tree=str(base))
+        print(f"baseline: {a.baseline} = {rev}, exported to {base}", flush=True)
+
     data = {}
     for s in scenes:
         d = SCENE_DEF[s]
@@ -285,21 +305,23 @@ def main(argv=None):
 
     # ---- compile time (cold: an empty Numba cache; warm: the on-disk cache)
     compile_rows = []
+    trees = [("grainbridge", REPO)] + ([("baseline", base)] if base is not None else [])
     for s in scenes:
         for t in threads:
-            spec = dict(toml=str(SCENES / SCENE_DEF[s]["toml"]), steps=10, threads=t, compile_only=True)
-            row = dict(scene=s, threads=t)
-            if not a.no_cold_compile:
-                with tempfile.TemporaryDirectory(prefix="numba-cold-") as cold:
-                    r = run_worker(spec, t, {"NUMBA_CACHE_DIR": cold})
-                row["cold"] = r["first_time"]
-                row["import"] = r["import_time"]
-            run_worker(spec, t)                 # make sure the project cache is warm
-            r = run_worker(spec, t)
-            row["warm"] = r["first_time"]
-            compile_rows.append(row)
-            print(f"compile {s} threads={t}: first Simulation()+advance(10) cold {row.get('cold', float('nan')):.2f} s, "
-                  f"warm cache {row['warm']:.2f} s", flush=True)
+            for code, tree in trees:
+                spec = dict(toml=str(SCENES / SCENE_DEF[s]["toml"]), steps=10, threads=t, compile_only=True)
+                row = dict(scene=s, threads=t, code=code)
+                if not a.no_cold_compile:
+                    with tempfile.TemporaryDirectory(prefix="numba-cold-") as cold:
+                        r = run_worker(spec, t, {"NUMBA_CACHE_DIR": cold}, tree=tree)
+                    row["cold"] = r["first_time"]
+                    row["import"] = r["import_time"]
+                run_worker(spec, t, tree=tree)                 # make sure the project cache is warm
+                r = run_worker(spec, t, tree=tree)
+                row["warm"] = r["first_time"]
+                compile_rows.append(row)
+                print(f"compile {code} {s} threads={t}: first Simulation()+advance(10) cold "
+                      f"{row.get('cold', float('nan')):.2f} s, warm cache {row['warm']:.2f} s", flush=True)
 
     # ---- timed runs, interleaved
     runs = []
@@ -308,9 +330,20 @@ def main(argv=None):
             d = SCENE_DEF[s]
             for t in threads:
                 spec = dict(toml=str(SCENES / d["toml"]), steps=steps[s], threads=t)
-                g = run_worker(spec, t)
-                g.update(scene=s, repeat=rep)
-                runs.append(g)
+                order = trees if rep % 2 == 0 else trees[::-1]     # alternate which tree runs first
+                got = {}
+                for code, tree in order:
+                    r = run_worker(spec, t, tree=tree)
+                    r.update(scene=s, repeat=rep, code=code)
+                    runs.append(r)
+                    got[code] = r
+                g = got["grainbridge"]
+                if "baseline" in got:
+                    b = got["baseline"]
+                    same = b["E_trans"] == g["E_trans"] and b["zavg"] == g["zavg"]
+                    print(f"[{rep + 1}/{a.repeats}] {s} {t} thr: baseline {fmt(b['pst'])} pst/s ({b['run_time']:.2f} s), "
+                          f"this tree {fmt(g['pst'])} ({g['run_time']:.2f} s), ratio {g['pst'] / b['pst']:.3f}; "
+                          f"final E_trans and <z> {'identical' if same else 'DIFFER'}", flush=True)
                 lm = run_lammps(exe, s, t, steps[s], data[s], work, f"np{t}_r{rep}")
                 lm.update(repeat=rep)
                 runs.append(lm)
@@ -328,6 +361,7 @@ def main(argv=None):
     for s in scenes:
         for t in threads:
             g = [r for r in runs if r["code"] == "grainbridge" and r["scene"] == s and r["threads"] == t]
+            g.sort(key=lambda r: r["repeat"])
             lm = [r for r in runs if r["code"] == "lammps" and r["scene"] == s and r["ranks"] == t]
             gp = statistics.median(r["pst"] for r in g)
             lp = statistics.median(r["pst"] for r in lm)
@@ -337,6 +371,14 @@ def main(argv=None):
                        gb_all=[r["pst"] for r in g], lmp_all=[r["pst"] for r in lm],
                        gb_rebuilds=g[0]["rebuilds"],
                        load=statistics.mean([r["load_before"] for r in g + lm] + [r["load_after"] for r in g + lm]))
+            bl = [r for r in runs if r["code"] == "baseline" and r["scene"] == s and r["threads"] == t]
+            if bl:
+                bp = statistics.median(r["pst"] for r in bl)
+                row.update(base_pst=bp, base_ratio=bp / lp, base_all=[r["pst"] for r in bl],
+                           change=(gp / lp) / (bp / lp) - 1.0,
+                           change_per_repeat=[x["pst"] / y["pst"] - 1.0 for x, y in zip(g, bl)],
+                           identical=all(x["E_trans"] == y["E_trans"] and x["zavg"] == y["zavg"]
+                                         for x, y in zip(g, bl)))
             if s == "cooling":
                 rel = [x["E_trans"] / y["E_trans"] - 1 for x, y in zip(g, lm)]
                 row.update(E_trans_gb=g[0]["E_trans"], E_trans_lmp=[y["E_trans"] for y in lm],
@@ -381,10 +423,21 @@ def markdown(res: dict) -> str:
         sp = f"{r.get('gb_speedup', float('nan')):.2f} / {r.get('lmp_speedup', float('nan')):.2f}"
         L.append(f"| {r['scene']} | {r['n']} | {r['steps']} | {r['threads']} | {r['gb_pst']:.3g} | "
                  f"{r['lmp_pst']:.3g} | **{r['ratio']:.2f}** ({r['ratio_min']:.2f}–{r['ratio_max']:.2f}) | {sp} | {r['load']:.1f} |")
+    if "baseline" in m:
+        L += ["", f"Against the baseline {m['baseline']['rev']} (timed in the same command, interleaved, "
+              f"alternating which tree runs first):", "",
+              "| scene | threads / ranks | baseline gb/LAMMPS | this tree gb/LAMMPS | change (median; per repeat) "
+              "| final state identical |", "|---|---|---|---|---|---|"]
+        for r in res["summary"]:
+            if "base_pst" in r:
+                per = ", ".join(f"{x:+.1%}" for x in r["change_per_repeat"])
+                L.append(f"| {r['scene']} | {r['threads']} | {r['base_ratio']:.2f} | {r['ratio']:.2f} | "
+                         f"**{r['change']:+.1%}** ({per}) | {'yes' if r['identical'] else 'NO'} |")
     L += ["", "Compile time (first `Simulation()` + `advance(10)` in a fresh process):", "",
-          "| scene | threads | cold (empty Numba cache) | warm (on-disk cache) |", "|---|---|---|---|"]
+          "| code | scene | threads | cold (empty Numba cache) | warm (on-disk cache) |", "|---|---|---|---|---|"]
     for c in res["compile"]:
-        L.append(f"| {c['scene']} | {c['threads']} | {c.get('cold', float('nan')):.2f} s | {c['warm']:.2f} s |")
+        L.append(f"| {c.get('code', 'grainbridge')} | {c['scene']} | {c['threads']} | "
+                 f"{c.get('cold', float('nan')):.2f} s | {c['warm']:.2f} s |")
     L += ["", "Physics check while timing:", ""]
     for r in res["summary"]:
         if r["scene"] == "cooling":
