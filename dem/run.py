@@ -50,6 +50,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from . import io as dio
+from .scene import load_scene
 
 CHECKPOINT_NAME = "checkpoint.h5"
 #: seconds between two writes of series.csv during a run
@@ -225,7 +226,6 @@ def resume(cls, run_dir, threads: int = 1, **kwargs):
     """An engine of class ``cls`` continuing the run in ``run_dir``: its resolved scene.toml, its
     checkpoint and the series rows written up to the checkpoint (``cls._resume_rows`` picks
     them)."""
-    from .scene import load_scene
     run_dir = Path(run_dir)
     ck = run_dir / CHECKPOINT_NAME
     if not ck.exists():

@@ -22,14 +22,14 @@ constants that Numba prunes branches on. What a kernel may ask:
 """
 from numba.extending import overload
 
-from dem.jit import FASTMATH, INLINE, njit
+from dem.jit import INLINE, njit
 from dem.laws import hertz, linear, luding, mindlin, rolling, sliding, torsion
 from dem.laws.sliding import MU, MU_S
 
 #: width of a force buffer row: force (3), torque factor (3), δ/2, rolling + torsion torque on i (3)
 OUTW = 10
 #: the JIT options of the dispatch implementations (those of the kernels' inlined helpers)
-_OPTS = dict(fastmath=FASTMATH, error_model="numpy", boundscheck=False)
+_OPTS = INLINE
 _NORMAL = {"linear": linear, "hertz": hertz, "luding": luding}
 
 

@@ -47,6 +47,7 @@ The step kernels take their arrays in groups (tuples)::
     work  = (pk, wp)                                            packed rows (x, v_pred, a, m), ω_pred
 """
 import numpy as np
+from numba.extending import overload
 
 from dem.jit import INLINE, JIT, JIT_PARALLEL, njit, prange
 from dem.walls.geometry import NG
@@ -59,8 +60,6 @@ from .laws import (OUTW, clear_row, history_width, linear_family, normal_energy,
 from .staged import lin_pairs_staged, new_stage, owns_i, owns_j
 from .sync import BAR_SIZE, barrier, join, monotonic
 from .walls import wall_force, wall_gap
-
-from numba.extending import overload
 
 
 # ---------------------------------------------------------------------------------- pair phase
@@ -77,8 +76,7 @@ def pair_forces_scatter(law, lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp,
     :func:`_pairs_scatter`, one pair at a time."""
 
 
-@overload(pair_forces_scatter, jit_options=dict(fastmath={"nnan", "ninf", "nsz", "arcp"}, error_model="numpy",
-                                                 boundscheck=False))
+@overload(pair_forces_scatter, jit_options=INLINE)
 def _pair_forces_scatter(law, lo, hi, ptr, nbr, prow, shift, pk, wp, species, pp, mono, hist, dt, f, tq, buf, stage,
                          own):
     if law.laws.linear_family:
