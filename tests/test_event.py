@@ -600,7 +600,6 @@ def test_chunking_changes_nothing():
 
 
 def test_outputs_and_resume_bit_identical(tmp_path):
-    pytest.importorskip("h5py")
     sc = small_gas(snapshots_every=1000, checkpoint_every=700)
     full = EventSimulation(sc).run(out=tmp_path / "full")
     s = read_series_csv(tmp_path / "full" / "series.csv")

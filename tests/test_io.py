@@ -127,7 +127,7 @@ def _vtu_case(n=50, m=30, seed=3):
 
 
 def test_vtu_read_by_meshio(tmp_path):
-    meshio = pytest.importorskip("meshio")
+    import meshio
     x, pd, lines, cd = _vtu_case()
     p = tmp_path / "p.vtu"
     io.write_vtu(p, x, pd, lines, cd)
@@ -149,7 +149,7 @@ def test_vtu_read_by_meshio(tmp_path):
 
 
 def test_vtu_without_contacts_2d_points_and_empty(tmp_path):
-    meshio = pytest.importorskip("meshio")
+    import meshio
     x2 = np.array([[0.0, 1.0], [2.0, 3.0]])
     io.write_vtu(tmp_path / "a.vtu", x2, dict(radius=np.array([0.5, 0.25])))
     mesh = meshio.read(tmp_path / "a.vtu")
@@ -252,7 +252,7 @@ def test_read_vtu_inverts_write_vtu(tmp_path):
 def test_read_vtu_reads_the_former_hand_written_snapshots(tmp_path):
     """Run folders written before meshio (the writer of commit 09a0813, kept as fixtures) read
     exactly as written, and a new file of the same arrays gives the same meshio mesh."""
-    meshio = pytest.importorskip("meshio")
+    import meshio
     old = _old_format()
     assert ET.parse(OLD_VTU / "snapshots" / "particles_000000100.vtu").getroot().get("version") == "1.0"
     entries = io.read_pvd(OLD_VTU / "particles.pvd")
@@ -276,10 +276,24 @@ def test_read_vtu_reads_the_former_hand_written_snapshots(tmp_path):
     _assert_snapshot_equal(io.read_vtu(OLD_VTU / "event_000000300.vtu"), a["points"], a["point_data"], None, None)
 
 
+def test_read_vtu_reads_what_vtk_writes():
+    """read_vtu reads what VTK's own writer (ParaView's Save Data) writes, in its four data modes:
+    appended or inline, zlib or raw, ascii (tests/fixtures/vtu_written_by_vtk/, written by VTK
+    from the old-format fixture with tests/fixtures/make_vtu_written_by_vtk.py)."""
+    a = _old_format().snapshot_arrays(100)
+    files = sorted((FIXTURES / "vtu_written_by_vtk").glob("*.vtu"))
+    assert [f.stem for f in files] == ["appended_raw", "appended_zlib", "ascii", "binary_zlib"]
+    for f in files:
+        _assert_snapshot_equal(io.read_vtu(f), a["points"], a["point_data"], a["lines"], a["cell_data"])
+
+
+@pytest.mark.vtk
 def test_vtk_reads_what_paraview_reads(tmp_path):
     """VTK's own XML reader (ParaView's) gets the same points, cells, point and cell data from
-    the new files as from the former hand-written ones."""
-    vtk = pytest.importorskip("vtk")
+    the new files as from the former hand-written ones. Needs VTK's Python bindings (Debian's
+    python3-vtk9, with Qt: not among the packages `make test` installs), so it runs where they
+    are installed and says so where they are not."""
+    vtk = pytest.importorskip("vtk", reason="VTK's Python bindings (python3-vtk9) are not installed")
     from vtk.util.numpy_support import vtk_to_numpy
 
     def read(path):
@@ -307,19 +321,6 @@ def test_vtk_reads_what_paraview_reads(tmp_path):
             assert list(new[part]) == list(ref[part])
             for k, v in ref[part].items():
                 assert new[part][k].dtype == v.dtype and np.array_equal(new[part][k], v), (part, k)
-    # and read_vtu reads what VTK's writer (ParaView's Save Data) writes: appended or inline, zlib or raw, ascii
-    r = vtk.vtkXMLUnstructuredGridReader()
-    r.SetFileName(str(OLD_VTU / "snapshots" / "particles_000000100.vtu"))
-    r.Update()
-    for mode, compressed in (("Appended", True), ("Appended", False), ("Binary", True), ("Ascii", False)):
-        w = vtk.vtkXMLUnstructuredGridWriter()
-        w.SetInputData(r.GetOutput())
-        w.SetFileName(str(tmp_path / "vtk.vtu"))
-        getattr(w, f"SetDataModeTo{mode}")()
-        if not compressed:
-            w.SetCompressorTypeToNone()
-        assert w.Write() == 1
-        _assert_snapshot_equal(io.read_vtu(tmp_path / "vtk.vtu"), a["points"], a["point_data"], a["lines"], a["cell_data"])
 
 
 def test_read_vtu_and_read_pvd_errors(tmp_path):
@@ -332,7 +333,7 @@ def test_read_vtu_and_read_pvd_errors(tmp_path):
     (tmp_path / "junk.vtu").write_text("not xml at all")
     with pytest.raises(ValueError, match=r"junk\.vtu: not a readable VTK XML UnstructuredGrid"):
         io.read_vtu(tmp_path / "junk.vtu")
-    meshio = pytest.importorskip("meshio")
+    import meshio
     tri = meshio.Mesh(x[:3], [("triangle", np.array([[0, 1, 2]]))])
     meshio.write(tmp_path / "tri.vtu", tri, file_format="vtu")
     with pytest.raises(ValueError, match="cells of type triangle"):

@@ -169,7 +169,7 @@ def test_signal_writes_checkpoint_and_resume_completes(tmp_path, sig):
 
 
 def test_snapshots_are_vtk(tmp_path):
-    meshio = pytest.importorskip("meshio")
+    import meshio
     sc = load_scene(reference_scene("settle_n10000")).with_steps(500)
     sc = type(sc)(**{**sc.__dict__, "output": type(sc.output)(250, None, 250, 0)})
     Simulation(sc).run(out=tmp_path)
