@@ -7,7 +7,7 @@ The fixtures in tests/fixtures/reference_series/ were written at commit 9b88ee5 
 settled pile is the settle scene run 10⁴ steps past its 75000). Here the long runs take two
 threads: a threaded run gives the serial bits (tests/test_run.py), so this also checks that.
 """
-import hashlib
+import importlib.util
 import json
 from pathlib import Path
 
@@ -20,12 +20,16 @@ from dem.io import read_series_csv
 FIXTURES = Path(__file__).parent / "fixtures" / "reference_series"
 
 
-def state_digest(state) -> str:
-    order = np.argsort(state.ids, kind="stable")
-    h = hashlib.sha256()
-    for a in (state.x, state.v, state.omega):
-        h.update(np.ascontiguousarray(a[order], dtype=np.float64).tobytes())
-    return h.hexdigest()
+def _fixture_script():
+    spec = importlib.util.spec_from_file_location("make_reference_series",
+                                                  Path(__file__).parent / "fixtures" / "make_reference_series.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+#: the digest the fixtures were written with (tests/fixtures/make_reference_series.py)
+state_digest = _fixture_script().state_digest
 
 
 def assert_same_series(series: dict, case: str, upto_step=None):

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar, Optional
 
 from dem.errors import SceneError
-from dem.validate import fmt
+from dem.validate import fmt, non_negative, positive, require
 
 #: the run is refused when dt > t_c · DT_FRACTION for a pair that can touch
 DT_FRACTION = 0.1
@@ -70,3 +71,37 @@ def lammps_number(x) -> str:
     if not math.isfinite(x):
         raise ValueError(f"value {x!r} is not finite")
     return repr(x)
+
+
+@dataclass(frozen=True)
+class Spring:
+    """A spring–dashpot part with Coulomb limits (sliding, rolling, torsion): ``stiffness``,
+    ``damping``, ``friction`` μ_d and ``static_friction`` μ_s (None: μ_d); ``columns`` its
+    (k, γ, μ_d, μ_s) columns of the parameter row."""
+    stiffness: float                          # [force/length]
+    damping: float                            # [force/velocity]
+    friction: float                           # μ_d [-]
+    static_friction: Optional[float] = None   # μ_s [-]; None: = friction
+    mindlin: ClassVar[bool] = False
+    columns: ClassVar[tuple] = ()
+
+    @classmethod
+    def parse_rest(cls, t: dict, key: str, normal, mu: float, mus: Optional[float]):
+        """The rest of the part's table (keys checked, friction read: :func:`dem.laws.parse_part`)."""
+        k = positive(require(t, key, "stiffness", "a number > 0"), f"{key}.stiffness")
+        g = non_negative(t.get("damping", 0.0), f"{key}.damping")
+        return cls(k, g, mu, mus)
+
+    @property
+    def mu_s(self) -> float:
+        return self.friction if self.static_friction is None else self.static_friction
+
+    def to_dict(self) -> dict:
+        d = {"stiffness": self.stiffness, "damping": self.damping, "friction": self.friction}
+        if self.static_friction is not None:
+            d["static_friction"] = self.static_friction
+        return d
+
+    def fill_row(self, row, normal=None) -> None:
+        k, g, m, ms = self.columns
+        row[k], row[g], row[m], row[ms] = self.stiffness, self.damping, self.friction, self.mu_s

@@ -12,14 +12,12 @@ q m_eff a², q = I/(m a²); a'/a = 1 for equal spheres, 2 at a wall). LAMMPS: no
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import ClassVar, Optional
+from typing import ClassVar
 
 from dem.jit import INLINE, njit
 from dem.state import INERTIA_FACTOR
-from dem.validate import non_negative, positive, require
 
-from .base import PairContext, check_spring_dt
+from .base import PairContext, Spring, check_spring_dt
 from .sliding import spring
 
 NAME = "rolling"
@@ -31,41 +29,15 @@ COLUMNS = (KR, GR, MUR, MUR_S)
 HISTORY = 3
 
 
-@dataclass(frozen=True)
-class Resistance:
+class Resistance(Spring):
     """A rolling or torsion resistance: stiffness, damping, μ_d and μ_s (None: μ_d)."""
-    stiffness: float
-    damping: float
-    friction: float
-    static_friction: Optional[float] = None
-    mindlin: ClassVar[bool] = False
     part: ClassVar[str] = NAME
     columns: ClassVar[tuple] = COLUMNS
-
-    @classmethod
-    def parse_rest(cls, t: dict, key: str, normal, mu: float, mus: Optional[float]):
-        k = positive(require(t, key, "stiffness", "a number > 0"), f"{key}.stiffness")
-        g = non_negative(t.get("damping", 0.0), f"{key}.damping")
-        return cls(k, g, mu, mus)
-
-    @property
-    def mu_s(self) -> float:
-        return self.friction if self.static_friction is None else self.static_friction
-
-    def to_dict(self) -> dict:
-        d = {"stiffness": self.stiffness, "damping": self.damping, "friction": self.friction}
-        if self.static_friction is not None:
-            d["static_friction"] = self.static_friction
-        return d
 
     def check_dt(self, ctx: PairContext, dt: float) -> None:
         q = INERTIA_FACTOR[ctx.dimension]
         lever = 2.0 if ctx.wall else 1.0
         check_spring_dt(self.part, self.stiffness, lever ** 2 * self.stiffness / (q * ctx.m_eff), ctx, dt)
-
-    def fill_row(self, row, normal=None) -> None:
-        k, g, m, ms = self.columns
-        row[k], row[g], row[m], row[ms] = self.stiffness, self.damping, self.friction, self.mu_s
 
     def lammps(self, label: str, meff_min: float, meff_max: float, notes: list, num):
         raise ValueError(f"{label}: {self.part} resistance cannot be exported; LAMMPS gran/hooke/history "

@@ -21,7 +21,6 @@ q = I/(m a²); validation case 8). LAMMPS: ``gran/hooke/history`` k_t, γ_t/m_ef
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import ClassVar, Optional
 
 import numpy as np
@@ -29,9 +28,9 @@ import numpy as np
 from dem.errors import SceneError
 from dem.jit import INLINE, njit
 from dem.state import INERTIA_FACTOR
-from dem.validate import fmt, non_negative, positive, require
+from dem.validate import fmt, non_negative, require
 
-from .base import PairContext, check_spring_dt, uniform
+from .base import PairContext, Spring, check_spring_dt, uniform
 
 NAME = "tangential"
 KEYS = ("stiffness", "damping", "friction", "static_friction", "mindlin")
@@ -53,41 +52,13 @@ def parse_friction(t: dict, key: str) -> tuple[float, Optional[float]]:
     return mu, mus
 
 
-@dataclass(frozen=True)
-class Sliding:
+class Sliding(Spring):
     """The linear sliding spring k_t, γ_t with μ_d (``friction``) and μ_s (``static_friction``)."""
-    stiffness: float                          # k_t [force/length]
-    damping: float                            # γ_t [force/velocity]
-    friction: float                           # μ_d [-]
-    static_friction: Optional[float] = None   # μ_s [-]; None: = friction
-    mindlin: ClassVar[bool] = False
-
-    @classmethod
-    def parse_rest(cls, t: dict, key: str, normal, mu: float, mus: Optional[float]) -> "Sliding":
-        """The rest of a ``tangential`` table (keys checked, friction read: :func:`dem.laws.parse_part`)."""
-        k = positive(require(t, key, "stiffness", "a number > 0"), f"{key}.stiffness")
-        g = non_negative(t.get("damping", 0.0), f"{key}.damping")
-        return cls(k, g, mu, mus)
-
-    @property
-    def mu_s(self) -> float:
-        return self.friction if self.static_friction is None else self.static_friction
-
-    def to_dict(self) -> dict:
-        d = {"stiffness": self.stiffness, "damping": self.damping, "friction": self.friction}
-        if self.static_friction is not None:
-            d["static_friction"] = self.static_friction
-        return d
+    columns: ClassVar[tuple] = COLUMNS
 
     def check_dt(self, ctx: PairContext, dt: float) -> None:
         q = INERTIA_FACTOR[ctx.dimension]
         check_spring_dt("tangential", self.stiffness, self.stiffness * (1 + q) / (q * ctx.m_eff), ctx, dt)
-
-    def fill_row(self, row, normal=None) -> None:
-        row[KT] = self.stiffness
-        row[GT] = self.damping
-        row[MU] = self.friction
-        row[MU_S] = self.mu_s
 
     def lammps(self, label: str, meff_min: float, meff_max: float, notes: list, num) -> tuple:
         """(k_t, γ_t(LAMMPS) = γ_t/m_eff, xmu) of ``gran/hooke/history``."""

@@ -32,7 +32,7 @@ from dem.jit import INLINE, njit
 from dem.validate import choice, fmt, positive, require, vector
 
 from .geometry import CYLINDER, G_D, G_P, G_R, G_SIDE, NG
-from .motion import Motion
+from .motion import Motion, Moving
 
 NAME = "cylinder"
 KIND = CYLINDER
@@ -42,7 +42,7 @@ _AXES = "xyz"
 
 
 @dataclass(frozen=True)
-class Cylinder:
+class Cylinder(Moving):
     """A cylinder wall (``kind = "cylinder"``)."""
     point: tuple              # a point on the axis at t = 0 (dimension entries)
     axis: tuple               # unit axis (3 entries; (0, 0, 1) in 2D)
@@ -51,11 +51,6 @@ class Cylinder:
     species: str
     motion: Motion = Motion()
     kind: str = NAME
-
-    @property
-    def velocity(self) -> tuple:
-        """The translation velocity (its motion's)."""
-        return self.motion.velocity
 
     @classmethod
     def parse(cls, t: dict, key: str, dim: int, periodic: tuple, species: str, motion: Motion) -> "Cylinder":
@@ -135,18 +130,26 @@ class Cylinder:
 
 # ------------------------------------------------------------------------------------ kernel part
 @njit(**INLINE)
+def _radial(g, w, u0, u1, u2, origin):
+    """The part of u (less the axis point when origin) perpendicular to cylinder w's axis."""
+    e0 = g[w, G_D]
+    e1 = g[w, G_D + 1]
+    e2 = g[w, G_D + 2]
+    if origin:
+        u0 -= g[w, G_P]
+        u1 -= g[w, G_P + 1]
+        u2 -= g[w, G_P + 2]
+    ax = u0 * e0 + u1 * e1 + u2 * e2
+    return u0 - ax * e0, u1 - ax * e1, u2 - ax * e2
+
+
+@njit(**INLINE)
 def gap(g, w, x0, x1, x2, a):
     """(δ, n, D) of a particle (centre x, radius a) and cylinder w of the geometry rows g."""
     e0 = g[w, G_D]
     e1 = g[w, G_D + 1]
     e2 = g[w, G_D + 2]
-    r0 = x0 - g[w, G_P]
-    r1 = x1 - g[w, G_P + 1]
-    r2 = x2 - g[w, G_P + 2]
-    ax = r0 * e0 + r1 * e1 + r2 * e2
-    d0 = r0 - ax * e0
-    d1 = r1 - ax * e1
-    d2 = r2 - ax * e2
+    d0, d1, d2 = _radial(g, w, x0, x1, x2, True)
     rho = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
     side = g[w, G_SIDE]
     if rho > 0.0:
@@ -178,20 +181,8 @@ def time_to_contact(g0, w, t, x0, x1, x2, v0, v1, v2, a, wv0, wv1, wv2, g, inf):
     c = |d|² − ρ_c² (ρ_c = R + a outside, R − a inside): outside, the smaller root of
     |u|² τ² + 2bτ + c = 0 for b < 0 (the form without cancellation, c/(√(b² − |u|²c) − b));
     inside, the larger root, (−b + √D)/|u|² for b < 0 and −c/(b + √D) for b ≥ 0."""
-    e0 = g0[w, G_D]
-    e1 = g0[w, G_D + 1]
-    e2 = g0[w, G_D + 2]
-    r0 = x0 - g0[w, G_P]
-    r1 = x1 - g0[w, G_P + 1]
-    r2 = x2 - g0[w, G_P + 2]
-    ax = r0 * e0 + r1 * e1 + r2 * e2
-    d0 = r0 - ax * e0
-    d1 = r1 - ax * e1
-    d2 = r2 - ax * e2
-    vx = v0 * e0 + v1 * e1 + v2 * e2
-    u0 = v0 - vx * e0
-    u1 = v1 - vx * e1
-    u2 = v2 - vx * e2
+    d0, d1, d2 = _radial(g0, w, x0, x1, x2, True)
+    u0, u1, u2 = _radial(g0, w, v0, v1, v2, False)
     b = d0 * u0 + d1 * u1 + d2 * u2
     uu = u0 * u0 + u1 * u1 + u2 * u2
     if g0[w, G_SIDE] > 0.0:

@@ -201,6 +201,15 @@ class Motion:
         return m
 
 
+class Moving:
+    """What every wall kind's class takes from its ``motion``."""
+
+    @property
+    def velocity(self) -> tuple:
+        """The translation velocity."""
+        return self.motion.velocity
+
+
 def _parse_servo(v, key: str) -> Servo:
     t = as_table(v, key)
     check_keys(t, key, SERVO_KEYS)

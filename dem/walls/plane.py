@@ -25,7 +25,7 @@ from dem.jit import INLINE, njit
 from dem.validate import fmt, require, vector
 
 from .geometry import G_D, G_P, NG, PLANE
-from .motion import Motion
+from .motion import Motion, Moving
 
 NAME = "plane"
 KIND = PLANE
@@ -34,18 +34,13 @@ _AXES = "xyz"
 
 
 @dataclass(frozen=True)
-class Plane:
+class Plane(Moving):
     """A plane wall (``kind = "plane"``)."""
     point: tuple              # a point of the plane at t = 0 (dimension entries)
     normal: tuple             # unit normal (normalised by the loader)
     species: str
     motion: Motion = Motion()
     kind: str = NAME
-
-    @property
-    def velocity(self) -> tuple:
-        """The translation velocity (its motion's)."""
-        return self.motion.velocity
 
     @classmethod
     def parse(cls, t: dict, key: str, dim: int, periodic: tuple, species: str, motion: Motion) -> "Plane":
