@@ -72,3 +72,22 @@ def test_demo_agglomerate_quick(tmp_path, capsys):
     t, e, nclusters, largest = zip(*rows)
     assert nclusters[0] == 150 and largest[0] == 1                    # a gas of single particles
     assert e[-1] < 0.5 and nclusters[-1] < 0.85 * 150 and max(largest) >= 3
+
+
+def test_demo_walls_quick(tmp_path, capsys):
+    """Walls as geometry: the servo lid comes to rest carrying σL and the floor carries σL plus the
+    weight (force balance, to 0.1 %; measured 1e-5 and 1e-4); the drum, spinning anticlockwise,
+    tilts its bed up on the rising side (+x) at an angle of repose of a frictional disk bed
+    (20–45°; measured 34.7°). A lid without control (its load 0) or a smooth still drum (angle
+    near 0) fails."""
+    r = _demo("walls").main(["--quick", "--out", str(tmp_path)])
+    out = capsys.readouterr().out
+    for png in ("servo.png", "drum.png"):
+        assert str(tmp_path / png) in out
+        assert (tmp_path / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    s = r["servo"]
+    assert abs(s["lid"] / s["target"] - 1) < 1e-3
+    assert abs(s["floor"] / (s["target"] + s["weight"]) - 1) < 1e-3
+    assert (tmp_path / "servo.csv").read_text().splitlines()[0] == "t,lid_load,floor_load,lid_y"
+    assert (tmp_path / "servo_run" / "particles.pvd").exists() and (tmp_path / "drum_run" / "particles.pvd").exists()
+    assert 20.0 < r["drum"]["angle"] < 45.0
