@@ -1,9 +1,14 @@
 """The JIT configuration of every grainbridge kernel, dem's and coupling's, defined once (cf.
 PySDM's backends/impl_numba/conf.py).
 
-fastmath is restricted to flags that never change a result between two code paths ('nnan',
-'ninf', 'nsz', 'arcp'): no reassociation or FMA contraction, so a run split into chunks, resumed
-from a checkpoint, or run on another number of threads gives the same bits.
+fastmath is restricted to flags that never change a finite result between two compiled copies of
+the same code ('nnan', 'ninf', 'nsz'): no reassociation, no FMA contraction and no reciprocal
+rewrites, so a run split into chunks, resumed from a checkpoint, or run on another number of
+threads gives the same bits. 'arcp' was in this set until it was caught breaking that: it lets
+LLVM turn a/b into a·(1/b) where it sees fit, and it saw fit differently in the serial step loop
+and in the threaded one, so the settle scene on 1 and on 2 threads parted at step 530 (the first
+frictional contact with the floor) and ended in different piles (tests/test_run.py now checks
+this scene). The kernels that want a reciprocal write it out.
 
 Numba's on-disk cache checks only the timestamp of a function's own file, not of the functions it
 calls from other files (the contact laws and wall kinds inline theirs into the step loops);
@@ -19,7 +24,7 @@ from typing import Iterable
 
 import numba
 
-FASTMATH = {"nnan", "ninf", "nsz", "arcp"}
+FASTMATH = {"nnan", "ninf", "nsz"}
 #: serial kernels: cached on disk, no bounds checks
 JIT = dict(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy", boundscheck=False)
 #: parallel kernels (prange); compiled only when a run asks for more than one thread

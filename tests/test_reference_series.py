@@ -2,9 +2,10 @@
 before the redesign of the code's homes (walls, contact laws, run loop): every column of every row,
 and the final state (x, v, ω in id order).
 
-The fixtures in tests/fixtures/reference_series/ were written at commit 9b88ee5 by
-``tests/fixtures/make_reference_series.py`` (one thread, the whole run of each scene; the
-settled pile is the settle scene run 10⁴ steps past its 75000). Here the long runs take two
+The fixtures in tests/fixtures/reference_series/ were written at commit 9b88ee5, with 'arcp'
+taken out of its JIT flags as dem/jit.py now has it, by ``tests/fixtures/make_reference_series.py``
+(one thread, the whole run of each scene; the settled pile is the settle scene run 10⁴ steps past
+its 75000). Here the long runs take two
 threads: a threaded run gives the serial bits (tests/test_run.py), so this also checks that.
 """
 import importlib.util

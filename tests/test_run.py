@@ -96,13 +96,16 @@ def _same_state(a, b):
 def test_threads_give_the_serial_bits():
     """Each thread computes every force on the particles of its block (the pairs that cross into
     it a second time, as ghosts) and adds them in the one-thread order: two threads as a team, and
-    their shares run one after another, give the serial bits."""
+    their shares run one after another, give the serial bits. 800 steps: past step 530, the first
+    frictional contact with the floor, where 1 and 2 threads parted by an ulp while the JIT flags
+    had 'arcp' (dem/jit.py; whether they did depended on which kernels came from the cache, so
+    this test could not always catch it: the flag's removal is the fix)."""
     sc = load_scene(reference_scene("settle_n10000"))
     a, b, c = Simulation(sc, threads=1), Simulation(sc, threads=2), Simulation(sc, threads=2)
     d = Simulation(sc, threads=2)
     d._team = False  # the threads' shares one after another on one thread
     for s in (a, b, c, d):
-        s.advance(300)
+        s.advance(800)
     assert b._team and not d._team
     assert _same_state(a, b) and _same_state(a, c) and _same_state(a, d)
 

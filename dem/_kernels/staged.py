@@ -31,7 +31,7 @@ LLVM cannot prove that the stores to the output buffer leave the input buffer al
 import numpy as np
 from numba.core.compiler import Compiler
 
-from dem.jit import FASTMATH, INLINE, njit
+from dem.jit import INLINE, njit
 from dem.laws.linear import G_ABS, G_PER, K_ABS, K_PER, linear_force
 from dem.laws.sliding import GT, KT, MU, spring
 
@@ -47,11 +47,8 @@ class _NoAliasCompiler(Compiler):
         return super().define_pipelines()
 
 
-#: SIMD kernel: like INLINE without 'arcp' (the reciprocals it uses are written out, so no
-#: rewrite depends on what LLVM decides for a given loop), plus the noalias pipeline (LLVM still
-#: inlines it into the step loop)
-_VEC = dict(fastmath=FASTMATH - {"arcp"}, error_model="numpy", boundscheck=False,
-            pipeline_class=_NoAliasCompiler)
+#: SIMD kernel: INLINE plus the noalias pipeline (LLVM still inlines it into the step loop)
+_VEC = dict(INLINE, pipeline_class=_NoAliasCompiler)
 
 #: pairs per block. Column stride BLK·8 bytes = 960: not a multiple of 4096, so a column's
 #: loads never 4K-alias another column's stores; the buffers (~40 kB) stay in L1/L2
