@@ -118,6 +118,11 @@ def main(argv=None):
             t0 = time.perf_counter()
             sims[name].advance(a.steps)
             times[name].append(time.perf_counter() - t0)
+        refused = [k for k, s in sims.items() if a.threads > 1 and not s._team]
+        if refused:
+            raise SystemExit(f"round {r}: the threads of {refused} could not run as a team (a preemption longer "
+                             "than the join wait, dem/_kernels/sync.py) and now run one after another: the "
+                             "comparison would be of 2 threads against 1; run again")
         if not same():
             if not a.rounding:
                 raise SystemExit(f"round {r}: the trajectories differ")

@@ -231,7 +231,8 @@ def worker(spec: dict) -> dict:
     row = sim.record()
     res.update(setup_time=t3 - t2, run_time=t4 - t3, pst=sim.state.n * spec["steps"] / (t4 - t3),
                step=sim.step_count, rebuilds=sim.rebuilds, E_trans=row["E_trans"], E_rot=row["E_rot"],
-               zavg=float(np.mean(sim.state.x[:, 2])), contacts=row["contacts"])
+               zavg=float(np.mean(sim.state.x[:, 2])), contacts=row["contacts"],
+               team=bool(getattr(sim, "_team", True)))  # False: the threads ran one after another
     return res
 
 
@@ -338,6 +339,11 @@ def main(argv=None):
                     runs.append(r)
                     got[code] = r
                 g = got["grainbridge"]
+                for code, r in got.items():
+                    if t > 1 and not r.get("team", True):
+                        print(f"[{rep + 1}/{a.repeats}] {s} {t} thr: WARNING {code}'s threads could not run as a "
+                              "team (a preemption longer than the join wait): this repeat ran on one thread",
+                              flush=True)
                 if "baseline" in got:
                     b = got["baseline"]
                     same = b["E_trans"] == g["E_trans"] and b["zavg"] == g["zavg"]
