@@ -2,12 +2,30 @@
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 RHO_UNIT_MASS = 6.0 / math.pi  # sphere of d = 1 has m = 1
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_mpi(script: Path, nproc: int, timeout: float = 600) -> subprocess.CompletedProcess:
+    """Run a Python script on `nproc` MPI ranks with this interpreter and the checkout on
+    PYTHONPATH; asserts it exits 0.
+    The set-up (Makefile: openmpi-bin) provides mpirun: without it this is a broken install, not a
+    case to skip."""
+    assert subprocess.run(["which", "mpirun"], capture_output=True).returncode == 0, \
+        "mpirun not found: `make test` installs it (Debian package openmpi-bin)"
+    env = dict(os.environ, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1")
+    cmd = ["mpirun", "--allow-run-as-root", "--oversubscribe", "-n", str(nproc), sys.executable, str(script)]
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return r
 
 
 def write_particles(path: Path, x, v=None, omega=None, diameter=None, species=None) -> Path:

@@ -302,22 +302,13 @@ def test_mpi_two_ranks_same_as_serial(tmp_path):
     rank) with adaptive BDF2, and P2 MMS with Dirichlet data: the same number of steps at the same
     times (1e-9: the parallel LU's round-off enters the step controller), the mode amplitudes
     within 1e-10 and the L2 error within 1e-10 relative on 1 and 2 ranks."""
-    import os
-    import subprocess
-    import sys
-    from pathlib import Path
-    root = Path(__file__).resolve().parents[1]
-    assert subprocess.run(["which", "mpirun"], capture_output=True).returncode == 0, \
-        "mpirun not found: `make test` installs it (Debian package openmpi-bin)"
-    env = dict(os.environ, PYTHONPATH=str(root), OMP_NUM_THREADS="1")
+    from conftest import ROOT, run_mpi
     res = {}
     for nproc in (1, 2):
         out = tmp_path / f"r{nproc}.npz"
         script = tmp_path / f"run{nproc}.py"
-        script.write_text(f"OUT = {str(out)!r}\nTESTS = {str(root / 'tests')!r}\n" + _MPI_SCRIPT)
-        cmd = ["mpirun", "--allow-run-as-root", "--oversubscribe", "-n", str(nproc), sys.executable, str(script)]
-        r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
-        assert r.returncode == 0, r.stderr[-3000:]
+        script.write_text(f"OUT = {str(out)!r}\nTESTS = {str(ROOT / 'tests')!r}\n" + _MPI_SCRIPT)
+        run_mpi(script, nproc)
         res[nproc] = np.load(out)
     assert int(res[2]["size"]) == 2 and int(res[1]["slaves"]) == int(res[2]["slaves"]) == 2 * (2 * 12 + 1)
     np.testing.assert_array_equal(res[1]["t"].shape, res[2]["t"].shape)

@@ -16,9 +16,6 @@ squared z-score must be of order one; a sampler that ignored ν, u or T fails by
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -29,7 +26,8 @@ pytestmark = pytest.mark.fem
 # tests fail, not skip)
 from continuum import fields  # noqa: E402
 from coupling import exchange as ex  # noqa: E402
-from coupling.cg import kernel_value
+from coupling.cg import kernel_value  # noqa: E402
+from conftest import run_mpi  # noqa: E402
 
 RHO = 6.0 / math.pi
 H, LX, W = 16.0, 14.0, 1.0
@@ -292,10 +290,5 @@ def test_point_evaluation_under_mpi(tmp_path):
     serial = ns["sampled_start"]()
     assert serial.x[:, 2].min() >= 0.5 and serial.x[:, 2].max() <= 7.5
     key = f"ok 2 {serial.n} {float(np.sum(serial.x * [1, 2, 3]) + np.sum(serial.v))!r}"
-    root = Path(__file__).resolve().parents[1]
-    r = subprocess.run(["mpirun", "--allow-run-as-root", "-n", "2", sys.executable, str(script)],
-                       capture_output=True, text=True, env={"PYTHONPATH": str(root), "PATH": "/usr/bin:/bin",
-                                                           "OMPI_MCA_rmaps_base_oversubscribe": "1"},
-                       timeout=300)
-    assert r.returncode == 0, r.stderr[-2000:]
+    r = run_mpi(script, 2, timeout=300)
     assert r.stdout.count(key) == 2, (key, r.stdout)

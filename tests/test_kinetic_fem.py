@@ -16,6 +16,7 @@ import pytest
 # FEniCSx is part of the stack (make test installs it): without it these tests fail, not skip
 import dolfinx  # noqa: E402,F401
 
+from conftest import run_mpi  # noqa: E402
 from continuum.kinetic import haff  # noqa: E402
 from continuum.kinetic.balance import Gas, KineticBalance, Wall  # noqa: E402
 from continuum.kinetic.problems import (couette_steady, homogeneous_cooling, mms_errors,  # noqa: E402
@@ -272,19 +273,12 @@ if MPI.COMM_WORLD.rank == 0:
 
 @pytest.mark.mpi
 def test_mpi_two_ranks_same_as_serial(tmp_path):
-    # the set-up (Makefile: openmpi-bin) provides mpirun; without it this is a broken install, not
-    # a case to skip
-    assert subprocess.run(["which", "mpirun"], capture_output=True).returncode == 0, \
-        "mpirun not found: `make test` installs it (Debian package openmpi-bin)"
-    env = dict(os.environ, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1")
     res = {}
     for nproc in (1, 2):
         out = tmp_path / f"r{nproc}.npz"
         script = tmp_path / f"run{nproc}.py"
         script.write_text(f"OUT = {str(out)!r}\n" + _MPI_SCRIPT)
-        cmd = ["mpirun", "--allow-run-as-root", "--oversubscribe", "-n", str(nproc), sys.executable, str(script)]
-        p = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
-        assert p.returncode == 0, p.stderr[-3000:]
+        run_mpi(script, nproc)
         res[nproc] = np.load(out)
     assert int(res[2]["size"]) == 2
     for k in ("z", "nu", "u", "T"):
