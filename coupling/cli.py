@@ -4,7 +4,7 @@
 
     grainbridge run SCENE.toml|NAME --out DIR [--steps N] [--threads T]   (NAME: a bundled reference scene)
     grainbridge run --resume DIR [--steps N] [--threads T]
-    grainbridge export lammps SCENE.toml --out DIR
+    grainbridge export lammps SCENE.toml|NAME --out DIR
     grainbridge demo cooling [--quick] --out DIR [--threads T]
 
 Exit codes: 0 done; 2 bad input (the message names the key, the value and the allowed range);
@@ -53,7 +53,7 @@ def _cmd_run(a) -> int:
     from dem.data import scene_path
     if a.resume:
         if a.scene:
-            raise SystemExit("error: give either SCENE or --resume DIR, not both")
+            raise ValueError("give either SCENE or --resume DIR, not both")
         sim = resume_run(a.resume, threads=a.threads)
         out = Path(a.resume)
         total = a.steps if a.steps is not None else sim.scene.run.steps
@@ -63,7 +63,8 @@ def _cmd_run(a) -> int:
             print(f"resuming {out} at step {sim.step_count} of {total}")
     else:
         if not a.scene or not a.out:
-            raise SystemExit("error: `grainbridge run` needs SCENE and --out DIR (or --resume DIR)")
+            raise ValueError("`grainbridge run` needs SCENE and --out DIR (or --resume DIR)")
+        _check_out_dir(a.out)
         scene = load_scene(scene_path(a.scene))      # a file, else a bundled scene's name
         if a.steps is not None:
             scene = scene.with_steps(a.steps)
@@ -91,21 +92,27 @@ def _cmd_run(a) -> int:
     return 0
 
 
+def _check_out_dir(out) -> None:
+    """--out names a folder (made if missing): refuse an existing file before anything runs."""
+    p = Path(out)
+    if p.exists() and not p.is_dir():
+        raise ValueError(f"--out = {out!r} is an existing file; give a folder (it is made if missing)")
+
+
 def _cmd_export(a) -> int:
     from dem import load_scene
+    from dem.data import scene_path
     from dem.lammps import export_lammps
-    if a.format != "lammps":
-        raise SystemExit(f"error: export format {a.format!r} unknown; allowed: lammps")
-    paths = export_lammps(load_scene(a.scene), a.out)
+    _check_out_dir(a.out)
+    paths = export_lammps(load_scene(scene_path(a.scene)), a.out)
     for k, p in paths.items():
         print(f"wrote {k}: {p}")
     return 0
 
 
 def _cmd_demo(a) -> int:
-    if a.name != "cooling":
-        raise SystemExit(f"error: demo {a.name!r} unknown; allowed: cooling")
     from .cooling import run_cooling
+    _check_out_dir(a.out)
     bar = Progress(enabled=not a.quiet, desc="cooling")
     try:
         res = run_cooling(a.out, quick=a.quick, threads=a.threads, progress=bar)
@@ -155,7 +162,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("export", help="write the scene for another code")
     e.add_argument("format", choices=["lammps"])
-    e.add_argument("scene")
+    e.add_argument("scene", help="scene file (TOML), or the name of a bundled reference scene")
     e.add_argument("--out", required=True)
     e.set_defaults(func=_cmd_export)
 

@@ -6,11 +6,10 @@ dolfinx.
 scene declares; ``reference_scene(name)`` is the path of a bundled reference scene
 (``dem/data/scenes/``). Where everything lives: docs/architecture.md.
 """
-from pathlib import Path
 
 from .data import reference_scene, reference_scene_names
 from .event import EventSimulation
-from .run import RunInterrupted
+from .run import RunInterrupted, run_folder_scene
 from .scene import Scene, SceneError, load_scene, scene_from_dict
 from .simulation import Simulation, SimulationError, run_scene
 from .state import ParticleState
@@ -25,7 +24,7 @@ def simulation_for(scene, threads: int = 1):
 
 def resume_run(run_dir, threads: int = 1):
     """Continue the run in ``run_dir`` with the engine its resolved scene.toml declares."""
-    scene = load_scene(Path(run_dir) / "scene.toml")
+    scene = load_scene(run_folder_scene(run_dir))
     return _ENGINES[scene.engine].resume(run_dir, threads=threads)
 
 

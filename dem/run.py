@@ -222,16 +222,29 @@ def run(engine, total: Optional[int], out=None, progress: Optional[Callable] = N
     return engine
 
 
+def run_folder_scene(run_dir) -> Path:
+    """The resolved scene.toml of the run folder ``run_dir``, once it is checked to be one that can
+    be resumed (a folder holding scene.toml and checkpoint.h5); FileNotFoundError otherwise."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise FileNotFoundError(f"run folder {run_dir} does not exist" if not run_dir.exists()
+                                else f"{run_dir} is a file, not a run folder")
+    missing = [name for name in ("scene.toml", CHECKPOINT_NAME) if not (run_dir / name).is_file()]
+    if len(missing) == 2:
+        raise FileNotFoundError(f"{run_dir} is not a run folder (it holds no scene.toml and no "
+                                f"{CHECKPOINT_NAME}); give the --out folder of an earlier run")
+    if missing:
+        raise FileNotFoundError(f"{run_dir / missing[0]} not found: nothing to resume in {run_dir}")
+    return run_dir / "scene.toml"
+
+
 def resume(cls, run_dir, threads: int = 1, **kwargs):
     """An engine of class ``cls`` continuing the run in ``run_dir``: its resolved scene.toml, its
     checkpoint and the series rows written up to the checkpoint (``cls._resume_rows`` picks
     them)."""
     run_dir = Path(run_dir)
-    ck = run_dir / CHECKPOINT_NAME
-    if not ck.exists():
-        raise FileNotFoundError(f"{ck} not found: nothing to resume in {run_dir}")
-    scene = load_scene(run_dir / "scene.toml")
-    arrays, attrs = dio.read_checkpoint(ck)
+    scene = load_scene(run_folder_scene(run_dir))
+    arrays, attrs = dio.read_checkpoint(run_dir / CHECKPOINT_NAME)
     engine = cls(scene, threads=threads, _state=dict(arrays=arrays, attrs=attrs), **kwargs)
     sp = run_dir / "series.csv"
     if sp.exists():

@@ -63,6 +63,41 @@ def test_run_takes_a_bundled_scene_by_name(tmp_path, capsys, monkeypatch):
     assert all(n in usage for n in reference_scene_names())
 
 
+def test_bad_paths_are_one_line_errors_before_compute(tmp_path, capsys, monkeypatch):
+    """--out naming an existing file (run, export, demo), --resume on a missing folder, on a file,
+    on a folder that is not a run folder, on one without its checkpoint and on a corrupt
+    checkpoint: exit 2, one line naming the path, nothing written. ``export`` takes a bundled
+    scene's name as ``run`` does."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "afile").write_text("keep")
+
+    def refused(args, *words):
+        capsys.readouterr()
+        assert main(args) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and err.count("\n") == 1, err
+        assert all(w in err for w in words), (words, err)
+
+    refused(["run", "collision_r09", "--out", "afile", "--quiet"], "--out", "afile", "existing file")
+    refused(["export", "lammps", "collision_r09", "--out", "afile"], "--out", "afile")
+    refused(["demo", "cooling", "--quick", "--out", "afile", "--quiet"], "--out", "afile")
+    assert (tmp_path / "afile").read_text() == "keep"
+    refused(["run", "--resume", "nowhere", "--quiet"], "nowhere", "does not exist")
+    refused(["run", "--resume", "afile", "--quiet"], "afile", "not a run folder")
+    (tmp_path / "empty").mkdir()
+    refused(["run", "--resume", "empty", "--quiet"], "empty", "is not a run folder")
+    assert main(["run", "collision_r09", "--steps", "20", "--out", "r", "--quiet"]) == 0
+    (tmp_path / "r" / "checkpoint.h5").write_bytes(b"not hdf5")
+    refused(["run", "--resume", "r", "--quiet"], "checkpoint", "cannot be read")
+    (tmp_path / "r" / "checkpoint.h5").unlink()
+    refused(["run", "--resume", "r", "--quiet"], "checkpoint.h5 not found", "nothing to resume")
+    refused(["run", "--out", "x", "--quiet"], "needs SCENE")
+    refused(["run", "collision_r09", "--resume", "r", "--quiet"], "not both")
+    assert main(["export", "lammps", "collision_r09", "--out", "lmp"]) == 0
+    assert any(p.suffix == ".lmp" for p in (tmp_path / "lmp").iterdir())
+    assert not (tmp_path / "nowhere").exists() and not (tmp_path / "x").exists()
+
+
 def test_resume_is_bit_identical(tmp_path):
     sc = load_scene(reference_scene("settle_n10000"))      # friction + wall + gravity
     full = Simulation(sc).run(steps=800, out=tmp_path / "full")

@@ -88,9 +88,12 @@ def read_checkpoint(path) -> tuple[dict[str, np.ndarray], dict[str, object]]:
     if not os.path.exists(path):
         raise FileNotFoundError(f"checkpoint {path} not found")
     arrays: dict[str, np.ndarray] = {}
-    with h5py.File(path, "r") as f:
-        for name, obj in f.items():
-            if isinstance(obj, h5py.Dataset):
-                arrays[name] = np.asarray(obj[()])
-        attrs = {name: _attr_to_python(v) for name, v in f.attrs.items()}
+    try:
+        with h5py.File(path, "r") as f:
+            for name, obj in f.items():
+                if isinstance(obj, h5py.Dataset):
+                    arrays[name] = np.asarray(obj[()])
+            attrs = {name: _attr_to_python(v) for name, v in f.attrs.items()}
+    except OSError as exc:          # not HDF5, truncated, or unreadable
+        raise ValueError(f"checkpoint {path} cannot be read: {exc}") from None
     return arrays, attrs
