@@ -9,7 +9,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.grainbridge-installed
 DEMO_OUT ?= out/demo-cooling
 
-# Debian 12 packages of the stack (DEVELOPERS.md): the venv reuses them, pip never replaces them.
+# Debian 12 packages of the stack (the README says what the set-up does): the venv reuses them, pip never replaces them.
 DEB_PACKAGES := python3 python3-venv python3-pip python3-setuptools python3-wheel \
 	python3-numpy python3-numba python3-scipy python3-matplotlib python3-h5py python3-pytest \
 	python3-tomli-w python3-tqdm python3-meshio python3-dolfinx python3-petsc4py python3-mpi4py \

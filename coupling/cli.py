@@ -72,6 +72,8 @@ def _cmd_run(a) -> int:
         total = scene.run.steps
         sim = simulation_for(scene, threads=a.threads)
     bar = Progress(enabled=not a.quiet)
+    start, t_start = sim.step_count, sim.time
+    coll0 = sim.counters["collisions"] if hasattr(sim, "counters") else 0
     t0 = time.perf_counter()
     try:
         sim.run(steps=total, out=out, progress=bar)
@@ -79,13 +81,19 @@ def _cmd_run(a) -> int:
         bar.close()
     el = time.perf_counter() - t0
     s = sim.series
+    done = sim.step_count - start            # what this process ran (a resumed run counts from its checkpoint)
+    if a.resume and done == 0 and sim.time == t_start:
+        more = "raise run.duration in its scene.toml" if total is None else f"give --steps larger than {total}"
+        print(f"{out}: the run is complete at {sim.COUNTER} {sim.step_count}, t = {sim.time:g}; nothing ran. "
+              f"To extend it, {more}.")
+        return 0
     if "collisions" in s:        # event-driven: steps are events
         print(f"{sim.scene.name}: {sim.step_count} events, t = {sim.time:g}, N = {sim.state.n}, "
-              f"{el:.1f} s wall ({s['collisions'][-1] / max(el, 1e-9):.3g} collisions/s incl. compilation "
+              f"{el:.1f} s wall ({(sim.counters['collisions'] - coll0) / max(el, 1e-9):.3g} collisions/s incl. compilation "
               f"and output); E_trans = {s['E_trans'][-1]:.6g}, collisions = {s['collisions'][-1]}")
     else:
         print(f"{sim.scene.name}: {sim.step_count} steps, t = {sim.time:g}, N = {sim.state.n}, "
-              f"{el:.1f} s wall ({sim.state.n * max(sim.step_count, 1) / max(el, 1e-9):.3g} particle-steps/s "
+              f"{el:.1f} s wall ({sim.state.n * max(done, 1) / max(el, 1e-9):.3g} particle-steps/s "
               f"incl. compilation and output); E_trans = {s['E_trans'][-1]:.6g}, contacts = {s['contacts'][-1]}")
     print(f"wrote {out / 'series.csv'}, {out / 'scene.toml'}, {out / 'checkpoint.h5'}"
           + (f", {out / 'particles.pvd'}" if sim.scene.output.snapshots_every else ""))
@@ -105,8 +113,10 @@ def _cmd_export(a) -> int:
     from dem.lammps import export_lammps
     _check_out_dir(a.out)
     paths = export_lammps(load_scene(scene_path(a.scene)), a.out)
-    for k, p in paths.items():
-        print(f"wrote {k}: {p}")
+    for k in ("input", "data"):
+        print(f"wrote {k}: {paths[k]}")
+    later = [f"{k} {Path(paths[k]).name}" for k in ("series", "dump") if k in paths]
+    print(f"run it in {a.out}: lmp -in {Path(paths['input']).name}  (lmp writes {', '.join(later)})")
     return 0
 
 

@@ -93,9 +93,36 @@ def test_bad_paths_are_one_line_errors_before_compute(tmp_path, capsys, monkeypa
     refused(["run", "--resume", "r", "--quiet"], "checkpoint.h5 not found", "nothing to resume")
     refused(["run", "--out", "x", "--quiet"], "needs SCENE")
     refused(["run", "collision_r09", "--resume", "r", "--quiet"], "not both")
+    capsys.readouterr()
     assert main(["export", "lammps", "collision_r09", "--out", "lmp"]) == 0
+    said = capsys.readouterr().out
+    wrote = [ln.split()[-1] for ln in said.splitlines() if ln.startswith("wrote")]
+    assert wrote and all(Path(p).is_file() for p in wrote), said      # it says wrote only of what exists
+    assert "lmp writes series lammps_series.txt" in said
     assert any(p.suffix == ".lmp" for p in (tmp_path / "lmp").iterdir())
     assert not (tmp_path / "nowhere").exists() and not (tmp_path / "x").exists()
+
+
+def test_resumed_run_reports_what_it_ran(tmp_path, capsys, monkeypatch):
+    """A complete run resumed without --steps says so and how to extend it; a resumed run's
+    throughput counts only the steps it ran (here 100 of 300 steps in a clock second: 2 particles
+    × 100 steps / 1 s)."""
+    import coupling.cli as cli
+    out = tmp_path / "r"
+    assert main(["run", "collision_r09", "--steps", "200", "--out", str(out), "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["run", "--resume", str(out), "--quiet"]) == 0
+    msg = capsys.readouterr().out
+    assert "the run is complete at step 200" in msg and "--steps larger than 200" in msg, msg
+    assert "particle-steps/s" not in msg
+
+    class Clock:
+        monotonic = staticmethod(time.monotonic)
+        perf_counter = staticmethod(iter([10.0, 11.0]).__next__)
+    monkeypatch.setattr(cli, "time", Clock)
+    assert main(["run", "--resume", str(out), "--steps", "300", "--quiet"]) == 0
+    msg = capsys.readouterr().out
+    assert "300 steps" in msg and "1.0 s wall (200 particle-steps/s" in msg, msg
 
 
 def test_resume_is_bit_identical(tmp_path):
