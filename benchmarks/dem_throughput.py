@@ -3,7 +3,7 @@
     PYTHONPATH=. /usr/bin/python3 benchmarks/dem_throughput.py [--repeats 3] [--settle-steps N]
 
 Scenes (the reference scenes bundled in dem/data/scenes/ and the peers' LAMMPS inputs in
-/work/shared/peers/lammps/, same initial state from the peers' gen_init.py):
+benchmarks/peers/lammps/, same initial state from the peers' gen_init.py):
 
   cooling  N = 20000, the first 20000 steps (frictionless, periodic; LAMMPS cooling.in, contacts 0)
   settle   N = 10000, the whole 75000 steps (friction, gravity, floor; LAMMPS settle.in)
@@ -43,7 +43,7 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-PEERS = Path(os.environ.get("GRAINBRIDGE_PEERS", "/work/shared/peers"))
+PEERS = Path(os.environ.get("GRAINBRIDGE_PEERS", Path(__file__).resolve().parent / "peers"))
 SCENES = REPO / "dem" / "data" / "scenes"   # dem.data.scene_dir(), without importing numba before main()
 sys.path.insert(0, str(REPO))
 PY = "/usr/bin/python3" if Path("/usr/bin/python3").exists() else sys.executable

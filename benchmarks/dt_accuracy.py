@@ -7,7 +7,7 @@ Accuracy: two-particle head-on linear spring-dashpot collisions built with ``sce
 restitution r in {0.1, 0.5, 0.9} and dt = t_c/N, N in {10, 20, 50, 100, 200}. The law is given as
 (restitution r, contact_time t_c) with t_c = pi/omega, omega = sqrt(k/m_eff)/sqrt(1 + (ln r/pi)^2),
 which resolves to k = 1e5 exactly (the peers' collision.in). Measured as
-/work/shared/peers/tools/analyze.py does: r_eff = -v_out/v_in from the final relative velocity;
+benchmarks/peers/tools/analyze.py does: r_eff = -v_out/v_in from the final relative velocity;
 contact duration = t_out - t_in with t_in = gap/2 (exact free flight) and t_out back-extrapolated
 from the final separation, t_out = t_end - (r_end - 1)/v_out.
 
@@ -44,7 +44,7 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
-PEERS = Path(os.environ.get("GRAINBRIDGE_PEERS", "/work/shared/peers"))
+PEERS = Path(os.environ.get("GRAINBRIDGE_PEERS", Path(__file__).resolve().parent / "peers"))
 
 import dem.scene as _dem_scene  # noqa: E402  (only to read/relax the loader's damping limit)
 from dem import SceneError, Simulation, load_scene, reference_scene, scene_from_dict  # noqa: E402

@@ -3,9 +3,9 @@
     PYTHONPATH=. /usr/bin/python3 benchmarks/settle_compare.py [--threads 2] [--ranks 2] [--steps 75000]
 
 Runs the reference scene settle_n10000 (the whole 75000 steps unless --steps) with grainbridge and
-/work/shared/peers/lammps/settle.in (same initial state, from the peers' gen_init.py, with a
+benchmarks/peers/lammps/settle.in (same initial state, from the peers' gen_init.py, with a
 ``final`` dump), then analyses both with the *same code*: the functions of
-/work/shared/peers/tools/analyze.py (imported, not modified; ``cmd_settle`` itself is called on
+benchmarks/peers/tools/analyze.py (imported, not modified; ``cmd_settle`` itself is called on
 both and its printout kept). For grainbridge the script writes what LAMMPS writes: a time series
 every 250 steps (step t E_trans E_rot <z> z_max contacts-per-atom-sum, as settle.in's ave/time) and
 a final ``dump custom`` (dem.lammps.write_dump).
@@ -36,7 +36,7 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
-PEERS = Path(os.environ.get("GRAINBRIDGE_PEERS", "/work/shared/peers"))
+PEERS = Path(os.environ.get("GRAINBRIDGE_PEERS", Path(__file__).resolve().parent / "peers"))
 PY = "/usr/bin/python3" if Path("/usr/bin/python3").exists() else sys.executable
 N = 10000
 EVERY = 250

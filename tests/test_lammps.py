@@ -1,6 +1,6 @@
 """dem.lammps: data/dump files, and exported scenes run with Debian's lmp against the peer inputs.
 
-The peer inputs live in ../shared/peers (read-only); every output goes to tmp_path.
+The peers' LAMMPS inputs and tools are in benchmarks/peers/; every output goes to tmp_path.
 """
 import dataclasses
 import math
@@ -21,10 +21,9 @@ from dem.state import ParticleState, kinetic_energies
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = scene_dir()                       # the bundled reference scenes
-PEERS = ROOT.parent / "shared" / "peers"
+PEERS = ROOT / "benchmarks" / "peers"      # the peers' LAMMPS inputs and tools (benchmarks/peers/README.md)
 LMP = shutil.which("lmp")
 needs_lmp = pytest.mark.skipif(LMP is None, reason="Debian's lmp is not installed")
-needs_peers = pytest.mark.skipif(not PEERS.is_dir(), reason="../shared/peers is not present")
 
 
 def _run_lmp(cwd, infile, *var, log="log.lammps"):
@@ -134,7 +133,6 @@ Velocities
         lmp.read_data(p)
 
 
-@needs_peers
 def test_read_data_of_gen_init_matches_the_scene_csv(tmp_path):
     subprocess.run([sys.executable, str(PEERS / "tools" / "gen_init.py"), "cooling", "--n", "2000",
                     "--out-dir", str(tmp_path)], check=True, capture_output=True, timeout=120)
@@ -336,7 +334,6 @@ def test_lammps_reads_our_masses_and_positions(tmp_path):
 
 @pytest.mark.lammps
 @needs_lmp
-@needs_peers
 def test_cooling_export_matches_peer_input(tmp_path):
     steps, every = 1000, 100
     subprocess.run([sys.executable, str(PEERS / "tools" / "gen_init.py"), "cooling", "--n", "2000",
@@ -413,7 +410,6 @@ run             ${steps}""")
 
 @pytest.mark.lammps
 @needs_lmp
-@needs_peers
 def test_settle_export_matches_peer_input(tmp_path):
     steps, every = 2500, 250
     scene = _with_output(load_scene(SCENES / "settle_n10000.toml"), steps=steps, series_every=every)
