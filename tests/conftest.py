@@ -28,6 +28,21 @@ def run_mpi(script: Path, nproc: int, timeout: float = 600) -> subprocess.Comple
     return r
 
 
+def serial_and_two_ranks(tmp_path: Path, script: str, **names) -> dict:
+    """Run the Python source ``script`` on 1 and on 2 MPI ranks; it finds the path of the .npz
+    it must save in ``OUT`` (and any ``names`` as string variables) at its top. Returns
+    ``{1: npz, 2: npz}``."""
+    res = {}
+    for nproc in (1, 2):
+        out = tmp_path / f"r{nproc}.npz"
+        path = tmp_path / f"run{nproc}.py"
+        head = "".join(f"{k} = {str(v)!r}\n" for k, v in dict(OUT=out, **names).items())
+        path.write_text(head + script)
+        run_mpi(path, nproc)
+        res[nproc] = np.load(out)
+    return res
+
+
 def write_particles(path: Path, x, v=None, omega=None, diameter=None, species=None) -> Path:
     """A particle CSV file (the scene format's columns) from arrays."""
     x = np.atleast_2d(np.asarray(x, dtype=float))

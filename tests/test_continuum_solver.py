@@ -302,14 +302,8 @@ def test_mpi_two_ranks_same_as_serial(tmp_path):
     rank) with adaptive BDF2, and P2 MMS with Dirichlet data: the same number of steps at the same
     times (1e-9: the parallel LU's round-off enters the step controller), the mode amplitudes
     within 1e-10 and the L2 error within 1e-10 relative on 1 and 2 ranks."""
-    from conftest import ROOT, run_mpi
-    res = {}
-    for nproc in (1, 2):
-        out = tmp_path / f"r{nproc}.npz"
-        script = tmp_path / f"run{nproc}.py"
-        script.write_text(f"OUT = {str(out)!r}\nTESTS = {str(ROOT / 'tests')!r}\n" + _MPI_SCRIPT)
-        run_mpi(script, nproc)
-        res[nproc] = np.load(out)
+    from conftest import ROOT, serial_and_two_ranks
+    res = serial_and_two_ranks(tmp_path, _MPI_SCRIPT, TESTS=ROOT / "tests")
     assert int(res[2]["size"]) == 2 and int(res[1]["slaves"]) == int(res[2]["slaves"]) == 2 * (2 * 12 + 1)
     np.testing.assert_array_equal(res[1]["t"].shape, res[2]["t"].shape)
     np.testing.assert_allclose(res[2]["t"], res[1]["t"], rtol=1e-9)     # parallel LU: round-off only

@@ -16,7 +16,7 @@ import pytest
 # FEniCSx is part of the stack (make test installs it): without it these tests fail, not skip
 import dolfinx  # noqa: E402,F401
 
-from conftest import run_mpi  # noqa: E402
+from conftest import serial_and_two_ranks  # noqa: E402
 from continuum.kinetic import haff  # noqa: E402
 from continuum.kinetic.balance import Gas, KineticBalance, Wall  # noqa: E402
 from continuum.kinetic.problems import (couette_steady, homogeneous_cooling, mms_errors,  # noqa: E402
@@ -273,13 +273,7 @@ if MPI.COMM_WORLD.rank == 0:
 
 @pytest.mark.mpi
 def test_mpi_two_ranks_same_as_serial(tmp_path):
-    res = {}
-    for nproc in (1, 2):
-        out = tmp_path / f"r{nproc}.npz"
-        script = tmp_path / f"run{nproc}.py"
-        script.write_text(f"OUT = {str(out)!r}\n" + _MPI_SCRIPT)
-        run_mpi(script, nproc)
-        res[nproc] = np.load(out)
+    res = serial_and_two_ranks(tmp_path, _MPI_SCRIPT)
     assert int(res[2]["size"]) == 2
     for k in ("z", "nu", "u", "T"):
         scale = np.abs(res[1][k]).max()
