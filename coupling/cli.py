@@ -8,8 +8,8 @@
     grainbridge demo cooling [--quick] --out DIR [--threads T]
 
 Exit codes: 0 done; 2 bad input (the message names the key, the value and the allowed range);
-3 the run could not go on (SimulationError); 130 interrupted by SIGINT/SIGTERM after writing a
-checkpoint (continue with ``--resume``).
+3 the run could not go on (SimulationError); 130 (SIGINT) or 143 (SIGTERM) interrupted after
+writing a checkpoint (continue with ``--resume``).
 """
 from __future__ import annotations
 
@@ -230,7 +230,7 @@ def main(argv=None) -> int:
         return 3
     except RunInterrupted as exc:
         print(f"stopped: {exc}", file=sys.stderr)
-        return 130
+        return 128 + exc.signum
 
 
 if __name__ == "__main__":

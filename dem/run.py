@@ -60,7 +60,12 @@ CHUNK_SECONDS = 0.5
 
 
 class RunInterrupted(RuntimeError):
-    """SIGINT/SIGTERM arrived; a checkpoint was written before stopping."""
+    """SIGINT/SIGTERM arrived; a checkpoint was written before stopping. ``signum`` is the
+    signal's number (a command exits with 128 + signum, as a shell reports a process it stopped)."""
+
+    def __init__(self, message: str, signum: int = int(signal.SIGINT)):
+        super().__init__(message)
+        self.signum = int(signum)
 
 
 def install_interrupt_flag(engine) -> Optional[Callable[[], None]]:
@@ -94,7 +99,7 @@ def stop_if_interrupted(engine, writer, where: str) -> None:
     raise RunInterrupted(
         f"{engine._interrupt} at {where} (t = {engine.time:g}); checkpoint written to "
         f"{writer.dir / CHECKPOINT_NAME if writer else '(none)'}; continue with "
-        f"`grainbridge run --resume {writer.dir if writer else 'DIR'}`")
+        f"`grainbridge run --resume {writer.dir if writer else 'DIR'}`", signal.Signals[engine._interrupt])
 
 
 class RunWriter:

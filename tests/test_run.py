@@ -222,7 +222,7 @@ def test_signal_writes_checkpoint_and_resume_completes(tmp_path, sig):
     time.sleep(0.5)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
+    assert proc.returncode == 128 + int(sig), err          # 130 for SIGINT, 143 for SIGTERM
     assert "checkpoint" in err and "--resume" in err
     step = read_checkpoint(out / "checkpoint.h5")[1]["step"]
     assert 0 < step < 150000
