@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 import time
 from pathlib import Path
@@ -155,15 +156,54 @@ def _cmd_cg(a) -> int:
     return 0
 
 
+def _version() -> str:
+    """grainbridge's version (the installed distribution's) and the stack it runs on."""
+    import importlib.metadata
+    import platform
+
+    import numba
+    import numpy
+    try:
+        v = importlib.metadata.version("grainbridge")
+    except importlib.metadata.PackageNotFoundError:
+        v = f"(not installed: {Path(__file__).resolve().parents[1]})"
+    return f"grainbridge {v} (Python {platform.python_version()}, NumPy {numpy.__version__}, Numba {numba.__version__})"
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:           # not Linux
+        return os.cpu_count() or 1
+
+
+EPILOG = """\
+commands:
+  grainbridge run SCENE.toml|NAME --out DIR [--steps N] [--threads T]
+  grainbridge run --resume DIR [--steps N] [--threads T]
+  grainbridge export lammps SCENE.toml|NAME --out DIR
+  grainbridge demo cooling [--quick] --out DIR [--threads T]
+  grainbridge cg INPUT... --width W [--grid AXES] [--fields LIST] --out FILE
+
+NAME is a bundled reference scene (grainbridge run --help lists them). Exit codes: 0 done;
+2 bad input (the message names the key, the value and the allowed range); 3 the run could not
+go on; 130 (SIGINT) or 143 (SIGTERM) interrupted after writing a checkpoint (continue with
+--resume). Documentation: README.md and docs/ in the repository."""
+
+
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="grainbridge", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(
+        prog="grainbridge", epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Granular matter from particles to continuum: soft-sphere and event-driven DEM,\n"
+                    "coarse-graining, FEniCSx continuum models.")
+    ap.add_argument("--version", action="version", version=_version())
     sub = ap.add_subparsers(dest="command", required=True)
 
     from dem.data import reference_scene_names
     r = sub.add_parser("run", help="run a scene file or a bundled reference scene (or continue a run with --resume)")
     r.add_argument("scene", nargs="?", help="scene file (TOML), or the name of a bundled reference scene: "
                    + ", ".join(reference_scene_names()))
-    r.add_argument("--out", help="output folder")
+    r.add_argument("--out", help="output folder: the run folder (made if missing)")
     r.add_argument("--steps", type=int, help="total number of steps (overrides run.steps)")
     r.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its checkpoint")
     r.add_argument("--threads", type=int, default=1, help="threads for the force loop (default 1)")
@@ -171,17 +211,20 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(func=_cmd_run)
 
     e = sub.add_parser("export", help="write the scene for another code")
-    e.add_argument("format", choices=["lammps"])
+    e.add_argument("format", choices=["lammps"],
+                   help="lammps: an input script and a data file for LAMMPS' lmp (docs/io.md)")
     e.add_argument("scene", help="scene file (TOML), or the name of a bundled reference scene")
-    e.add_argument("--out", required=True)
+    e.add_argument("--out", required=True, help="output folder (made if missing)")
     e.set_defaults(func=_cmd_export)
 
     d = sub.add_parser("demo", help="run a demo study")
-    d.add_argument("name", choices=["cooling"])
-    d.add_argument("--quick", action="store_true", help="short version (t = 2τ)")
-    d.add_argument("--out", required=True)
-    d.add_argument("--threads", type=int, default=1)
-    d.add_argument("--quiet", action="store_true")
+    d.add_argument("name", choices=["cooling"],
+                   help="cooling: a homogeneous cooling gas, soft-sphere and event-driven DEM, the "
+                        "continuum and Haff's law side by side (PNG, CSV)")
+    d.add_argument("--quick", action="store_true", help="short version: N = 2000 to t = 2τ (default N = 10⁵)")
+    d.add_argument("--out", required=True, help="output folder (made if missing)")
+    d.add_argument("--threads", type=int, default=1, help="threads for the force loop (default 1)")
+    d.add_argument("--quiet", action="store_true", help="no progress bar")
     d.set_defaults(func=_cmd_demo)
 
     c = sub.add_parser("cg", help="coarse-grain snapshots or LAMMPS dumps into continuum fields")
@@ -217,6 +260,9 @@ def main(argv=None) -> int:
     if getattr(a, "threads", 1) < 1:
         print(f"error: --threads = {a.threads} must be >= 1", file=sys.stderr)
         return 2
+    if getattr(a, "threads", 1) > _cores():
+        print(f"warning: --threads = {a.threads} is more than the {_cores()} cores this process may use: "
+              f"the threads share cores (slower; the results are the same)", file=sys.stderr)
     try:
         return a.func(a)
     except SceneError as exc:

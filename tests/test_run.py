@@ -125,6 +125,32 @@ def test_resumed_run_reports_what_it_ran(tmp_path, capsys, monkeypatch):
     assert "300 steps" in msg and "1.0 s wall (200 particle-steps/s" in msg, msg
 
 
+def test_version_help_and_python_m(tmp_path, capsys):
+    """--version names grainbridge and its stack; ``python -m coupling`` is the same command;
+    the top-level help has no RST markup; every option and choice of every subcommand has help;
+    --threads above the usable cores warns (and the run goes on, here to the scene's own error)."""
+    from coupling.cli import build_parser
+    with pytest.raises(SystemExit):
+        main(["--version"])
+    out = capsys.readouterr().out
+    assert re.match(r"grainbridge \S+.* \(Python 3\.\d+\.\d+, NumPy \d", out), out
+    p = subprocess.run([sys.executable, "-m", "coupling", "--version"], capture_output=True, text=True,
+                       cwd=tmp_path, env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert p.returncode == 0 and p.stdout == out
+    ap = build_parser()
+    top = ap.format_help()
+    assert "``" not in top and ":class:" not in top and "grainbridge cg" in top and "143 (SIGTERM)" in top
+    sub = next(a for a in ap._actions if a.dest == "command")
+    for name, sp in sub.choices.items():
+        for act in sp._actions:
+            if act.dest != "help":
+                assert act.help, (name, act.dest)
+    capsys.readouterr()
+    assert main(["run", "no_such_scene", "--out", str(tmp_path / "x"), "--threads", "4096"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("warning: --threads = 4096 is more than the") and "no_such_scene" in err
+
+
 def test_resume_is_bit_identical(tmp_path):
     sc = load_scene(reference_scene("settle_n10000"))      # friction + wall + gravity
     full = Simulation(sc).run(steps=800, out=tmp_path / "full")

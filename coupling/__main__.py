@@ -1,0 +1,6 @@
+"""``python -m coupling``: the ``grainbridge`` command."""
+import sys
+
+from .cli import main
+
+sys.exit(main())
