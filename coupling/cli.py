@@ -52,6 +52,7 @@ class Progress:
 def _cmd_run(a) -> int:
     from dem import load_scene, resume_run, simulation_for
     from dem.data import scene_path
+    from dem.run import RUN_FILES
     if a.resume:
         if a.scene:
             raise ValueError("give either SCENE or --resume DIR, not both")
@@ -66,6 +67,10 @@ def _cmd_run(a) -> int:
         if not a.scene or not a.out:
             raise ValueError("`grainbridge run` needs SCENE and --out DIR (or --resume DIR)")
         _check_out_dir(a.out)
+        held = [f for f in RUN_FILES if (Path(a.out) / f).exists()]
+        if held and not a.force:
+            raise ValueError(f"--out = {a.out!r} holds a run already ({', '.join(held)}): continue it with "
+                             f"--resume {a.out}, or give --force to replace it")
         scene = load_scene(scene_path(a.scene))      # a file, else a bundled scene's name
         if a.steps is not None:
             scene = scene.with_steps(a.steps)
@@ -207,6 +212,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--steps", type=int, help="total number of steps (overrides run.steps)")
     r.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its checkpoint")
     r.add_argument("--threads", type=int, default=1, help="threads for the force loop (default 1)")
+    r.add_argument("--force", action="store_true",
+                   help="replace the run already in --out (its checkpoint, series and snapshots go)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=_cmd_run)
 

@@ -53,6 +53,8 @@ from . import io as dio
 from .scene import load_scene
 
 CHECKPOINT_NAME = "checkpoint.h5"
+#: the files that make a folder a run folder (one of them is enough)
+RUN_FILES = ("scene.toml", "series.csv", CHECKPOINT_NAME, "particles.pvd")
 #: seconds between two writes of series.csv during a run
 FLUSH_EVERY = 2.0
 #: the chunk size aims at this many seconds
@@ -117,7 +119,15 @@ class RunWriter:
             self._snapshots = [(t, name, _snapshot_step(name)) for t, name in dio.read_pvd(self._pvd)]
 
     def start(self):
+        """A fresh run: the folder's earlier run, if any, goes (its checkpoint, which a resume
+        would otherwise continue under the new scene, and its snapshots and their index), then
+        the resolved scene and its particle file are written."""
         import tomli_w
+        for _, name, _ in self._snapshots:
+            (self.dir / name).unlink(missing_ok=True)
+        self._snapshots = []
+        for name in (CHECKPOINT_NAME, "particles.pvd", "series.csv"):
+            (self.dir / name).unlink(missing_ok=True)
         sc = self.engine.scene
         pfile = sc.particles_spec.get("file") if sc.particles_spec else None
         if pfile:

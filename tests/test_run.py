@@ -1,5 +1,6 @@
 """Runs from scene files: outputs, restarts bit-identical to uninterrupted runs, signals,
 chunking and threads that change no bit, and the README's Python example."""
+import dataclasses
 import os
 import re
 import signal
@@ -15,6 +16,7 @@ import pytest
 from coupling.cli import main
 from dem import Simulation, load_scene, reference_scene, reference_scene_names
 from dem.data import scene_path
+from dem import io as dio
 from dem.io import read_checkpoint, read_series_csv
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -149,6 +151,32 @@ def test_version_help_and_python_m(tmp_path, capsys):
     assert main(["run", "no_such_scene", "--out", str(tmp_path / "x"), "--threads", "4096"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("warning: --threads = 4096 is more than the") and "no_such_scene" in err
+
+
+def test_a_run_folder_is_replaced_only_when_asked(tmp_path, capsys):
+    """``grainbridge run`` into a folder holding a run refuses (before compute) unless --force;
+    a fresh run into it (--force, or the Python API) leaves nothing of the earlier run: not its
+    snapshots or their index (ParaView would show them), not its checkpoint (a resume would
+    continue it under the new scene)."""
+    out = tmp_path / "r"
+    sc = load_scene(reference_scene("collision_r09")).with_steps(40)
+    sc = dataclasses.replace(sc, output=dataclasses.replace(sc.output, snapshots_every=10, checkpoint_every=20))
+    Simulation(sc).run(out=out)
+    old = sorted(p.name for p in (out / "snapshots").iterdir())
+    assert len(old) == 5
+    capsys.readouterr()
+    assert main(["run", "collision_r09", "--steps", "5", "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "holds a run already" in err and "--force" in err and "--resume" in err and err.count("\n") == 1
+    assert sorted(p.name for p in (out / "snapshots").iterdir()) == old           # untouched
+    assert main(["run", "collision_r09", "--steps", "5", "--out", str(out), "--quiet", "--force"]) == 0
+    assert not (out / "snapshots").exists() or not any((out / "snapshots").iterdir())
+    assert not (out / "particles.pvd").exists()
+    assert read_checkpoint(out / "checkpoint.h5")[1]["step"] == 5
+    assert read_series_csv(out / "series.csv")["step"][-1] == 5
+    Simulation(sc.with_steps(10)).run(out=out)                                  # the Python API replaces too
+    assert sorted(p.name for p in (out / "snapshots").iterdir()) == old[:2]
+    assert len(dio.read_pvd(out / "particles.pvd")) == 2
 
 
 def test_resume_is_bit_identical(tmp_path):
