@@ -257,8 +257,28 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+_OURS = ("grainbridge", "dem", "coupling", "continuum")
+
+
+def _ours(record: logging.LogRecord) -> bool:
+    return record.levelno >= logging.WARNING or record.name.split(".")[0] in _OURS
+
+
+def _log_to_stderr() -> None:
+    """Our packages' log messages (INFO and up) and everyone's warnings on stderr, plain; not the
+    libraries' INFO chatter (FFCx's C builds log every compiler command line through distutils)."""
+    root = logging.getLogger()
+    if not any(getattr(h, "_grainbridge", False) for h in root.handlers):
+        h = logging.StreamHandler()
+        h.setFormatter(logging.Formatter("%(message)s"))
+        h.addFilter(_ours)
+        h._grainbridge = True
+        root.addHandler(h)
+    root.setLevel(logging.INFO)
+
+
 def main(argv=None) -> int:
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    _log_to_stderr()
     a = build_parser().parse_args(argv)
     from dem import RunInterrupted, SceneError, SimulationError
     if getattr(a, "steps", None) is not None and a.steps < 0:

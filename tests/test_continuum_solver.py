@@ -309,3 +309,23 @@ def test_mpi_two_ranks_same_as_serial(tmp_path):
     np.testing.assert_allclose(res[2]["t"], res[1]["t"], rtol=1e-9)     # parallel LU: round-off only
     np.testing.assert_allclose(res[2]["A"], res[1]["A"], rtol=0, atol=1e-10)
     assert abs(float(res[2]["err"]) / float(res[1]["err"]) - 1) < 1e-10
+
+
+def test_form_builds_do_not_print_to_the_user(tmp_path):
+    """FFCx's import installs a root handler and its C builds (distutils, on the root logger) drop
+    the root level to 0: the compat layer keeps their INFO lines (compiler command lines) off
+    stderr, and lets warnings and named loggers through. The CLI's handler does the same."""
+    import os
+    import subprocess
+    import sys
+    from conftest import ROOT
+    code = ("import logging\nfrom continuum import fields\nr = logging.getLogger()\nr.setLevel(0)\n"
+            "r.info('running build_ext')\nlogging.getLogger('ffcx').info('named logger')\nr.warning('a warning')\n"
+            "from coupling.cli import _ours\n"
+            "rec = lambda name, lv: logging.LogRecord(name, lv, 'x.py', 1, 'm', None, None)\n"
+            "assert not _ours(rec('root', logging.INFO)) and _ours(rec('root', logging.WARNING))\n"
+            "assert _ours(rec('dem.simulation', logging.INFO)) and _ours(rec('grainbridge', logging.INFO))\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path,
+                       env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert p.returncode == 0, p.stderr
+    assert "running build_ext" not in p.stderr and "a warning" in p.stderr and "named logger" in p.stderr

@@ -34,16 +34,33 @@ packages are the public API; only they call in here.
 """
 from __future__ import annotations
 
-import numpy as np
-import ufl
-from mpi4py import MPI
-from petsc4py import PETSc
+import logging
 
-import dolfinx
-import dolfinx.fem
-import dolfinx.fem.petsc
-import dolfinx.io
-import dolfinx.mesh
+import numpy as np
+
+_root_handlers = list(logging.getLogger().handlers)
+import ufl  # noqa: E402
+from mpi4py import MPI  # noqa: E402
+from petsc4py import PETSc  # noqa: E402
+
+import dolfinx  # noqa: E402
+import dolfinx.fem  # noqa: E402
+import dolfinx.fem.petsc  # noqa: E402
+import dolfinx.io  # noqa: E402
+import dolfinx.mesh  # noqa: E402
+
+
+def _quiet_builds(record: logging.LogRecord) -> bool:
+    """FFCx's import calls ``logging.basicConfig()`` (a root handler), and its C builds (cffi
+    through distutils, which logs on the root logger) lower the root level to 0: every form
+    compiled on a cold cache would print the compiler's command lines. Drop the root logger's
+    records below WARNING on that handler; named loggers and warnings pass."""
+    return record.name != "root" or record.levelno >= logging.WARNING
+
+
+for _h in logging.getLogger().handlers:
+    if _h not in _root_handlers:        # the handler FFCx's import added, not the application's
+        _h.addFilter(_quiet_builds)
 
 DOLFINX_VERSION = tuple(int(p) for p in dolfinx.__version__.split(".")[:2])
 NEW_ELEMENTS = DOLFINX_VERSION >= (0, 8)     # basix.ufl elements, fem.functionspace
