@@ -2,7 +2,7 @@
 
 ::
 
-    grainbridge run SCENE.toml|NAME --out DIR [--steps N] [--threads T]   (NAME: a bundled reference scene)
+    grainbridge run SCENE.toml|NAME --out DIR [--steps N] [--snapshots-every N] [--threads T]
     grainbridge run --resume DIR [--steps N] [--threads T]
     grainbridge export lammps SCENE.toml|NAME --out DIR
     grainbridge demo cooling [--quick] --out DIR [--threads T]
@@ -56,6 +56,9 @@ def _cmd_run(a) -> int:
     if a.resume:
         if a.scene:
             raise ValueError("give either SCENE or --resume DIR, not both")
+        if a.snapshots_every is not None:
+            raise ValueError(f"--snapshots-every sets a new run's output; a resumed run keeps its own "
+                             f"(output.snapshots_every in {Path(a.resume) / 'scene.toml'})")
         sim = resume_run(a.resume, threads=a.threads)
         out = Path(a.resume)
         total = a.steps if a.steps is not None else sim.scene.run.steps
@@ -74,6 +77,8 @@ def _cmd_run(a) -> int:
         scene = load_scene(scene_path(a.scene))      # a file, else a bundled scene's name
         if a.steps is not None:
             scene = scene.with_steps(a.steps)
+        if a.snapshots_every is not None:
+            scene = scene.with_snapshots(a.snapshots_every)
         out = Path(a.out)
         total = scene.run.steps
         sim = simulation_for(scene, threads=a.threads)
@@ -184,7 +189,7 @@ def _cores() -> int:
 
 EPILOG = """\
 commands:
-  grainbridge run SCENE.toml|NAME --out DIR [--steps N] [--threads T]
+  grainbridge run SCENE.toml|NAME --out DIR [--steps N] [--snapshots-every N] [--threads T]
   grainbridge run --resume DIR [--steps N] [--threads T]
   grainbridge export lammps SCENE.toml|NAME --out DIR
   grainbridge demo cooling [--quick] --out DIR [--threads T]
@@ -210,6 +215,9 @@ def build_parser() -> argparse.ArgumentParser:
                    + ", ".join(reference_scene_names()))
     r.add_argument("--out", help="output folder: the run folder (made if missing)")
     r.add_argument("--steps", type=int, help="total number of steps (overrides run.steps)")
+    r.add_argument("--snapshots-every", type=int, metavar="N",
+                   help="a VTK snapshot every N steps (for ParaView and grainbridge cg; overrides "
+                        "output.snapshots_every; 0: none)")
     r.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its checkpoint")
     r.add_argument("--threads", type=int, default=1, help="threads for the force loop (default 1)")
     r.add_argument("--force", action="store_true",
@@ -283,6 +291,9 @@ def main(argv=None) -> int:
     from dem import RunInterrupted, SceneError, SimulationError
     if getattr(a, "steps", None) is not None and a.steps < 0:
         print(f"error: --steps = {a.steps} must be >= 0", file=sys.stderr)
+        return 2
+    if getattr(a, "snapshots_every", None) is not None and a.snapshots_every < 0:
+        print(f"error: --snapshots-every = {a.snapshots_every} must be >= 0 (0: no snapshots)", file=sys.stderr)
         return 2
     if getattr(a, "threads", 1) < 1:
         print(f"error: --threads = {a.threads} must be >= 1", file=sys.stderr)

@@ -148,6 +148,13 @@ class Scene:
         return dataclasses.replace(self, run=dataclasses.replace(self.run, steps=n, duration=None),
                                    particles=self.particles.copy())
 
+    def with_snapshots(self, every: int) -> "Scene":
+        """The same scene with a VTK snapshot every ``every`` steps (events for the event
+        engine; 0: none), i.e. ``output.snapshots_every``."""
+        every = integer(every, "output.snapshots_every", minimum=0)
+        return dataclasses.replace(self, output=dataclasses.replace(self.output, snapshots_every=every),
+                                   particles=self.particles.copy())
+
     def to_dict(self, particle_file: Optional[str] = None) -> dict:
         """The resolved scene as plain Python values, ready for ``tomli_w.dumps``.
 

@@ -179,6 +179,24 @@ def test_a_run_folder_is_replaced_only_when_asked(tmp_path, capsys):
     assert len(dio.read_pvd(out / "particles.pvd")) == 2
 
 
+def test_snapshots_every_from_the_command_line(tmp_path, capsys):
+    """``--snapshots-every N`` gives a run snapshots its scene does not ask for (recorded in the
+    run folder's scene.toml), which ``grainbridge cg`` then reads; a negative N and the switch on
+    a resumed run are one-line errors."""
+    out = tmp_path / "r"
+    assert main(["run", "settle_n10000", "--steps", "40", "--snapshots-every", "20", "--out", str(out), "--quiet"]) == 0
+    assert [Path(name).name for _, name in dio.read_pvd(out / "particles.pvd")] == \
+        [f"particles_{k:09d}.vtu" for k in (0, 20, 40)]
+    assert load_scene(out / "scene.toml").output.snapshots_every == 20
+    capsys.readouterr()
+    assert main(["cg", str(out), "--fields", "density", "--width", "1", "--out", str(tmp_path / "d.csv")]) == 0
+    assert "3 snapshot(s)" in capsys.readouterr().out
+    assert main(["run", "settle_n10000", "--snapshots-every", "-1", "--out", str(tmp_path / "n"), "--quiet"]) == 2
+    assert "--snapshots-every = -1" in capsys.readouterr().err
+    assert main(["run", "--resume", str(out), "--snapshots-every", "5", "--quiet"]) == 2
+    assert "a resumed run keeps its own" in capsys.readouterr().err
+
+
 def test_resume_is_bit_identical(tmp_path):
     sc = load_scene(reference_scene("settle_n10000"))      # friction + wall + gravity
     full = Simulation(sc).run(steps=800, out=tmp_path / "full")
