@@ -156,11 +156,17 @@ def _cmd_cg(a) -> int:
     if a.density is not None:
         opts["density"] = a.density
     res = coarse_grain(a.inputs, fields=a.fields, kernel=a.kernel, width=a.width, grid=a.grid,
-                       origin=origin, time_width=a.time_width, times=parse_times(a.times), **opts)
+                       origin=origin, time_width=a.time_width, times=parse_times(a.times),
+                       t_from=a.t_from, t_to=a.t_to, **opts)
     paths = write_result(a.out, res)
-    print(f"cg: {res.nframes} snapshot(s), grid {res.grid} ({res.grid.system}), {res.kernel} "
+    ft = res.frame_times
+    when = f"t = {ft[0]:g}" if len(ft) == 1 else f"t = {ft.min():g} … {ft.max():g}"
+    how = "time-smoothed" if a.time_width is not None else ("time-averaged" if len(ft) > 1 else "one snapshot")
+    print(f"cg: {res.nframes} snapshot(s), {when} ({how}), grid {res.grid} ({res.grid.system}), {res.kernel} "
           f"w = {res.width:g} (cutoff {res.cutoff:g}), fields {', '.join(res.fields)}; "
           f"stress {res.sign_convention}")
+    if res.left_out:
+        print(f"cg: all = every field this input allows; left out: {'; '.join(res.left_out)}")
     for p in paths:
         print(f"wrote {p}")
     return 0
@@ -246,7 +252,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("inputs", nargs="+", metavar="INPUT",
                    help="run folders (all snapshots, time-averaged), .pvd/.vtu snapshots or LAMMPS dump files")
     c.add_argument("--fields", default="density,velocity,stress",
-                   help="comma-separated fields (see docs/cg.md; 'all'); default density,velocity,stress")
+                   help="comma-separated fields (see docs/cg.md), or 'all': every field the input allows; default density,velocity,stress")
     c.add_argument("--kernel", default="gaussian", help="gaussian (cut at 3w), lucy or heaviside")
     c.add_argument("--width", type=float, required=True,
                    help="kernel width w [length]: Gaussian std, Lucy/Heaviside cutoff; >= half the grid spacing")
@@ -254,6 +260,9 @@ def build_parser() -> argparse.ArgumentParser:
                    'or "r=5:20:31,z=0:10:21"; the other axes are averaged (empty: box averages)')
     c.add_argument("--out", required=True, help="FILE.csv for 1D profiles (+ FILE.png), FILE.h5 for 2D/3D (+ .xdmf)")
     c.add_argument("--origin", default="0,0", help="x0,y0 of the axis of cylindrical grids (default 0,0)")
+    c.add_argument("--from", dest="t_from", type=float, metavar="T",
+                   help="only the snapshots at t >= T [time] (e.g. after the grains have settled)")
+    c.add_argument("--to", dest="t_to", type=float, metavar="T", help="only the snapshots at t <= T [time]")
     c.add_argument("--time-width", type=float, help="time smoothing: Gaussian width τ [time] (default: time average)")
     c.add_argument("--times", help="output times start:stop:count for --time-width (default: the snapshot times)")
     c.add_argument("--contacts", help="LAMMPS dump local file with the contacts (default: NAME.contacts.EXT if present)")

@@ -9,6 +9,7 @@ polynomial kernels and to ~1e-15 for the Gaussian.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import xml.etree.ElementTree as ET
 
@@ -791,3 +792,48 @@ def test_demo_cg_settle_quick(tmp_path):
     res = demo.main(["--quick", "--out", str(tmp_path)])
     assert res["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and res["csv"].exists()
     assert res["deviation"] < 0.01
+
+
+def test_time_window_steadiness_and_all_fields(caplog):
+    """A time window picks the snapshots (none in it: an error naming their times); time-averaging
+    snapshots whose kinetic energy or contact count drifts warns, a steady gas and a quasi-static
+    packing (KE < 1e-3 of the contacts' ½ Σ f_n δ) do not; 'all' on one snapshot computes every
+    field it allows and says which it left out (strain needs two)."""
+    import logging
+    rng = np.random.default_rng(3)
+    x = rng.uniform(0.5, 9.5, (200, 3))
+    v0 = rng.normal(size=(200, 3))
+
+    def gas(t, scale):
+        return cg.frame_from_arrays(x, [0, 0, 0], [10, 10, 10], [True] * 3, radius=0.5, mass=1.0,
+                                    v=scale * v0, time=t)
+
+    cooling = [gas(t, 1.0 / (1.0 + t)) for t in range(6)]          # E(t) ∝ (1 + t)^-2: not steady
+    steady = [gas(t, 1.0) for t in range(6)]
+    assert [f.time for f in cg.select_window(cooling, 2.0, 4.0)] == [2.0, 3.0, 4.0]
+    assert [f.time for f in cg.select_window(cooling, t_from=5.0)] == [5.0]
+    with pytest.raises(ValueError, match=r"no snapshot in the time window \[7, inf\].*t = 0 … 5"):
+        cg.select_window(cooling, t_from=7.0)
+    assert "kinetic energy" in cg.drift(cooling) and "--from" in cg.drift(cooling)
+    assert cg.drift(steady) is None and cg.drift(cooling[4:5]) is None
+    with caplog.at_level(logging.WARNING):
+        res = cg.coarse_grain(cooling, ["density"], width=1.0, t_from=3.0)
+    assert res.nframes == 3 and "not steady" in caplog.text
+    caplog.clear()
+    with caplog.at_level(logging.WARNING):
+        cg.coarse_grain(steady, ["density"], width=1.0)
+    assert "not steady" not in caplog.text
+
+    # a quasi-static pair of touching spheres: KE decays by 10 per snapshot, but is 1e-6 of ½ f δ
+    xs = np.array([[4.0, 5.0, 5.0], [4.9, 5.0, 5.0]])                 # overlap δ = 0.1
+    contacts = dict(ij=np.array([[0, 1]]), force=np.array([[-100.0, 0, 0]]), branch=np.array([[-0.9, 0, 0]]),
+                    kind=np.array([0]))
+    pile = [cg.frame_from_arrays(xs, [0, 0, 0], [10, 10, 10], [False] * 3, radius=0.5, mass=1.0,
+                                 v=np.full((2, 3), 1e-3 * 10.0 ** -k), contacts=contacts, time=k) for k in range(4)]
+    assert cg.drift(pile) is None                                     # KE 3e-6 against ½ f δ = 5
+    loud = [dataclasses.replace(f, v=f.v * 1e3) for f in pile]        # KE 3 against 5: it counts
+    assert "kinetic energy" in cg.drift(loud)
+
+    one = cg.coarse_grain(pile[:1], "all", width=1.0, grid="x=0:10:11")
+    assert "strain" not in one.fields and "stress" in one.fields and "fabric" in one.fields
+    assert any(s.startswith("strain (needs two snapshots)") for s in one.left_out)

@@ -61,7 +61,7 @@ The equations, units and checks are in docs/cg.md. Every name below is importabl
 """
 from __future__ import annotations
 
-from .average import CGResult, coarse_grain, coarse_grain_points, time_weights
+from .average import CGResult, coarse_grain, coarse_grain_points, drift, select_window, time_weights
 from .fields import FIELDS, SIGN_CONVENTION, FieldContext, cg_field
 from .frame import INERTIA_FACTOR, Frame, frame_from_arrays, frame_from_simulation
 from .from_lammps import CONTACT_COLUMN_CANDIDATES, read_lammps
@@ -78,6 +78,7 @@ __all__ = [
     "kernel_cutoff", "kernel_norm", "kernel_value", "Frame", "frame_from_arrays", "frame_from_simulation",
     "read_snapshot", "read_pvd", "read_run", "CONTACT_COLUMN_CANDIDATES", "read_lammps", "load_frames",
     "Axis", "Grid", "parse_grid", "check_grid", "CELLS_PER_REACH", "CGResult", "time_weights",
+    "select_window", "drift",
     "coarse_grain", "coarse_grain_points", "profile_columns", "write_profile_csv", "plot_profile",
     "write_hdf5_xdmf", "write_result", "parse_numbers", "parse_times", "parse_mapping",
     "cg_field", "FieldContext",

@@ -47,6 +47,7 @@ class CGResult:
     times: Optional[np.ndarray] = None
     frame_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
     sign_convention: str = SIGN_CONVENTION
+    left_out: list = field(default_factory=list)   # fields='all': those the input did not allow, and why
 
     @property
     def coords(self) -> dict:
@@ -97,6 +98,94 @@ def time_weights(frame_times: np.ndarray, times: Optional[np.ndarray], time_widt
     return w / s[:, None]
 
 
+#: the averaged snapshots count as steady when the kinetic energy of their first and second half
+#: differ by less than this fraction of the larger, and the contact count by less than the next
+STEADY_KE, STEADY_CONTACTS = 0.2, 0.05
+#: below this ratio of kinetic to elastic energy a packing is quasi-static: its kinetic energy
+#: decaying further (a settled pile relaxing) does not count as drift
+QUASI_STATIC = 1e-3
+
+
+def select_window(frames: list[Frame], t_from: Optional[float] = None, t_to: Optional[float] = None) -> list[Frame]:
+    """The snapshots with ``t_from ≤ t ≤ t_to`` (None: open); a ValueError naming the snapshots'
+    times when none is left."""
+    if t_from is None and t_to is None:
+        return frames
+    lo = -np.inf if t_from is None else float(t_from)
+    hi = np.inf if t_to is None else float(t_to)
+    if lo > hi:
+        raise ValueError(f"the time window from {lo:g} to {hi:g} is empty (from > to)")
+    tol = 1e-9 * max(1.0, abs(lo) if np.isfinite(lo) else 0.0, abs(hi) if np.isfinite(hi) else 0.0)
+    kept = [fr for fr in frames if lo - tol <= fr.time <= hi + tol]
+    if not kept:
+        t = np.array([fr.time for fr in frames])
+        raise ValueError(f"no snapshot in the time window [{lo:g}, {hi:g}]: the {len(frames)} snapshots "
+                         f"are at t = {t.min():g} … {t.max():g}")
+    return kept
+
+
+def drift(frames: list[Frame]) -> Optional[str]:
+    """Why the snapshots are not a steady state to time-average, or None: the kinetic energy or
+    the contact count of their first half against their second half (:data:`STEADY_KE`,
+    :data:`STEADY_CONTACTS`)."""
+    if len(frames) < 2:
+        return None
+    h = len(frames) // 2
+    first, second = frames[:h], frames[len(frames) - h:]
+    said = []
+    if all(fr.v is not None and fr.mass is not None for fr in frames):
+        ke = [float(np.mean([0.5 * np.sum(fr.mass * np.sum(fr.v ** 2, axis=1)) for fr in part]))
+              for part in (first, second)]
+        el = [_elastic_energy(fr) for fr in frames]
+        quasi_static = all(e is not None for e in el) and max(ke) < QUASI_STATIC * float(np.mean(el))
+        if max(ke) > 0 and abs(ke[1] - ke[0]) > STEADY_KE * max(ke) and not quasi_static:
+            said.append(f"kinetic energy {ke[0]:.4g} → {ke[1]:.4g}")
+    if all(fr.contacts is not None for fr in frames):
+        nc = [float(np.mean([len(fr.contacts["force"]) for fr in part])) for part in (first, second)]
+        if max(nc) > 0 and abs(nc[1] - nc[0]) > STEADY_CONTACTS * max(nc):
+            said.append(f"contacts {nc[0]:.0f} → {nc[1]:.0f}")
+    if not said:
+        return None
+    return (f"the {len(frames)} averaged snapshots (t = {frames[0].time:g} … {frames[-1].time:g}) are not "
+            f"steady: {', '.join(said)} from their first half to their second; average a later window "
+            f"(--from T) or smooth in time (--time-width)")
+
+
+def _elastic_energy(fr: Frame) -> Optional[float]:
+    """½ Σ |f_n| δ over the contacts (the linear spring's energy; the scale of a packing's
+    elastic energy for any law), δ from the radii and the branch vectors; None without both."""
+    if fr.contacts is None or fr.radius is None:
+        return None
+    c = fr.contacts
+    if len(c["force"]) == 0:
+        return 0.0
+    b = np.asarray(c["branch"], dtype=float)
+    dist = np.linalg.norm(b, axis=1)
+    i, j = np.asarray(c["ij"]).T
+    pair = np.asarray(c.get("kind", np.zeros(len(dist))), dtype=int) == 0
+    reach = fr.radius[i] + np.where(pair, fr.radius[np.where(pair, j, i)], 0.0)
+    delta = np.clip(reach - dist, 0.0, None)
+    fn = np.abs(np.sum(np.asarray(c["force"], dtype=float) * b, axis=1)) / np.maximum(dist, 1e-300)
+    return 0.5 * float(np.sum(fn * delta))
+
+
+def _allowed_fields(frames: list[Frame], plan) -> tuple[list[str], list[str]]:
+    """'all': every field these snapshots and this grid allow, and those left out with why."""
+    keep, left = [], []
+    for nm in FIELDS:
+        clo = field_closure(nm)
+        if "strain" in clo and len(frames) < 2:
+            left.append(f"{nm} (needs two snapshots)")
+        elif "velocity_gradient" in clo and plan.nres == 0:
+            left.append(f"{nm} (needs a resolved grid axis)")
+        elif not all(fr.has(q) for c in clo for q in FIELDS[c][2] for fr in frames):
+            missing = sorted({q for c in clo for q in FIELDS[c][2] for fr in frames if not fr.has(q)})
+            left.append(f"{nm} (the input has no {', '.join(missing)})")
+        else:
+            keep.append(nm)
+    return keep, left
+
+
 def _check_fields(fields) -> list[str]:
     if isinstance(fields, str):
         fields = [f.strip() for f in fields.split(",") if f.strip()]
@@ -104,7 +193,7 @@ def _check_fields(fields) -> list[str]:
     if not fields:
         raise ValueError(f"no field requested; allowed: {', '.join(FIELDS)} (or all)")
     if fields == ["all"]:
-        return list(FIELDS)
+        return ["all"]
     for f in fields:
         if f not in FIELDS:
             raise ValueError(f"field {f!r} unknown; allowed: {', '.join(FIELDS)} (or all)")
@@ -157,6 +246,7 @@ def _compute(frames: list[Frame], names: list[str], plan: _Plan, time_width, tim
 
 def coarse_grain(inputs, fields, kernel: str = "gaussian", width: Optional[float] = None, grid=None,
                  origin: Sequence[float] = (0.0, 0.0), time_width: Optional[float] = None, times=None,
+                 t_from: Optional[float] = None, t_to: Optional[float] = None,
                  **lammps_options) -> CGResult:
     """Coarse-grain snapshots onto a grid; time-average (or time-smooth) over the snapshots.
 
@@ -167,15 +257,23 @@ def coarse_grain(inputs, fields, kernel: str = "gaussian", width: Optional[float
     grid : "z=0:12:49" style spec (see :func:`parse_grid`); None: box averages.
     origin : (x0, y0) of the vertical axis of cylindrical grids.
     time_width, times : time smoothing (see :func:`time_weights`); default: the time average.
+    t_from, t_to : only the snapshots with t_from ≤ t ≤ t_to (:func:`select_window`). A time
+        average of snapshots that are not steady (:func:`drift`) logs a warning.
     lammps_options : density, dimension, dt, contacts, contact_columns (see :func:`read_lammps`).
+    "all" fields: every field the snapshots and the grid allow (``CGResult.left_out`` says which not).
     """
     names = _check_fields(fields)
     if width is None:
         raise ValueError("width is required: the kernel width w [length] (e.g. half a particle diameter)")
     g = parse_grid(grid, origin)
-    frames = load_frames(inputs, **lammps_options)
+    frames = select_window(load_frames(inputs, **lammps_options), t_from, t_to)
     plan = _make_plan(g, frames[0], kernel, width)
     check_grid(plan, frames)
+    left_out: list[str] = []
+    if names == ["all"]:
+        names, left_out = _allowed_fields(frames, plan)
+    if time_width is None and (msg := drift(frames)):
+        log.warning(msg)
     results, ftimes, out_times = _compute(frames, names, plan, time_width, times)
     shape = g.shape
     fields_out = {}
@@ -183,7 +281,8 @@ def coarse_grain(inputs, fields, kernel: str = "gaussian", width: Optional[float
         arrs = [r[nm].reshape(shape + r[nm].shape[1:]) for r in results]
         fields_out[nm] = arrs[0] if out_times is None else np.stack(arrs)
     return CGResult(grid=g, fields=fields_out, kernel=kernel, width=plan.width, cutoff=plan.cutoff,
-                    nframes=len(frames), dimension=plan.dimension, times=out_times, frame_times=ftimes)
+                    nframes=len(frames), dimension=plan.dimension, times=out_times, frame_times=ftimes,
+                    left_out=left_out)
 
 
 def coarse_grain_points(inputs, fields, points, axes: Sequence[str], kernel: str = "gaussian",
@@ -202,5 +301,7 @@ def coarse_grain_points(inputs, fields, points, axes: Sequence[str], kernel: str
     order = [list(axes).index(nm) for nm in g.names]
     frames = load_frames(inputs, **lammps_options)
     plan = _make_plan(g, frames[0], kernel, width, points=pts[:, order])
+    if names == ["all"]:
+        names, _ = _allowed_fields(frames, plan)
     results, _, _ = _compute(frames, names, plan, None, None)
     return results[0]
