@@ -149,8 +149,9 @@ def _cmd_demo(a) -> int:
 
 
 def _cmd_cg(a) -> int:
-    from .cg import coarse_grain, parse_mapping, parse_numbers, parse_times, write_result
+    from .cg import coarse_grain, parse_grid, parse_mapping, parse_numbers, parse_times, result_path, write_result
     origin = parse_numbers(a.origin, "--origin", 2)
+    result_path(a.out, len(parse_grid(a.grid, origin).axes))        # before anything is computed
     opts = dict(dimension=a.dimension, dt=a.dt, contacts=a.contacts,
                 contact_columns=parse_mapping(a.contact_columns, "--contact-columns"))
     if a.density is not None:

@@ -780,6 +780,16 @@ def test_cli_cg_profile_grid_and_errors(settled, tmp_path, capsys):
     err = capsys.readouterr().err
     assert "error: --out" in err and "a 2D grid is written as HDF5 + XDMF; name it *.h5" in err
     assert main(["cg", str(tmp_path / "missing.vtu"), "--width", "0.5", "--out", str(out)]) == 2
+    # bad outputs are refused before anything is computed (result_path), bad inputs by name
+    capsys.readouterr()
+    for bad, words in ((tmp_path / "no" / "p.csv", "does not exist"), (tmp_path, "is a folder"),
+                       (tmp_path / "p.txt", "name it *.csv")):
+        assert main(["cg", str(snaps[-1]), "--width", "0.5", "--out", str(bad)]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("error: --out") and words in err and err.count("\n") == 1, err
+    (tmp_path / "binary.h5").write_bytes(b"\x89HDF\r\n\x1a\n\xff\xfe")
+    assert main(["cg", str(tmp_path / "binary.h5"), "--width", "0.5", "--out", str(out)]) == 2
+    assert "is not a text file" in capsys.readouterr().err
 
 
 def test_demo_cg_settle_quick(tmp_path):

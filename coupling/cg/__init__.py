@@ -71,7 +71,7 @@ from .inputs import load_frames
 from .kernel import GAUSSIAN_CUTOFF, KERNELS, kernel_cutoff, kernel_norm, kernel_value
 from .options import parse_mapping, parse_numbers, parse_times
 from .sums import CELLS_PER_REACH
-from .write import plot_profile, profile_columns, write_hdf5_xdmf, write_profile_csv, write_result
+from .write import plot_profile, profile_columns, result_path, write_hdf5_xdmf, write_profile_csv, write_result
 
 __all__ = [
     "SIGN_CONVENTION", "KERNELS", "GAUSSIAN_CUTOFF", "MIN_WIDTH_PER_SPACING", "INERTIA_FACTOR", "FIELDS",
@@ -80,6 +80,6 @@ __all__ = [
     "Axis", "Grid", "parse_grid", "check_grid", "CELLS_PER_REACH", "CGResult", "time_weights",
     "select_window", "drift",
     "coarse_grain", "coarse_grain_points", "profile_columns", "write_profile_csv", "plot_profile",
-    "write_hdf5_xdmf", "write_result", "parse_numbers", "parse_times", "parse_mapping",
+    "write_hdf5_xdmf", "write_result", "result_path", "parse_numbers", "parse_times", "parse_mapping",
     "cg_field", "FieldContext",
 ]

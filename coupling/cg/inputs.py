@@ -65,5 +65,9 @@ def load_frames(inputs, **lammps_options) -> list[Frame]:
             elif p.suffix == ".vtu":
                 frames.append(read_snapshot(p))
             else:
-                frames.extend(read_lammps(p, contacts=cmap.get(id(item)), **lammps_options))
+                try:
+                    frames.extend(read_lammps(p, contacts=cmap.get(id(item)), **lammps_options))
+                except UnicodeDecodeError:
+                    raise ValueError(f"input {p} is not a text file: give run folders, .pvd, .vtu or "
+                                     f"LAMMPS text dump files (.gz too)") from None
     return frames

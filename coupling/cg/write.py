@@ -167,24 +167,39 @@ def write_hdf5_xdmf(path, res: CGResult) -> tuple[Path, Path]:
     return path, xdmf
 
 
-def write_result(out, res: CGResult) -> list[Path]:
-    """Write a result by its grid: 0 or 1 resolved axes → ``out`` as CSV (+ a PNG of the profile
-    beside it, same name .png); 2 or 3 axes → ``out`` as HDF5 (+ .xdmf). The suffix of ``out``
-    must fit (.csv; .h5/.hdf5), or be absent (then it is added). Returns the written paths."""
+def result_path(out, nax: int) -> Path:
+    """Where a result of ``nax`` resolved grid axes goes: ``out`` with its suffix checked (.csv for
+    0 or 1 axes; .h5/.hdf5 for 2 or 3) or added when absent, its folder existing and ``out`` not
+    a folder. Call it before computing: a ValueError names what is wrong."""
     out = Path(out)
-    nax = len(res.grid.axes)
+    if out.is_dir():
+        raise ValueError(f"--out {out} is a folder; give a file name (*.csv for profiles, *.h5 for 2D/3D grids)")
     if nax <= 1:
         if out.suffix == "":
             out = out.with_suffix(".csv")
         if out.suffix != ".csv":
             raise ValueError(f"--out {out}: a {'1D profile' if nax else 'box average'} is written as CSV; "
                              f"name it *.csv")
+    else:
+        if out.suffix == "":
+            out = out.with_suffix(".h5")
+        if out.suffix not in (".h5", ".hdf5"):
+            raise ValueError(f"--out {out}: a {nax}D grid is written as HDF5 + XDMF; name it *.h5")
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        raise ValueError(f"--out {out}: its folder {parent} does not exist")
+    return out
+
+
+def write_result(out, res: CGResult) -> list[Path]:
+    """Write a result by its grid: 0 or 1 resolved axes → ``out`` as CSV (+ a PNG of the profile
+    beside it, same name .png); 2 or 3 axes → ``out`` as HDF5 (+ .xdmf); ``out`` as
+    :func:`result_path` checks it. Returns the written paths."""
+    nax = len(res.grid.axes)
+    out = result_path(out, nax)
+    if nax <= 1:
         paths = [write_profile_csv(out, res)]
         if nax == 1:
             paths.append(plot_profile(out.with_suffix(".png"), res))
         return paths
-    if out.suffix == "":
-        out = out.with_suffix(".h5")
-    if out.suffix not in (".h5", ".hdf5"):
-        raise ValueError(f"--out {out}: a {nax}D grid is written as HDF5 + XDMF; name it *.h5")
     return list(write_hdf5_xdmf(out, res))
