@@ -118,6 +118,16 @@ def _check_out_dir(out) -> None:
         raise ValueError(f"--out = {out!r} is an existing file; give a folder (it is made if missing)")
 
 
+def out_folder(value: str) -> Path:
+    """An argparse ``type`` for an output folder (the demos' ``--out``): an existing file is
+    refused by argparse, with the usage, before anything runs."""
+    try:
+        _check_out_dir(value)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return Path(value)
+
+
 def _cmd_export(a) -> int:
     from dem import load_scene
     from dem.data import scene_path

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from coupling.cli import out_folder
 from dem import Simulation, scene_from_dict
 
 K1, K2, KC, PHI, GAMMA = 1.0e4, 5.0e4, 1.0e4, 0.05, 10.0
@@ -58,7 +59,8 @@ def scene(n, nu, seed):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="N = 150 and a shorter run")
-    ap.add_argument("--out", default="out/demo-agglomerate")
+    ap.add_argument("--out", type=out_folder, default="out/demo-agglomerate",
+                    help="output folder (made if missing; default out/demo-agglomerate)")
     ap.add_argument("--seed", type=int, default=7)
     a = ap.parse_args(argv)
     out = Path(a.out)

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from coupling import cg
+from coupling.cli import out_folder
 from dem import Simulation, scene_from_dict
 
 
@@ -132,7 +133,8 @@ def run_demo(out, quick: bool = False) -> dict:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="400 grains instead of 1500")
-    ap.add_argument("--out", default="out/demo-cg-settle")
+    ap.add_argument("--out", type=out_folder, default="out/demo-cg-settle",
+                    help="output folder (made if missing; default out/demo-cg-settle)")
     a = ap.parse_args(argv)
     res = run_demo(a.out, quick=a.quick)
     print(f"N = {res['N']}, {res['steps']} steps, KE/E_el = {res['ke_el']:.2e}")

@@ -22,13 +22,15 @@ checkpoint.h5). ``grainbridge demo cooling`` runs the same code.
 """
 import argparse
 
+from coupling.cli import out_folder
 from coupling.cooling import run_cooling
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="stop at t = 2τ (about 160 000 steps)")
-    ap.add_argument("--out", default="out/demo-cooling")
+    ap.add_argument("--out", type=out_folder, default="out/demo-cooling",
+                    help="output folder (made if missing; default out/demo-cooling)")
     ap.add_argument("--threads", type=int, default=1)
     a = ap.parse_args(argv)
 

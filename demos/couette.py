@@ -28,11 +28,14 @@ from pathlib import Path
 
 import numpy as np
 
+from coupling.cli import out_folder
+
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="shorter sampling (about 300 collisions per particle)")
-    ap.add_argument("--out", default="out/demo-couette")
+    ap.add_argument("--out", type=out_folder, default="out/demo-couette",
+                    help="output folder (made if missing; default out/demo-couette)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -28,11 +28,14 @@ from pathlib import Path
 
 import numpy as np
 
+from coupling.cli import out_folder
+
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="smaller meshes, shorter cooling run")
-    ap.add_argument("--out", default="out/demo-kinetic-continuum")
+    ap.add_argument("--out", type=out_folder, default="out/demo-kinetic-continuum",
+                    help="output folder (made if missing; default out/demo-kinetic-continuum)")
     a = ap.parse_args(argv)
     out = Path(a.out)
 

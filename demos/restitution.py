@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from coupling.cli import out_folder
 from dem import Simulation, scene_from_dict
 
 K_LIN, R_LIN = 1.0e4, 0.7
@@ -88,7 +89,8 @@ def collide(law, v, workdir):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="4 speeds per law instead of 16")
-    ap.add_argument("--out", default="out/demo-restitution")
+    ap.add_argument("--out", type=out_folder, default="out/demo-restitution",
+                    help="output folder (made if missing; default out/demo-restitution)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from coupling.cli import out_folder
 from dem import Simulation, scene_from_dict
 
 TC = 0.02
@@ -194,7 +195,8 @@ def _plot_drum(png, x, v, a, R, omega, top, slope, icpt, angle, n, t):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="fewer disks and a shorter run (about a minute)")
-    ap.add_argument("--out", default="out/walls", help="output folder (default out/walls)")
+    ap.add_argument("--out", type=out_folder, default="out/walls",
+                    help="output folder (made if missing; default out/walls)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -4,6 +4,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from coupling.cli import main
 from coupling.compare import fit_haff_tau
@@ -91,3 +92,16 @@ def test_demo_walls_quick(tmp_path, capsys):
     assert (tmp_path / "servo.csv").read_text().splitlines()[0] == "t,lid_load,floor_load,lid_y"
     assert (tmp_path / "servo_run" / "particles.pvd").exists() and (tmp_path / "drum_run" / "particles.pvd").exists()
     assert 20.0 < r["drum"]["angle"] < 45.0
+
+
+@pytest.mark.parametrize("name", ["agglomerate", "cg_settle", "cooling", "couette", "kinetic_continuum",
+                                  "restitution", "walls"])
+def test_demo_refuses_a_file_as_out(name, tmp_path, capsys):
+    """A demo's --out naming an existing file: argparse's usage error (exit 2) before anything
+    runs, the file untouched."""
+    f = tmp_path / "afile"
+    f.write_text("keep")
+    with pytest.raises(SystemExit) as e:
+        _demo(name).main(["--quick", "--out", str(f)])
+    assert e.value.code == 2 and "is an existing file" in capsys.readouterr().err
+    assert f.read_text() == "keep"
