@@ -34,7 +34,17 @@ def test_elastic_dense_gas_energy_no_drift():
 def test_momentum_conserved_to_round_off(tangential):
     sim = Simulation(gas(n=300, tangential=tangential, steps=5000, series_every=5000))
     p0 = sim.momentum()
-    speed = np.sqrt(np.mean(np.sum(sim.state.v ** 2, axis=1)))
+    v0 = sim.state.v.copy()
+    speed = np.sqrt(np.mean(np.sum(v0 ** 2, axis=1)))
+    assert not np.any(sim.state.omega)                     # the gas starts without spin
     sim.run()
     assert np.all(np.abs(sim.momentum() - p0) < 1e-12 * sim.state.n * speed)
-    assert sim.series["contacts"][-1] >= 0
+    # the momentum had something to survive: most grains collided (their velocity changed by a
+    # good part of the rms speed), and with friction the tangential forces acted (they are the
+    # only source of spin), without friction they did not
+    changed = np.linalg.norm(sim.state.v - v0, axis=1) > 0.1 * speed
+    assert changed.mean() > 0.5, changed.mean()
+    if tangential is None:
+        assert not np.any(sim.state.omega) and sim.series["E_rot"][-1] == 0.0
+    else:
+        assert sim.series["E_rot"][-1] > 1e-3 * sim.series["E_trans"][-1]
