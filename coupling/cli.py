@@ -1,15 +1,5 @@
-"""The ``grainbridge`` command.
-
-::
-
-    grainbridge run SCENE.toml|NAME --out DIR [--steps N] [--snapshots-every N] [--threads T]
-    grainbridge run --resume DIR [--steps N] [--threads T]
-    grainbridge export lammps SCENE.toml|NAME --out DIR
-    grainbridge demo cooling [--quick] --out DIR [--threads T]
-
-Exit codes: 0 done; 2 bad input (the message names the key, the value and the allowed range);
-3 the run could not go on (SimulationError); 130 (SIGINT) or 143 (SIGTERM) interrupted after
-writing a checkpoint (continue with ``--resume``).
+"""The ``grainbridge`` command: ``run``, ``export``, ``demo``, ``cg``. The commands' synopsis and
+the exit codes are :data:`EPILOG` (what ``grainbridge --help`` prints after the options).
 """
 from __future__ import annotations
 
