@@ -123,11 +123,13 @@ class RunWriter:
         would otherwise continue under the new scene, and its snapshots and their index), then
         the resolved scene and its particle file are written."""
         import tomli_w
-        for _, name, _ in self._snapshots:
-            (self.dir / name).unlink(missing_ok=True)
+        for _, name, step in self._snapshots:
+            if step >= 0 and Path(name).parent == Path("snapshots"):   # only files this writer names
+                (self.dir / name).unlink(missing_ok=True)
         self._snapshots = []
-        for name in (CHECKPOINT_NAME, "particles.pvd", "series.csv"):
-            (self.dir / name).unlink(missing_ok=True)
+        for name in RUN_FILES:                                 # scene.toml is written again below
+            if name != "scene.toml":
+                (self.dir / name).unlink(missing_ok=True)
         sc = self.engine.scene
         pfile = sc.particles_spec.get("file") if sc.particles_spec else None
         if pfile:
