@@ -4,7 +4,8 @@ Each line of the "Run a scene" block runs with this interpreter in place of `.ve
 (`python -m coupling` for `.venv/bin/grainbridge`); of the optional parts in `[ ]`, `--quick` is
 kept, `--steps N` becomes a short run (the README says how long the full one takes), and the
 rest (snapshot schedule, threads) are dropped. Every command must exit 0 and say nothing of a
-traceback; the last one coarse-grains the run the one before it wrote.
+traceback; the last one coarse-grains the run the one before it wrote. Marked slow (make test
+stays under 20 minutes): `make test-slow` and CI run it.
 """
 import os
 import re
@@ -12,6 +13,8 @@ import shlex
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SHORT_STEPS = 200
@@ -45,6 +48,7 @@ def readme_commands() -> list[list[str]]:
     return cmds
 
 
+@pytest.mark.slow          # ~2 min with its subprocesses: in make test-slow, which CI runs after make test
 def test_readme_commands_run_as_printed(tmp_path):
     cmds = readme_commands()
     assert len(cmds) >= 10 and any("cg" in c for c in cmds)
