@@ -43,6 +43,7 @@ def _cmd_run(a) -> int:
     from dem import load_scene, resume_run, simulation_for
     from dem.data import scene_path
     from dem.run import RUN_FILES
+    t0 = time.perf_counter()             # the wall time includes building the engine (compilation)
     if a.resume:
         if a.scene:
             raise ValueError("give either SCENE or --resume DIR, not both")
@@ -75,7 +76,6 @@ def _cmd_run(a) -> int:
     bar = Progress(enabled=not a.quiet)
     start, t_start = sim.step_count, sim.time
     coll0 = sim.counters["collisions"] if hasattr(sim, "counters") else 0
-    t0 = time.perf_counter()
     try:
         sim.run(steps=total, out=out, progress=bar)
     finally:
@@ -196,10 +196,10 @@ def _cores() -> int:
 
 EPILOG = """\
 commands:
-  grainbridge run SCENE.toml|NAME --out DIR [--steps N] [--snapshots-every N] [--threads T]
-  grainbridge run --resume DIR [--steps N] [--threads T]
+  grainbridge run SCENE.toml|NAME --out DIR [--steps N] [--snapshots-every N] [--threads T] [--force] [--quiet]
+  grainbridge run --resume DIR [--steps N] [--threads T] [--quiet]
   grainbridge export lammps SCENE.toml|NAME --out DIR
-  grainbridge demo cooling [--quick] --out DIR [--threads T]
+  grainbridge demo cooling [--quick] --out DIR [--threads T] [--quiet]
   grainbridge cg INPUT... --width W [--grid AXES] [--fields LIST] --out FILE
 
 NAME is a bundled reference scene (grainbridge run --help lists them). Exit codes: 0 done;
@@ -254,7 +254,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run folders (all snapshots, time-averaged), .pvd/.vtu snapshots or LAMMPS dump files")
     c.add_argument("--fields", default="density,velocity,stress",
                    help="comma-separated fields (see docs/cg.md), or 'all': every field the input allows; default density,velocity,stress")
-    c.add_argument("--kernel", default="gaussian", help="gaussian (cut at 3w), lucy or heaviside")
+    c.add_argument("--kernel", default="gaussian", help="gaussian (cut at 3w; the default), lucy or heaviside")
     c.add_argument("--width", type=float, required=True,
                    help="kernel width w [length]: Gaussian std, Lucy/Heaviside cutoff; >= half the grid spacing")
     c.add_argument("--grid", default="", help='resolved axes, e.g. "z=0:12:49" or "x=0:20:41,z=0:12:49" '
@@ -268,7 +268,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--times", help="output times start:stop:count for --time-width (default: the snapshot times)")
     c.add_argument("--contacts", help="LAMMPS dump local file with the contacts (default: NAME.contacts.EXT if present)")
     c.add_argument("--contact-columns", help="contact columns i=...,j=...,fx=...,fy=...,fz=... of --contacts")
-    c.add_argument("--density", type=float, help="particle material density for dumps without a mass column")
+    c.add_argument("--density", type=float, help="particle material density [mass/length³] for dumps without a mass column")
     c.add_argument("--dimension", type=int, default=3, choices=[2, 3], help="dimension of LAMMPS dumps (default 3)")
     c.add_argument("--dt", type=float, default=1.0, help="LAMMPS time step: time = timestep × dt (default 1)")
     c.set_defaults(func=_cmd_cg)
@@ -276,6 +276,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 _OURS = ("grainbridge", "dem", "coupling", "continuum")
+
+
+class _Plain(logging.Formatter):
+    """The message alone; warnings and errors say which they are."""
+
+    def format(self, record):
+        msg = record.getMessage()
+        return msg if record.levelno < logging.WARNING else f"{record.levelname.lower()}: {msg}"
 
 
 def _ours(record: logging.LogRecord) -> bool:
@@ -288,7 +296,7 @@ def _log_to_stderr() -> None:
     root = logging.getLogger()
     if not any(getattr(h, "_grainbridge", False) for h in root.handlers):
         h = logging.StreamHandler()
-        h.setFormatter(logging.Formatter("%(message)s"))
+        h.setFormatter(_Plain())
         h.addFilter(_ours)
         h._grainbridge = True
         root.addHandler(h)

@@ -61,7 +61,7 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="N = 150 and a shorter run")
     ap.add_argument("--out", type=out_folder, default="out/demo-agglomerate",
                     help="output folder (made if missing; default out/demo-agglomerate)")
-    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--seed", type=int, default=7, help="the scene's random seed (default 7)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -31,7 +31,7 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="stop at t = 2τ (about 160 000 steps)")
     ap.add_argument("--out", type=out_folder, default="out/demo-cooling",
                     help="output folder (made if missing; default out/demo-cooling)")
-    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--threads", type=int, default=1, help="threads for the force loop (default 1)")
     a = ap.parse_args(argv)
 
     # 1. Run the scene and compare with Haff's law (coupling.cooling does the work).

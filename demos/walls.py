@@ -193,7 +193,8 @@ def _plot_drum(png, x, v, a, R, omega, top, slope, icpt, angle, n, t):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(description="Walls as geometry: a 2D packing pressed by a servo-controlled "
+                                 "lid, and a rotating drum (docs/walls.md). Writes PNGs and VTK snapshots.")
     ap.add_argument("--quick", action="store_true", help="fewer disks and a shorter run (about a minute)")
     ap.add_argument("--out", type=out_folder, default="out/walls",
                     help="output folder (made if missing; default out/walls)")

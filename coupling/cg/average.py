@@ -147,8 +147,8 @@ def drift(frames: list[Frame]) -> Optional[str]:
     if not said:
         return None
     return (f"the {len(frames)} averaged snapshots (t = {frames[0].time:g} … {frames[-1].time:g}) are not "
-            f"steady: {', '.join(said)} from their first half to their second; average a later window "
-            f"(--from T) or smooth in time (--time-width)")
+            f"steady: {', '.join(said)} from their first half to their second. The state is still changing: "
+            f"start the average later (--from T), run longer, or smooth in time (--time-width)")
 
 
 def _elastic_energy(fr: Frame) -> Optional[float]:
