@@ -256,7 +256,10 @@ rep = fields.eval_at_points(f, np.array([[0.5, 0.5], [0.0, 1.0]]), replicated=Tr
 assert np.allclose(rep, [0.5, -2.0], atol=1e-12)
 from coupling import exchange as ex
 start = sampled_start()
-print("ok", MPI.COMM_WORLD.size, start.n, repr(float(np.sum(start.x * [1, 2, 3]) + np.sum(start.v))))
+line = f"ok {MPI.COMM_WORLD.size} {start.n} {float(np.sum(start.x * [1, 2, 3]) + np.sum(start.v))!r}"
+lines = MPI.COMM_WORLD.gather(line, root=0)     # one writer: the ranks' own prints can interleave
+if MPI.COMM_WORLD.rank == 0:
+    print("\n".join(lines), flush=True)
 """
 
 SAMPLED_START = r"""
