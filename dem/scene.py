@@ -51,12 +51,24 @@ from dem.generate import PLACEMENTS, SIZE_DISTRIBUTIONS, VELOCITY_KINDS, Periodi
 from dem.species import reduced_mass
 from dem.state import ParticleState
 from dem.walls import check_event_walls, check_overlaps, parse_walls
+from dem.walls.motion import Motion
 
 
 @dataclass(frozen=True)
 class Species:
     name: str
     density: float  # [mass / length^3] (3D) or [mass / length^2] (2D, unit thickness)
+    #: None: the particles of this species move by the forces on them; else their prescribed rigid
+    #: motion (dem.walls.motion.Motion: at rest, translating, rotating about rotation_center):
+    #: fixed particles take part in contacts but are not integrated (docs/scenes.md, "fixed")
+    fixed: Optional["Motion"] = None
+
+    def to_dict(self) -> dict:
+        d: dict[str, Any] = {"name": self.name, "density": self.density}
+        if self.fixed is not None:
+            m = self.fixed
+            d["fixed"] = m.to_dict() if m.rotating or any(u != 0.0 for u in m.velocity) else True
+        return d
 
 
 @dataclass(frozen=True)
@@ -170,7 +182,7 @@ class Scene:
                       "seed": self.seed},
             "domain": {"lower": list(self.lower), "upper": list(self.upper),
                        "periodic": list(self.periodic), "gravity": list(self.gravity)},
-            "species": [{"name": s.name, "density": s.density} for s in self.species],
+            "species": [s.to_dict() for s in self.species],
         }
         particles = copy.deepcopy(self.particles_spec)
         if particle_file is not None:
@@ -230,7 +242,8 @@ TOP_KEYS = ("scene", "domain", "species", "particles", "walls", "interactions", 
 TOP_REQUIRED = ("scene", "domain", "species", "particles", "run")
 SCENE_KEYS = ("name", "dimension", "engine", "seed")
 DOMAIN_KEYS = ("lower", "upper", "periodic", "gravity")
-SPECIES_KEYS = ("name", "density")
+SPECIES_KEYS = ("name", "density", "fixed")
+FIXED_KEYS = ("velocity", "angular_velocity", "rotation_center")
 INTERACTION_KEYS = ("species", "normal", "tangential", "rolling", "torsion")
 EVENT_INTERACTION_KEYS = ("species", "normal", "event")
 EVENT_LAW_KEYS = ("restitution", "tangential_restitution")
@@ -310,7 +323,7 @@ def _parse_domain(t: Any, dim: int):
     return lower, upper, periodic, gravity
 
 
-def _parse_species(v: Any) -> tuple[Species, ...]:
+def _parse_species(v: Any, dim: int, engine: str) -> tuple[Species, ...]:
     tables = as_tables(v, "species")
     if not tables:
         raise SceneError("species = [] defines no species; at least one [[species]] table is needed")
@@ -326,8 +339,29 @@ def _parse_species(v: Any) -> tuple[Species, ...]:
                 raise SceneError(f"{key}.name = {fmt(name)} is a duplicate of species[{j}].name; "
                                  f"species names must be unique")
         density = positive(require(t, key, "density", "a number > 0"), f"{key}.density")
-        out.append(Species(name, density))
+        fixed = _parse_fixed(t["fixed"], f"{key}.fixed", dim) if "fixed" in t else None
+        if fixed is not None and engine == "event":
+            raise SceneError(f"{key}.fixed = {fmt(t['fixed'])}: the event engine (scene.engine = \"event\") "
+                             f"has no fixed particles; use the soft engine, or walls")
+        out.append(Species(name, density, fixed))
     return tuple(out)
+
+
+def _parse_fixed(v: Any, key: str, dim: int) -> Optional[Motion]:
+    """``fixed = true`` (at rest), ``false`` (the default: free), or a table of the prescribed rigid
+    motion with the wall motion keys ``velocity``, ``angular_velocity``, ``rotation_center``
+    (required with ``angular_velocity``); no servo."""
+    if isinstance(v, bool):
+        return Motion.parse({}, key, dim) if v else None
+    if not isinstance(v, dict):
+        raise SceneError(f"{key} = {fmt(v)} must be true, false or a table of the motion "
+                         f"({', '.join(FIXED_KEYS)})")
+    check_keys(v, key, FIXED_KEYS)
+    if "angular_velocity" in v and "rotation_center" not in v:
+        raise SceneError(f"missing required key {key}.rotation_center (a point on the axis the fixed "
+                         f"particles turn about, {dim} numbers [length]; required with "
+                         f"{key}.angular_velocity)")
+    return Motion.parse(v, key, dim)
 
 
 def _parse_event_law(v: Any, key: str) -> EventLaw:
@@ -831,13 +865,15 @@ def _check_periodic_lengths(lower, upper, periodic, dmax: float, skin: float, sk
                 f"{_AXES[a]} or make the axis non-periodic")
 
 
-def _contact_pairs(state: ParticleState, names: list[str], walls: tuple, density: dict):
+def _contact_pairs(state: ParticleState, names: list[str], walls: tuple, density: dict, fixed=frozenset()):
     """Species pairs that can touch, with the smallest reduced mass of each and why they can.
 
     Yields a :class:`dem.laws.PairContext` per pair (its ``index`` still -1): particle pairs are
     every two species present, and a species with itself when it has at least two particles,
     m_eff from the lightest particles; wall pairs every wall species with every particle
-    species, m_eff = the lightest particle's mass.
+    species, m_eff = the lightest particle's mass. ``fixed``: the names of the fixed species
+    (prescribed motion): two fixed particles never touch, and a pair of a fixed and a free
+    particle has the free one's m_eff, as at a wall.
     """
     present = [int(s) for s in np.unique(state.species)]
     light: dict[int, np.ndarray] = {}
@@ -853,11 +889,16 @@ def _contact_pairs(state: ParticleState, names: list[str], walls: tuple, density
         return laws.PairContext(-1, (a, b), m_eff, why, wall, tuple(sizes[k] for k in species), state.dimension)
 
     for i, s in enumerate(present):
-        if light[s].size >= 2:
+        if light[s].size >= 2 and names[s] not in fixed:
             yield ctx(names[s], names[s], reduced_mass(float(light[s][0]), float(light[s][1])),
                       f"two particles of species {fmt(names[s])}", False, (s,))
         for s2 in present[i + 1:]:
-            yield ctx(names[s], names[s2], reduced_mass(float(light[s][0]), float(light[s2][0])),
+            f1, f2 = names[s] in fixed, names[s2] in fixed
+            if f1 and f2:
+                continue
+            m_eff = (float(light[s2][0]) if f1 else float(light[s][0]) if f2
+                     else reduced_mass(float(light[s][0]), float(light[s2][0])))
+            yield ctx(names[s], names[s2], m_eff,
                       f"particles of species {fmt(names[s])} and {fmt(names[s2])}", False, (s, s2))
     for w, wall in enumerate(walls):
         for s in present:
@@ -865,11 +906,11 @@ def _contact_pairs(state: ParticleState, names: list[str], walls: tuple, density
                       f"walls[{w}] and particles of species {fmt(names[s])}", True, (s,))
 
 
-def _indexed_pairs(state, names, walls, interactions, density) -> list:
+def _indexed_pairs(state, names, walls, interactions, density, fixed=frozenset()) -> list:
     """:func:`_contact_pairs` with each pair's [[interactions]] entry; refused when one is missing."""
     index = {frozenset(inter.species): i for i, inter in enumerate(interactions)}
     out = []
-    for c in _contact_pairs(state, names, walls, density):
+    for c in _contact_pairs(state, names, walls, density, fixed):
         a, b = c.pair
         if frozenset((a, b)) not in index:
             raise SceneError(f"interactions: no entry for the species pair [{fmt(a)}, {fmt(b)}], "
@@ -900,9 +941,10 @@ def _check_periodic_lengths_event(lower, upper, periodic, dmax: float) -> None:
                 f"along {_AXES[a]} or make the axis non-periodic")
 
 
-def _check_interactions_and_dt(state, names, walls, interactions, dt: float, density: dict) -> None:
+def _check_interactions_and_dt(state, names, walls, interactions, dt: float, density: dict,
+                               fixed=frozenset()) -> None:
     """Every pair that can touch has an entry, and every law of it accepts the time step."""
-    for c in _indexed_pairs(state, names, walls, interactions, density):
+    for c in _indexed_pairs(state, names, walls, interactions, density, fixed):
         laws.check_dt(interactions[c.index], c, dt)
 
 
@@ -929,8 +971,9 @@ def _check_inside_domain(state: ParticleState, lower, upper, periodic) -> None:
 
 def _check_particle_overlaps(state: ParticleState, lower, upper, periodic,
                              tolerance: float = OVERLAP_TOLERANCE,
-                             rule: str = "at most 1 % of the smaller diameter") -> None:
-    """Pairs overlapping by more than 1 % of the smaller diameter, found with cKDTree.
+                             rule: str = "at most 1 % of the smaller diameter", glued=None) -> None:
+    """Pairs overlapping by more than 1 % of the smaller diameter, found with cKDTree; pairs of two
+    particles where ``glued`` (fixed particles, which never touch each other) may overlap.
 
     Runs after :func:`_check_inside_domain`: ``dem.generate.PeriodicBox`` needs the centres inside
     the domain along non-periodic axes, and handles mixed periodic / non-periodic axes. The
@@ -962,6 +1005,9 @@ def _check_particle_overlaps(state: ParticleState, lower, upper, periodic,
     i = np.concatenate(ii)
     j = np.concatenate(jj)
     i, j = np.minimum(i, j), np.maximum(i, j)
+    if glued is not None:
+        free = ~(glued[i] & glued[j])
+        i, j = i[free], j[free]
     if len(i) == 0:
         return
     overlap = r[i] + r[j] - box.separation(x[i], x[j])
@@ -992,7 +1038,7 @@ def scene_from_dict(d: dict, base_dir=".", source: Optional[str] = None) -> Scen
         require(top, "", k, f"the [{k}] table")
     name, dim, engine, seed = _parse_scene(top["scene"], source)
     lower, upper, periodic, gravity = _parse_domain(top["domain"], dim)
-    species = _parse_species(top["species"])
+    species = _parse_species(top["species"], dim, engine)
     names = [s.name for s in species]
     walls = parse_walls(top.get("walls", []), dim, periodic, names, lower, upper)
     interactions = _parse_interactions(top.get("interactions", []), names, engine)
@@ -1043,7 +1089,8 @@ def scene_from_dict(d: dict, base_dir=".", source: Optional[str] = None) -> Scen
         if skin is None:
             skin = DEFAULT_SKIN_FRACTION * dmax
         _check_periodic_lengths(lower, upper, periodic, dmax, skin, skin_given)
-        _check_interactions_and_dt(state, names, walls, interactions, dt, {sp.name: sp.density for sp in species})
+        _check_interactions_and_dt(state, names, walls, interactions, dt, {sp.name: sp.density for sp in species},
+                                   frozenset(sp.name for sp in species if sp.fixed is not None))
 
     if "count" in spec:
         state.x[:, :dim] = generate.place_random(
@@ -1062,7 +1109,8 @@ def scene_from_dict(d: dict, base_dir=".", source: Optional[str] = None) -> Scen
     else:
         check_overlaps(state, walls, OVERLAP_TOLERANCE, "at most 1 % of its diameter")
         _check_inside_domain(state, lower, upper, periodic)
-        _check_particle_overlaps(state, lower, upper, periodic)
+        fixed_sp = np.array([sp.fixed is not None for sp in species], dtype=np.bool_)
+        _check_particle_overlaps(state, lower, upper, periodic, glued=fixed_sp[state.species] if fixed_sp.any() else None)
 
     return Scene(name=name, dimension=dim, engine=engine, seed=seed, lower=lower, upper=upper,
                  periodic=periodic, gravity=gravity, species=species, interactions=interactions,

@@ -28,13 +28,14 @@ import numpy as np
 from . import jit, neighbors
 from . import run as runloop
 from ._kernels import cells as kcells
+from ._kernels import fixed as kfixed
 from ._kernels import hgrid as khgrid
 from ._kernels import soft as ksoft
 from .laws import build_tables
 from .scene import Scene, load_scene
 from .state import ParticleState, kinetic_energies, pad3, wrapped_positions
 from .walls import kernel_walls, servo_state
-from .walls.motion import has_servo
+from .walls.motion import NM, has_servo
 
 log = logging.getLogger(__name__)
 
@@ -103,6 +104,16 @@ class Simulation:
         self.neighbor_plan = neighbors.plan(p.radius, self._skin, L, d, method)
         # None: linked cells (the step loops compile no hierarchical grid); else the level sizes
         self._hgrid = self.neighbor_plan.kernel_arg
+        # fixed particles (species with a prescribed motion, dem._kernels.fixed): their motion rows per
+        # species, their positions at t = 0 (kept through sorts and checkpoints) and the kernels'
+        # masses (FIXED_MASS for a fixed particle)
+        self._fmot_sp = np.zeros((len(scene.species), NM))
+        self._fixed_sp = np.array([sp.fixed is not None for sp in scene.species], dtype=np.bool_)
+        for k, sp in enumerate(scene.species):
+            if sp.fixed is not None:
+                self._fmot_sp[k] = sp.fixed.kernel_row((0.0, 0.0, 0.0), pad3)
+        self._fref = p.x.copy() if self._fixed_sp[p.species].any() else np.zeros((0, 3))
+        self._set_fixed_flags()
         tables = build_tables(scene)
         self.tables = tables
         self.laws = tables.laws     # the one compile-time value the kernels dispatch the laws on
@@ -119,7 +130,7 @@ class Simulation:
         # linear force loop then stages no radii and masses per pair, the kick divides once (the
         # same arithmetic: the same bits)
         self._mono = None
-        if (self._pp_step.shape[0] == 1 and n_species_used(p.species) == 1
+        if (self._pp_step.shape[0] == 1 and n_species_used(p.species) == 1 and not self._has_fixed
                 and np.all(p.radius == p.radius[0]) and np.all(p.mass == p.mass[0])
                 and np.all(p.inertia == p.inertia[0])):
             self._mono = np.array([p.radius[0], p.mass[0], p.inertia[0]])
@@ -139,6 +150,7 @@ class Simulation:
         self._build_list()
         self._hist = np.zeros((self._nbr.shape[0] if tables.has_history else 0, hw))
         if _state is None:
+            self._fixed_now()
             ksoft.compute_forces(0.0, self.laws, self._mono, self._ps(), self._box(), self._tabs(),
                                  self._walls(), self._nl(), (self._hist, self._whist))
         else:
@@ -146,6 +158,33 @@ class Simulation:
         self._interrupt = None
 
     # ------------------------------------------------------------------ state
+    def _set_fixed_flags(self):
+        """Per particle: fixed or free (from its species), and the kernels' masses."""
+        p = self.state
+        self._fflag = self._fixed_sp[p.species].astype(np.uint8)
+        self._has_fixed = bool(self._fflag.any())
+        self._mk = np.where(self._fflag != 0, kfixed.FIXED_MASS, p.mass) if self._has_fixed else p.mass
+        self._free = self._fflag == 0
+
+    def _fixed(self):
+        """The step kernels' fixed-particle group (dem._kernels.fixed), or None."""
+        if not self._has_fixed:
+            return None
+        idx = np.flatnonzero(self._fflag).astype(np.int64)
+        return (idx, np.ascontiguousarray(self._fref[idx]),
+                np.ascontiguousarray(self._fmot_sp[self.state.species[idx]]), self._fflag)
+
+    def _fixed_now(self):
+        """The fixed particles' x, v, ω at the current time (their prescribed motion), a = α = 0."""
+        fx = self._fixed()
+        if fx is None:
+            return
+        p = self.state
+        pk = np.zeros((p.n, 8))
+        wp = np.zeros((p.n, 3))
+        kfixed.place_rows(fx, self.time, pk, p.v, p.omega, wp, self._a, self._alpha)
+        p.x[fx[0]] = pk[fx[0], 0:3]
+
     def _build_list(self):
         p = self.state
         self._set_threads()
@@ -157,6 +196,8 @@ class Simulation:
             build = khgrid.build_list_hgrid_parallel if self.threads > 1 else khgrid.build_list_hgrid
             self._ptr, self._nbr, self._shift = build(p.x, p.radius, self._skin, self._lo, self._L,
                                                       self._periodic, self._hgrid, self.scene.dimension)
+        if self._has_fixed:
+            self._ptr, self._nbr, self._shift = kfixed.drop_fixed_pairs(self._ptr, self._nbr, self._shift, self._fflag)
         self._nlist = np.zeros(1)  # displacement bound since the last rebuild
 
     def _set_threads(self):
@@ -182,14 +223,14 @@ class Simulation:
         of its contacts' forces on the particles, and ``contacts`` (nw,); and the servo walls'
         state ``servo`` (nw, 3): offset along the normal, normal speed, last load."""
         p = self.state
-        force, count = ksoft.wall_loads(self.time, self.laws, p.x, p.v, p.omega, p.radius, p.mass, p.species,
+        force, count = ksoft.wall_loads(self.time, self.laws, p.x, p.v, p.omega, p.radius, self._mk, p.species,
                                         self._walls(), self.tables.wall, self._whist)
         return dict(force=force, contacts=count, servo=self._wsv.copy())
 
     # the kernels' argument groups (dem._kernels.soft)
     def _ps(self):
         p = self.state
-        return (p.x, p.v, p.omega, self._a, self._alpha, p.radius, p.mass, p.inertia, p.species)
+        return (p.x, p.v, p.omega, self._a, self._alpha, p.radius, self._mk, p.inertia, p.species)
 
     def _box(self):
         return (self._gravity, self._lo, self._L, self._periodic, self._skin, self._cutoff,
@@ -220,7 +261,7 @@ class Simulation:
     def _advance_kernel(self, nsteps: int) -> None:
         self._set_threads()
         args = (nsteps, self.dt, self.time, self.laws, self._mono, self._hgrid, self._ps(), self._box(),
-                self._tabs(), self._walls(), self._nl(), (self._hist, self._whist), (self._pk, self._wp))
+                self._tabs(), self._walls(), self._nl(), (self._hist, self._whist), (self._pk, self._wp), self._fixed())
         if self.threads > 1:
             nt = numba.get_num_threads()
             if self._share is None or self._share.size != nt:
@@ -265,6 +306,9 @@ class Simulation:
             self._whist = np.ascontiguousarray(self._whist[:, order])
         if self._wload.shape[1]:
             self._wload = np.ascontiguousarray(self._wload[:, order])
+        if self._has_fixed:
+            self._fref = np.ascontiguousarray(self._fref[order])
+        self._set_fixed_flags()
         self._build_list()
         if self.tables.has_history:
             rows = np.repeat(np.arange(p.n), np.diff(old_ptr))
@@ -275,9 +319,9 @@ class Simulation:
     def diagnostics(self) -> dict:
         """One series row at the current step (and checks that the run is still sound)."""
         p = self.state
-        et, er = kinetic_energies(p)
+        et, er = kinetic_energies(p, self._free if self._has_fixed else None)
         t = self.tables
-        count, omax, eel = ksoft.contact_diagnostics(self.time, self.laws, p.x, p.radius, p.mass, p.species,
+        count, omax, eel = ksoft.contact_diagnostics(self.time, self.laws, p.x, p.radius, self._mk, p.species,
                                                      t.pair, self._walls(), t.wall, self._ptr, self._nbr,
                                                      self._shift, self._hist, self._whist)
         if not (math.isfinite(et) and math.isfinite(er) and math.isfinite(eel)):
@@ -306,13 +350,15 @@ class Simulation:
         (0: pair; 1 + w: particle i on wall w, then ij = (i, i), branch = x_i − contact point)."""
         p = self.state
         t = self.tables
-        ij, f, b, kind = ksoft.contact_list(self.time, self.laws, p.x, p.v, p.omega, p.radius, p.mass,
+        ij, f, b, kind = ksoft.contact_list(self.time, self.laws, p.x, p.v, p.omega, p.radius, self._mk,
                                             p.species, t.pair, self._walls(), t.wall, self._ptr, self._nbr,
                                             self._shift, self._hist, self._whist)
         return dict(ij=ij, force=f, branch=b, kind=kind)
 
     def momentum(self) -> np.ndarray:
-        return (self.state.mass[:, None] * self.state.v).sum(axis=0)
+        """Σ m v of the free particles (fixed particles' motion is prescribed)."""
+        f = self._free
+        return (self.state.mass[f, None] * self.state.v[f]).sum(axis=0)
 
     # ------------------------------------------------------------------ the run loop
     SERIES_COLUMNS = SERIES_COLUMNS
@@ -403,6 +449,8 @@ class Simulation:
         arrays = dict(x=p.x, v=p.v, omega=p.omega, a=self._a, alpha=self._alpha, radius=p.radius,
                       mass=p.mass, inertia=p.inertia, species=p.species, ids=p.ids,
                       wall_history=self._whist, wall_servo=self._wsv, wall_load=self._wload)
+        if self._has_fixed:
+            arrays["fixed_reference"] = self._fref
         if self.tables.has_history:
             rows = np.repeat(np.arange(p.n), np.diff(self._ptr))
             keep = np.any(self._hist != 0.0, axis=1)
@@ -432,6 +480,9 @@ class Simulation:
             self._wsv[...] = arrays["wall_servo"]
             self._wload[...] = arrays["wall_load"]
         self.step_count = int(attrs["step"])
+        self._set_fixed_flags()
+        if self._has_fixed:
+            self._fref = np.ascontiguousarray(arrays["fixed_reference"])
         self._build_list()
         if self.tables.has_history:
             ci, cj = arrays["contact_i"].astype(np.int64), arrays["contact_j"].astype(np.int64)

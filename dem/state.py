@@ -91,8 +91,14 @@ def wrapped_positions(x, lower, upper, periodic):
     return out
 
 
-def kinetic_energies(state: ParticleState) -> tuple[float, float]:
-    """(E_trans, E_rot) = (½ Σ m v², ½ Σ I ω²)."""
-    et = 0.5 * float(np.sum(state.mass * np.einsum("ij,ij->i", state.v, state.v)))
-    er = 0.5 * float(np.sum(state.inertia * np.einsum("ij,ij->i", state.omega, state.omega)))
+def kinetic_energies(state: ParticleState, free=None) -> tuple[float, float]:
+    """(E_trans, E_rot) = (½ Σ m v², ½ Σ I ω²), over the particles where ``free`` is True (default:
+    all; a run with fixed particles sums its free ones only)."""
+    if free is None:
+        et = 0.5 * float(np.sum(state.mass * np.einsum("ij,ij->i", state.v, state.v)))
+        er = 0.5 * float(np.sum(state.inertia * np.einsum("ij,ij->i", state.omega, state.omega)))
+        return et, er
+    v, om = state.v[free], state.omega[free]
+    et = 0.5 * float(np.sum(state.mass[free] * np.einsum("ij,ij->i", v, v)))
+    er = 0.5 * float(np.sum(state.inertia[free] * np.einsum("ij,ij->i", om, om)))
     return et, er

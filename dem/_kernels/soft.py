@@ -54,6 +54,7 @@ from dem.walls.geometry import NG
 from dem.walls.motion import M_SERVO, move, servo_step
 
 from .cells import build_list, build_list_parallel, pair_rows, transfer_history
+from .fixed import drop_fixed_pairs, place
 from .forces import apart, pair_force
 from .hgrid import build_list_hgrid, build_list_hgrid_parallel
 from .laws import (OUTW, clear_row, history_width, linear_family, normal_energy, rotation, spring_energy)
@@ -341,7 +342,7 @@ def _rebuild_parallel(pk, radius, box, hgrid):
 
 
 @njit(**JIT)
-def run_steps(nsteps, dt, t0, law, mono, hgrid, ps, box, tabs, walls, nl, hists, work):
+def run_steps(nsteps, dt, t0, law, mono, hgrid, ps, box, tabs, walls, nl, hists, work, fixed):
     """Advance nsteps on one thread; t0 is the time at the start. Returns the (possibly rebuilt)
     list (ptr, nbr, shift), the pairs' history and the number of rebuilds.
 
@@ -368,12 +369,16 @@ def run_steps(nsteps, dt, t0, law, mono, hgrid, ps, box, tabs, walls, nl, hists,
     pack(x, radius, mass, pk)
     prow = _pair_rows_for(ptr, law)
     vmax2 = kick_drift(law, 0, n, v, w, a, alpha, pk, wp, dt)
+    if fixed is not None:
+        vmax2 = max(vmax2, place(fixed, 0, n, t0 + dt, t0 + 0.5 * dt, pk, v, w, wp, a, alpha, rotation(law)))
     for s in range(nsteps):
         nlist[0] += dt * np.sqrt(vmax2)
         tnow = t0 + (s + 1) * dt
         _walls_at(wgeo0, wmot, wsv, wload, tnow, wg, wv, servo, dt)
         if nlist[0] > 0.5 * skin:
             nptr, nnbr, nshift = _rebuild(pk, radius, box, hgrid)
+            if fixed is not None:
+                nptr, nnbr, nshift = drop_fixed_pairs(nptr, nnbr, nshift, fixed[3])
             if history_width(law) > 0:
                 hist = transfer_history(ptr, nbr, hist, nptr, nnbr, hist.shape[1])
             ptr = nptr
@@ -386,8 +391,20 @@ def run_steps(nsteps, dt, t0, law, mono, hgrid, ps, box, tabs, walls, nl, hists,
                             wbuf, (sbi[0], sbo[0], srow[0], spair[0]), None)
         vmax2 = gather_walls_kick(law, 0, n, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity, wkind,
                                   wg, wv, wmot, wtab, whist, wload, tnow, dt, s == nsteps - 1, wbuf, mono)
+        if fixed is not None:
+            vmax2 = max(vmax2, _place_after(fixed, 0, n, tnow, dt, s == nsteps - 1, pk, v, w, wp, a, alpha, law))
     unpack(pk, x)
     return ptr, nbr, shift, hist, rebuilds
+
+
+@njit(**INLINE)
+def _place_after(fixed, lo, hi, tnow, dt, last, pk, v, w, wp, a, alpha, law):
+    """The fixed particles lo ≤ i < hi after the kick of the step that ends at tnow: at tnow on
+    the chunk's last step (v the full-step velocity), else drifted with the rest to tnow + dt (v
+    the next half step's velocity, at tnow + dt/2)."""
+    if last:
+        return place(fixed, lo, hi, tnow, tnow, pk, v, w, wp, a, alpha, rotation(law))
+    return place(fixed, lo, hi, tnow + dt, tnow + 0.5 * dt, pk, v, w, wp, a, alpha, rotation(law))
 
 
 # ---------------------------------------------------------------------------------- threads
@@ -549,18 +566,23 @@ def _thread_pairs(law, t, rows, ptr, nbr, prow, shift, ghosts, pk, wp, species, 
 
 @njit(**INLINE)
 def _thread_gather(law, t, gch, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity, wkind, wg, wv, wmot,
-                   wtab, whist, wload, tnow, dt, last, wbuf, mono, cmax):
+                   wtab, whist, wload, tnow, dt, last, wbuf, mono, cmax, fixed):
     """Thread t's gather phase: the chunks c of its block (rows [gch[c], gch[c+1]), whose pair
-    forces are all in fbuf[t]); cmax[c] = the chunk's max |v_half|²."""
+    forces are all in fbuf[t]); cmax[c] = the chunk's max |v_half|²; then the block's fixed
+    particles (their motion, :mod:`.fixed`; their speed in the block's first chunk's cmax)."""
     per = cmax.shape[0] // fbuf.shape[0]
     for ch in range(t * per, (t + 1) * per):
         cmax[ch] = gather_walls_kick(law, gch[ch], gch[ch + 1], fbuf[t:t + 1], tbuf[t:t + 1], v, w, a, alpha, pk, wp,
                                      inertia, species, gravity, wkind, wg, wv, wmot, wtab, whist, wload, tnow, dt,
                                      last, wbuf, mono)
+    if fixed is not None:
+        c0 = t * per
+        cmax[c0] = max(cmax[c0], _place_after(fixed, gch[c0], gch[(t + 1) * per], tnow, dt, last, pk, v, w, wp, a,
+                                              alpha, law))
 
 
 @njit(**JIT_PARALLEL)
-def _team_steps(s0, nsteps, stop, check, acc0, dt, t0, law, mono, ps, box, tabs, walls, lists, whist, team):
+def _team_steps(s0, nsteps, stop, check, acc0, dt, t0, law, mono, ps, box, tabs, walls, lists, whist, team, fixed):
     """Steps s0, s0 + 1, ... in one parallel region: thread t computes the pairs of its block
     (:func:`_thread_pairs`), meets the team at a barrier, gathers and kicks its block's chunks
     (the same two calls as the serial fallback of run_steps_parallel), and meets it again. Every
@@ -607,7 +629,7 @@ def _team_steps(s0, nsteps, stop, check, acc0, dt, t0, law, mono, ps, box, tabs,
             barrier(bar, nt)
             c0 = monotonic()
             _thread_gather(law, t, gch, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity, wkind, wg, wv,
-                           wmot, wtab, whist, wload, tnow, dt, s == nsteps - 1, wbuf, mono, cmax)
+                           wmot, wtab, whist, wload, tnow, dt, s == nsteps - 1, wbuf, mono, cmax, fixed)
             spent += monotonic() - c0
             barrier(bar, nt)
             s += 1
@@ -622,7 +644,7 @@ def _team_steps(s0, nsteps, stop, check, acc0, dt, t0, law, mono, ps, box, tabs,
 
 
 @njit(**JIT)
-def run_steps_parallel(nsteps, dt, t0, law, mono, hgrid, ps, box, tabs, walls, nl, hists, work, team, share):
+def run_steps_parallel(nsteps, dt, t0, law, mono, hgrid, ps, box, tabs, walls, nl, hists, work, fixed, team, share):
     """:func:`run_steps` on nthreads threads: the rows are cut into one block per thread, and
     thread t computes every force on the particles of its block, the pairs that cross into it
     from the rows below a second time (:func:`_ghosts`), into its own force buffer, then
@@ -669,6 +691,8 @@ def run_steps_parallel(nsteps, dt, t0, law, mono, hgrid, ps, box, tabs, walls, n
     busy = np.zeros(nthreads)
     buf = np.empty((1, OUTW))
     _par_kick_drift(law, n, v, w, a, alpha, pk, wp, dt, cmax)
+    if fixed is not None:
+        cmax[0] = max(cmax[0], place(fixed, 0, n, t0 + dt, t0 + 0.5 * dt, pk, v, w, wp, a, alpha, rotation(law)))
     s = 0
     check = True  # the list bound is added at step s (False: the list was just rebuilt for s)
     while s < nsteps:
@@ -677,7 +701,7 @@ def run_steps_parallel(nsteps, dt, t0, law, mono, hgrid, ps, box, tabs, walls, n
             stop = min(nsteps, s + REBALANCE_EVERY)
             _team_steps(s, nsteps, stop, check, nlist[0], dt, t0, law, mono, ps, box, tabs, walls,
                         (ptr, nbr, prow, shift, hist, pk, wp), whist,
-                        (rows, gch, ghosts, fbuf, tbuf, sbi, sbo, srow, spair, cmax, bar, out, busy))
+                        (rows, gch, ghosts, fbuf, tbuf, sbi, sbo, srow, spair, cmax, bar, out, busy), fixed)
             if out[2] == 0.0:
                 team = False
                 continue
@@ -704,12 +728,14 @@ def run_steps_parallel(nsteps, dt, t0, law, mono, hgrid, ps, box, tabs, walls, n
                                   fbuf, tbuf, buf, sbi, sbo, srow, spair)
                 for t in range(nthreads):
                     _thread_gather(law, t, gch, fbuf, tbuf, v, w, a, alpha, pk, wp, inertia, species, gravity, wkind,
-                                   wg, wv, wmot, wtab, whist, wload, tnow, dt, s == nsteps - 1, buf, mono, cmax)
+                                   wg, wv, wmot, wtab, whist, wload, tnow, dt, s == nsteps - 1, buf, mono, cmax, fixed)
                 s += 1
                 check = True
                 continue
         if s < nsteps:  # the list is due at step s
             nptr, nnbr, nshift = _rebuild_parallel(pk, radius, box, hgrid)
+            if fixed is not None:
+                nptr, nnbr, nshift = drop_fixed_pairs(nptr, nnbr, nshift, fixed[3])
             if history_width(law) > 0:
                 hist = transfer_history(ptr, nbr, hist, nptr, nnbr, hist.shape[1])
             ptr = nptr

@@ -235,7 +235,7 @@ def _parse_servo(v, key: str) -> Servo:
 
 # ------------------------------------------------------------------------------------ kernel part
 @njit(**INLINE)
-def _turn(k0, k1, k2, c, s, u0, u1, u2):
+def turn(k0, k1, k2, c, s, u0, u1, u2):
     """Rodrigues: u turned by the angle with cosine c and sine s about the unit axis k."""
     kd = k0 * u0 + k1 * u1 + k2 * u2
     return (u0 * c + (k1 * u2 - k2 * u1) * s + k0 * kd * (1.0 - c),
@@ -267,11 +267,11 @@ def move(g0, mot, sv, t, g, wv):
             q0 = g0[w, G_P] - mot[w, M_CENTER]
             q1 = g0[w, G_P + 1] - mot[w, M_CENTER + 1]
             q2 = g0[w, G_P + 2] - mot[w, M_CENTER + 2]
-            r0, r1, r2 = _turn(k0, k1, k2, cs, sn, q0, q1, q2)
+            r0, r1, r2 = turn(k0, k1, k2, cs, sn, q0, q1, q2)
             g[w, G_P] = mot[w, M_CENTER] + mot[w, M_U] * t + r0
             g[w, G_P + 1] = mot[w, M_CENTER + 1] + mot[w, M_U + 1] * t + r1
             g[w, G_P + 2] = mot[w, M_CENTER + 2] + mot[w, M_U + 2] * t + r2
-            d0, d1, d2 = _turn(k0, k1, k2, cs, sn, g0[w, G_D], g0[w, G_D + 1], g0[w, G_D + 2])
+            d0, d1, d2 = turn(k0, k1, k2, cs, sn, g0[w, G_D], g0[w, G_D + 1], g0[w, G_D + 2])
             g[w, G_D] = d0
             g[w, G_D + 1] = d1
             g[w, G_D + 2] = d2
