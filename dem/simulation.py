@@ -35,15 +35,17 @@ from .laws import build_tables
 from .scene import Scene, load_scene
 from .state import ParticleState, kinetic_energies, pad3, wrapped_positions
 from .walls import kernel_walls, servo_state
-from .walls.motion import NM, has_servo
+from .walls.motion import KEYS as MOTION_KEYS
+from .walls.motion import M_T0, NM, Motion, has_servo
 
 log = logging.getLogger(__name__)
 
 SERIES_COLUMNS = ["step", "t", "E_trans", "E_rot", "E_el", "contacts", "max_overlap"]
 #: a run stops when an overlap exceeds this fraction of the smaller radius (contacts far too soft)
 MAX_OVERLAP_FRACTION = 0.5
-#: 2: walls' servo state and loads in the checkpoint (version 1 files, which have none, still load)
-FORMAT_VERSION = 2
+#: 2: walls' servo state and loads in the checkpoint (version 1 files, which have none, still load);
+#: 3: the walls' reference rows and motion rows (changed by set_wall_motion), fixed particles' x(0)
+FORMAT_VERSION = 3
 
 
 class SimulationError(RuntimeError):
@@ -226,6 +228,38 @@ class Simulation:
         force, count = ksoft.wall_loads(self.time, self.laws, p.x, p.v, p.omega, p.radius, self._mk, p.species,
                                         self._walls(), self.tables.wall, self._whist)
         return dict(force=force, contacts=count, servo=self._wsv.copy())
+
+    def set_wall_motion(self, w: int, motion: dict) -> None:
+        """From now on wall ``w`` moves by ``motion`` (a table of the wall motion keys of
+        docs/scenes.md: ``velocity``, ``cosine``, ``servo``; no rotation), starting where it stands:
+        its geometry now becomes its reference and the motion's time origin is now (a cosine starts
+        at 0 displacement, a servo at its current position). Kept in checkpoints. The element tests
+        use it to turn a preparation's servo wall into a strain-controlled one without a new run."""
+        walls = self.scene.walls
+        if not (isinstance(w, int) and 0 <= w < len(walls)):
+            raise ValueError(f"set_wall_motion: wall {w!r}: allowed 0 … {len(walls) - 1}")
+        key = f"walls[{w}] (set_wall_motion)"
+        if not isinstance(motion, dict) or set(motion) - set(MOTION_KEYS) or \
+                {"angular_velocity", "rotation_center"} & set(motion):
+            raise ValueError(f"{key}: motion = {motion!r}; allowed keys: velocity, cosine, servo")
+        sc = self.scene
+        m = Motion.parse(motion, key, sc.dimension)
+        wall = walls[w]
+        direction = wall.normal if wall.kind == "plane" else wall.axis
+        m.check_for(key, wall.kind, direction, sc.periodic, sc.dimension)
+        if m.servo is not None:
+            m = m.resolved(wall.servo_area(sc.lower, sc.upper), key)
+            for a, b in (m.servo.span or ()):
+                for k in (a, b):
+                    if k >= len(walls) or k == w or walls[k].kind != "plane":
+                        raise ValueError(f"{key}.servo.span names wall {k}: allowed: another plane wall")
+        g, _ = self.wall_geometry()
+        self._wgeo0[w] = g[w]
+        self._wmot[w] = m.kernel_row(tuple(g[w, 0:3]), pad3)
+        self._wmot[w, M_T0] = self.time
+        self._wsv[w] = 0.0
+        if m.servo is not None and self._wload.shape[1] == 0:
+            self._wload = np.zeros((len(walls), self.state.n))
 
     # the kernels' argument groups (dem._kernels.soft)
     def _ps(self):
@@ -448,7 +482,8 @@ class Simulation:
         p = self.state
         arrays = dict(x=p.x, v=p.v, omega=p.omega, a=self._a, alpha=self._alpha, radius=p.radius,
                       mass=p.mass, inertia=p.inertia, species=p.species, ids=p.ids,
-                      wall_history=self._whist, wall_servo=self._wsv, wall_load=self._wload)
+                      wall_history=self._whist, wall_servo=self._wsv, wall_load=self._wload,
+                      wall_reference=self._wgeo0, wall_motion=self._wmot)
         if self._has_fixed:
             arrays["fixed_reference"] = self._fref
         if self.tables.has_history:
@@ -478,7 +513,12 @@ class Simulation:
         self._whist[...] = arrays["wall_history"]
         if "wall_servo" in arrays:          # format 2; a version-1 checkpoint has no servo walls
             self._wsv[...] = arrays["wall_servo"]
+            if arrays["wall_load"].shape != self._wload.shape:   # a servo set by set_wall_motion
+                self._wload = np.zeros(arrays["wall_load"].shape)
             self._wload[...] = arrays["wall_load"]
+        if "wall_motion" in arrays:         # format 3
+            self._wgeo0[...] = arrays["wall_reference"]
+            self._wmot[...] = arrays["wall_motion"]
         self.step_count = int(attrs["step"])
         self._set_fixed_flags()
         if self._has_fixed:

@@ -158,13 +158,16 @@ def test_ball_on_a_turntable_circles_at_two_sevenths_of_its_spin(tmp_path):
     assert rate == pytest.approx(2.0 / 7.0 * om, rel=0.01)
 
 
-def servo_scene(tmp_path, n_column, gravity, servo, dt=5e-4, steps=8000, periodic=(False, False, False)):
-    lid = {"kind": "plane", "point": [0.0, 0.0, n_column + 0.2], "normal": [0.0, 0.0, -1.0], "species": "floor",
-           "servo": servo}
+def servo_scene(tmp_path, n_column, gravity, servo, dt=5e-4, steps=8000, periodic=(False, False, False),
+                extra_walls=(), upper_x=2.0, lid_motion=None):
+    lid = {"kind": "plane", "point": [0.0, 0.0, n_column + 0.2], "normal": [0.0, 0.0, -1.0], "species": "floor"}
+    if servo is not None:
+        lid["servo"] = servo
+    lid.update(lid_motion or {})
     floor = {"kind": "plane", "point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0], "species": "floor"}
-    d = scene_dict(dt=dt, steps=steps, walls=[floor, lid], gravity=[0.0, 0.0, -gravity], series_every=100,
-                   normal={"law": "linear", "stiffness": 1e4, "damping": 50.0}, periodic=list(periodic),
-                   lower=[-2.0, -2.0, 0.0], upper=[2.0, 2.0, n_column + 1.0])
+    d = scene_dict(dt=dt, steps=steps, walls=[floor, lid] + list(extra_walls), gravity=[0.0, 0.0, -gravity],
+                   series_every=100, normal={"law": "linear", "stiffness": 1e4, "damping": 50.0},
+                   periodic=list(periodic), lower=[-2.0, -2.0, 0.0], upper=[upper_x, 2.0, n_column + 1.0])
     x = [[0.0, 0.0, 0.5 + k] for k in range(n_column)]
     write_particles(tmp_path / "p.csv", x)
     d["particles"] = {"file": "p.csv", "species": "grain", "diameter": 1.0}
@@ -198,6 +201,66 @@ def test_servo_column_floor_carries_target_plus_weight(tmp_path, servo):
     loads = sim.wall_loads()
     assert loads["force"][1, 2] == pytest.approx(40.0, rel=1e-6)
     assert -loads["force"][0, 2] == pytest.approx(43.0, rel=1e-6)
+
+
+def test_servo_stress_on_a_span_follows_the_moving_walls(tmp_path):
+    """A lid servo-controlled to a stress σ = 2.5 over the area spanned by four side walls (the
+    distance of walls 2–3 times that of 4–5), one of which moves out at u = 0.05: the target load
+    σ A(t) grows with the area, and the lid carries it: the column's load 2.5 · 4 · (4 + u t) at
+    the end within 0.5 % (the servo follows a ramping target one relaxation time 1/(G k_col) behind,
+    k_col = k/3 for the three contacts in series: 0.15 time units, 0.17 % of the load; measured
+    0.23 %). Null: the fixed-area target (2.5 · 16 = 40) is 9 % off at the end."""
+    u = 0.05
+    side = [{"kind": "plane", "point": [-2.0, 0.0, 0.0], "normal": [1.0, 0.0, 0.0], "species": "floor"},
+            {"kind": "plane", "point": [2.0, 0.0, 0.0], "normal": [-1.0, 0.0, 0.0], "species": "floor",
+             "velocity": [u, 0.0, 0.0]},
+            {"kind": "plane", "point": [0.0, -2.0, 0.0], "normal": [0.0, 1.0, 0.0], "species": "floor"},
+            {"kind": "plane", "point": [0.0, 2.0, 0.0], "normal": [0.0, -1.0, 0.0], "species": "floor"}]
+    sc = servo_scene(tmp_path, 3, 0.0, {"stress": 2.5, "span": [[2, 3], [4, 5]], "gain": 0.002}, steps=15000,
+                     extra_walls=side, upper_x=4.0)
+    sim = Simulation(sc).run()
+    want = 2.5 * 4.0 * (4.0 + u * sim.time)
+    assert sim.wall_loads()["force"][1, 2] == pytest.approx(want, rel=5e-3)
+    assert abs(40.0 / want - 1.0) > 0.05
+
+
+def test_cosine_wall_follows_its_motion_exactly(tmp_path):
+    """A lid on the lecture's cosine, z(t) = z0 + D (1 − cos ωt)/2 (D = −0.4, ω = 2): at every
+    checked time its point and velocity are the closed form's to rounding."""
+    D, om = -0.4, 2.0
+    sc = servo_scene(tmp_path, 1, 0.0, None, steps=1, lid_motion={"cosine": {"displacement": [0.0, 0.0, D],
+                                                                             "angular_frequency": om}})
+    sim = Simulation(sc)
+    z0 = sim.wall_points()[1, 2]
+    for n in (100, 1000, 3000):
+        sim.advance(n)
+        g, vel = sim.wall_geometry()
+        t = sim.time
+        assert g[1, 2] == pytest.approx(z0 + D * (1 - math.cos(om * t)) / 2, abs=1e-12)
+        assert vel[1, 2] == pytest.approx(D * om * math.sin(om * t) / 2, abs=1e-12)
+
+
+def test_set_wall_motion_switches_a_servo_lid_to_a_cosine_and_resumes(tmp_path):
+    """Simulation.set_wall_motion: the lid, servo-held first, then on a cosine from where it stood
+    (0 displacement at the switch); a checkpoint after the switch resumes bit for bit."""
+    sc = servo_scene(tmp_path, 3, 1.0, {"force": 40.0, "gain": 0.002}, steps=4000)
+    def go(out, stop=None):
+        sim = Simulation(sc)
+        sim.run(steps=2000, out=out)
+        z_s = sim.wall_points()[1, 2]
+        sim.set_wall_motion(1, {"cosine": {"displacement": [0.0, 0.0, -0.002], "angular_frequency": 3.0}})
+        assert sim.wall_points()[1, 2] == z_s
+        sim.run(steps=stop or 4000, out=out)
+        return sim, z_s
+    full, z_s = go(tmp_path / "full")
+    t = full.time - 2000 * full.dt
+    assert full.wall_points()[1, 2] == pytest.approx(z_s - 0.002 * (1 - math.cos(3.0 * t)) / 2, abs=1e-12)
+    go(tmp_path / "part", stop=3000)
+    res = Simulation.resume(tmp_path / "part")
+    res.run(steps=4000, out=tmp_path / "part")
+    assert np.array_equal(full.state.x, res.state.x) and np.array_equal(full.wall_points(), res.wall_points())
+    with pytest.raises(ValueError, match="allowed keys: velocity, cosine, servo"):
+        full.set_wall_motion(1, {"angular_velocity": [0.0, 0.0, 1.0]})
 
 
 def test_servo_resumes_bit_for_bit_and_on_two_threads(tmp_path):
@@ -323,6 +386,17 @@ PLANE = {"kind": "plane", "point": [0.0, 0.0, -5.0], "normal": [0.0, 0.0, 1.0], 
     ({"servo": {"force": 1.0, "gain": 1.0}}, "has no servo-controlled walls", {"engine": "event"}),
     ({"angular_velocity": [1.0, 0.0, 0.0]}, "spin about their own normal only", {"engine": "event"}),
     ({"axis": [0.0, 0.0, 1.0]}, "unknown key walls[0].axis", {}),
+    ({"cosine": {"displacement": [0.0, 0.0, 1.0]}}, "missing required key walls[0].cosine.angular_frequency", {}),
+    ({"cosine": {"displacement": [0.0, 0.0, 1.0], "angular_frequency": -1.0}},
+     "walls[0].cosine.angular_frequency = -1.0 is outside the allowed range", {}),
+    ({"cosine": {"displacement": [0.0, 1.0], "angular_frequency": 1.0}}, "walls[0].cosine.displacement", {}),
+    ({"cosine": {"displacement": [0.0, 0.0, 1.0], "angular_frequency": 1.0},
+      "servo": {"force": 1.0, "gain": 1.0}}, "walls[0].cosine and walls[0].servo are both given", {}),
+    ({"cosine": {"displacement": [0.0, 0.0, 1.0], "angular_frequency": 1.0}}, "walls[0].cosine: the event engine",
+     {"engine": "event"}),
+    ({"servo": {"stress": 1.0, "span": [[0, 1], [2, 3]], "gain": 1.0}}, "walls[0].servo.span names wall 0", {}),
+    ({"servo": {"stress": 1.0, "span": [0, 1], "gain": 1.0}}, "walls[0].servo.span = [0, 1] must be [[i, j], [k, l]]", {}),
+    ({"servo": {"force": 1.0, "span": [[1, 2], [3, 4]], "gain": 1.0}}, "gives the area of walls[0].servo.stress", {}),
 ])
 def test_bad_plane_motions_are_refused(tmp_path, edit, msg, kw):
     refused_wall(tmp_path, {**PLANE, **edit}, msg, **kw)

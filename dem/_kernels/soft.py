@@ -319,7 +319,8 @@ def _walls_at(wgeo0, wmot, wsv, wload, t, wg, wv, servo, dt):
     from the load of the step before (:func:`dem.walls.motion.servo_step`), then every wall moves
     (:func:`dem.walls.motion.move`)."""
     if servo:
-        servo_step(wmot, wsv, wload, dt)
+        move(wgeo0, wmot, wsv, t - dt, wg, wv)      # the walls of the step just done (servo spans)
+        servo_step(wmot, wsv, wload, dt, wg)
     move(wgeo0, wmot, wsv, t, wg, wv)
 
 

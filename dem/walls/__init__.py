@@ -53,6 +53,7 @@ def parse_walls(v, dim: int, periodic: tuple, names: list, lower, upper) -> tupl
         if mot.servo is not None:
             wall = dataclasses.replace(wall, motion=mot.resolved(wall.servo_area(lower, upper), key))
         out.append(wall)
+    motion.check_spans(out)
     return tuple(out)
 
 

@@ -8,20 +8,32 @@ Keys of a ``[[walls]]`` table:
 ``angular_velocity``  Ω [1/time] (3D: 3 entries; 2D: one number, about z; default 0): the wall
                       turns rigidly about the axis through ``rotation_center`` along Ω
 ``rotation_center``   c0 [length] (default: the wall's ``point``); it moves with u
+``cosine``            ``{ displacement = D, angular_frequency = ω }`` [length, 1/time]: an
+                      added displacement D (1 − cos ωt)/2 (dimension entries), from 0 at t = 0 to D
+                      at t = π/ω and back at 2π/ω — the lecture's bi-axial box top wall
+                      z(t) = z_f + (z_0 − z_f)(1 + cos ωt)/2 is D = z_f − z_0
 ``servo``             ``{ force = F }`` or ``{ stress = σ, area = A }`` [force, force/area], with
                       ``gain`` G [length/(time·force)] and optionally ``max_speed`` v_max: the
-                      wall moves along its normal n0 so that the load it carries reaches F = σ A
+                      wall moves along its normal n0 so that the load it carries reaches F = σ A;
+                      or ``{ stress = σ, span = [i, j] }`` (3D: ``span = [[i, j], [k, l]]``): A is
+                      the current distance between plane walls i and j (times that between k and l),
+                      so the wall keeps its stress while the walls that bound it move (a bi-axial
+                      box's side wall at constant stress)
 
-Rigid motion (exact in t, never accumulated): with R(t) the rotation by |Ω| t about Ω/|Ω|,
+Rigid motion (exact in t, never accumulated): with R(t) the rotation by |Ω| t about Ω/|Ω| and
+b(t) = D (1 − cos ωt)/2 the cosine displacement (0 without ``cosine``),
 
-    c(t) = c0 + u t,   p(t) = c(t) + R(t) (p0 − c0),   d(t) = R(t) d0        (point, direction)
+    c(t) = c0 + u t + b(t),   p(t) = c(t) + R(t) (p0 − c0),   d(t) = R(t) d0        (point, direction)
 
-and the wall's velocity at a point x of its surface is u + Ω × (x − c(t)). A wall that does not
-rotate keeps p(t) = p0 + u t. Servo (plane walls only; u ⟂ n0, no rotation): after every step the
-load P = Σ_i f_i·n0 the particles carry from the wall (their contact forces along the normal, ≥ 0
-when pressed) sets the wall's normal speed for the next step,
+and the wall's velocity at a point x of its surface is u + ḃ(t) + Ω × (x − c(t)),
+ḃ = D ω sin(ωt)/2. A wall that does not
+rotate keeps p(t) = p0 + u t + b(t). Servo (plane walls only; u ⟂ n0, no rotation, no cosine):
+after every step the load P = Σ_i f_i·n0 the particles carry from the wall (their contact forces
+along the normal, ≥ 0 when pressed) sets the wall's normal speed for the next step,
 
     v_n = clip(G (F − P), −v_max, v_max),   s ← s + v_n dt,   p(t) = p0 + u t + s n0
+
+(with ``span``, F = σ A(t), A from the walls' positions at the start of the step)
 
 (MercuryDPM's and YADE's stress-controlled walls are of this kind: the wall advances while the
 packing carries less than the target and retreats while it carries more). s, v_n and P are the
@@ -41,16 +53,20 @@ from dem.validate import as_table, check_keys, fmt, positive, real, vector
 
 from .geometry import G_D, G_P, NG
 
-#: motion row of the kernels: u (3), Ω (3), c0 (3), rotating flag, servo flag, F, G, v_max
+#: motion row of the kernels: u (3), Ω (3), c0 (3), rotating flag, servo flag, F, G, v_max, cosine
+#: displacement D (3) and ω, the servo's stress σ and span walls i, j, k, l (−1: none), the time origin
+#: t0 of the motion (0 for a scene's walls; the time of a change of motion, Simulation.set_wall_motion)
 M_U, M_OMEGA, M_CENTER, M_ROT, M_SERVO, M_TARGET, M_GAIN, M_VMAX = 0, 3, 6, 9, 10, 11, 12, 13
-NM = 14
+M_COS, M_COSW, M_STRESS, M_SPAN, M_T0 = 14, 17, 18, 19, 23
+NM = 24
 #: servo state row: offset s along n0, normal speed v_n, last load P
 S_OFF, S_VN, S_LOAD = 0, 1, 2
 NS = 3
 #: "no limit" for v_max (finite: the kernels assume no infinities)
 NO_LIMIT = 1.0e300
-KEYS = ("velocity", "angular_velocity", "rotation_center", "servo")
-SERVO_KEYS = ("force", "stress", "area", "gain", "max_speed")
+KEYS = ("velocity", "angular_velocity", "rotation_center", "cosine", "servo")
+SERVO_KEYS = ("force", "stress", "area", "span", "gain", "max_speed")
+COSINE_KEYS = ("displacement", "angular_frequency")
 _AXES = "xyz"
 
 
@@ -63,12 +79,15 @@ class Servo:
     gain: float                  # G [length/(time·force)]
     max_speed: Optional[float]   # v_max [length/time]; None: no limit
     load: Optional[float] = None  # the target F [force], resolved by the loader (force or σ A)
+    span: Optional[tuple] = None  # ((i, j),) or ((i, j), (k, l)): A(t) from these walls' distances
 
     def resolved(self, default_area: Optional[float], key: str) -> "Servo":
         """This servo with its target load F (``stress`` × ``area``, or the domain's cross-section
         perpendicular to the wall's axis-aligned normal when no area is given)."""
         if self.force is not None:
             return replace(self, load=self.force)
+        if self.span is not None:
+            return replace(self, load=0.0)
         area = self.area if self.area is not None else default_area
         if area is None:
             raise SceneError(f"{key}.servo = {{stress = {self.stress!r}}} needs {key}.servo.area: the wall's "
@@ -79,6 +98,8 @@ class Servo:
         d = {"force": self.force} if self.force is not None else {"stress": self.stress}
         if self.area is not None:
             d["area"] = self.area
+        if self.span is not None:
+            d["span"] = list(self.span[0]) if len(self.span) == 1 else [list(p) for p in self.span]
         d["gain"] = self.gain
         if self.max_speed is not None:
             d["max_speed"] = self.max_speed
@@ -92,6 +113,7 @@ class Motion:
     rotation_center: Optional[tuple] = None      # c0 (dimension entries); None: the wall's point
     servo: Optional[Servo] = None
     dimension: int = field(default=3, compare=False)
+    cosine: Optional[tuple] = None               # (D (dimension entries), ω) or None
 
     @property
     def rotating(self) -> bool:
@@ -104,6 +126,8 @@ class Motion:
             return "servo"
         if self.rotating:
             return "rotating"
+        if self.cosine is not None:
+            return "cosine"
         return "translating" if any(c != 0.0 for c in self.velocity) else "fixed"
 
     @classmethod
@@ -121,8 +145,22 @@ class Motion:
             center = vector(t["rotation_center"], f"{key}.rotation_center", dim)
         servo = None
         if "servo" in t:
-            servo = _parse_servo(t["servo"], f"{key}.servo")
-        return cls(u, om, center, servo, dim)
+            servo = _parse_servo(t["servo"], f"{key}.servo", dim)
+        cos = None
+        if "cosine" in t:
+            ct = as_table(t["cosine"], f"{key}.cosine")
+            check_keys(ct, f"{key}.cosine", COSINE_KEYS)
+            for k in COSINE_KEYS:
+                if k not in ct:
+                    raise SceneError(f"missing required key {key}.cosine.{k} (the cosine motion "
+                                     f"D (1 − cos ωt)/2 needs displacement D [length, {dim} numbers] and "
+                                     f"angular_frequency ω [1/time, > 0])")
+            cos = (vector(ct["displacement"], f"{key}.cosine.displacement", dim),
+                   positive(ct["angular_frequency"], f"{key}.cosine.angular_frequency"))
+            if servo is not None:
+                raise SceneError(f"{key}.cosine and {key}.servo are both given: a servo-controlled wall "
+                                 f"moves by its load only")
+        return cls(u, om, center, servo, dim, cos)
 
     def check_for(self, key: str, kind: str, direction: tuple, periodic: tuple, dim: int) -> None:
         """(direction: the wall's normal or axis, as many entries as it has.) What a wall of this kind may do: servo only for planes (along the normal, no rotation,
@@ -159,6 +197,9 @@ class Motion:
     def check_event(self, key: str, kind: str, direction: tuple, dim: int) -> None:
         """The event engine predicts collisions in closed form: no servo, and rotation only about
         the wall's own direction (the surface moves, the wall stays in place)."""
+        if self.cosine is not None:
+            raise SceneError(f"{key}.cosine: the event engine (scene.engine = \"event\") moves walls at constant "
+                             f"velocity only; use the soft engine for a cosine motion")
         if self.servo is not None:
             raise SceneError(f"{key}.servo: the event engine (scene.engine = \"event\") has no servo-controlled "
                              f"walls (the wall's motion depends on the forces, which hard spheres do not have)")
@@ -174,6 +215,8 @@ class Motion:
     def to_dict(self) -> dict:
         dim = self.dimension
         d: dict = {"velocity": list(self.velocity)}
+        if self.cosine is not None:
+            d["cosine"] = {"displacement": list(self.cosine[0]), "angular_frequency": self.cosine[1]}
         if self.rotating:
             d["angular_velocity"] = list(self.angular_velocity) if dim == 3 else self.angular_velocity[2]
             if self.rotation_center is not None:
@@ -193,11 +236,20 @@ class Motion:
         m[M_OMEGA:M_OMEGA + 3] = self.angular_velocity
         m[M_CENTER:M_CENTER + 3] = pad3(self.rotation_center if self.rotation_center is not None else point)
         m[M_ROT] = 1.0 if self.rotating else 0.0
+        m[M_SPAN:M_SPAN + 4] = -1.0
+        if self.cosine is not None:
+            m[M_COS:M_COS + 3] = pad3(self.cosine[0])
+            m[M_COSW] = self.cosine[1]
         if self.servo is not None:
             m[M_SERVO] = 1.0
             m[M_TARGET] = self.servo.load
             m[M_GAIN] = self.servo.gain
             m[M_VMAX] = self.servo.max_speed if self.servo.max_speed is not None else NO_LIMIT
+            if self.servo.span is not None:
+                m[M_STRESS] = self.servo.stress
+                for k, (a, b) in enumerate(self.servo.span):
+                    m[M_SPAN + 2 * k] = a
+                    m[M_SPAN + 2 * k + 1] = b
         return m
 
 
@@ -210,7 +262,7 @@ class Moving:
         return self.motion.velocity
 
 
-def _parse_servo(v, key: str) -> Servo:
+def _parse_servo(v, key: str, dim: int) -> Servo:
     t = as_table(v, key)
     check_keys(t, key, SERVO_KEYS)
     given = [k for k in ("force", "stress") if k in t]
@@ -225,12 +277,51 @@ def _parse_servo(v, key: str) -> Servo:
             raise SceneError(f"{key}.area = {fmt(t['area'])} is read with {key}.stress only; with "
                              f"{key}.force remove it")
         area = positive(t["area"], f"{key}.area")
+    span = None
+    if "span" in t:
+        if stress is None or area is not None:
+            raise SceneError(f"{key}.span = {fmt(t['span'])} gives the area of {key}.stress; give it with "
+                             f"stress and without area")
+        span = _parse_span(t["span"], f"{key}.span", dim)
     if "gain" not in t:
         raise SceneError(f"missing required key {key}.gain (the wall's speed per unit load error, "
                          f"[length/(time·force)], a number > 0)")
     gain = positive(t["gain"], f"{key}.gain")
     vmax = positive(t["max_speed"], f"{key}.max_speed") if "max_speed" in t else None
-    return Servo(force, stress, area, gain, vmax)
+    return Servo(force, stress, area, gain, vmax, span=span)
+
+
+def _parse_span(v, key: str, dim: int) -> tuple:
+    """``[i, j]`` (2D) or ``[[i, j], [k, l]]`` (3D): pairs of wall indices (checked against the walls
+    by :func:`check_spans`)."""
+    need = "[i, j] (two wall indices)" if dim == 2 else "[[i, j], [k, l]] (two pairs of wall indices)"
+    pairs = [v] if dim == 2 else v
+    if not (isinstance(pairs, list) and len(pairs) == dim - 1
+            and all(isinstance(p, list) and len(p) == 2 and all(isinstance(k, int) and not isinstance(k, bool)
+                                                                 and k >= 0 for k in p) for p in pairs)):
+        raise SceneError(f"{key} = {fmt(v)} must be {need} in {dim}D")
+    return tuple(tuple(p) for p in pairs)
+
+
+def check_spans(walls) -> None:
+    """Every servo span names two other plane walls with parallel normals (the distance between
+    them is the side of the area)."""
+    for w, wall in enumerate(walls):
+        sv = wall.motion.servo
+        if sv is None or sv.span is None:
+            continue
+        key = f"walls[{w}].servo.span"
+        for a, b in sv.span:
+            for k in (a, b):
+                if k >= len(walls) or k == w:
+                    raise SceneError(f"{key} names wall {k}: allowed: the index of another wall, 0 … "
+                                     f"{len(walls) - 1} except {w}")
+                if walls[k].kind != "plane":
+                    raise SceneError(f"{key} names wall {k} of kind {fmt(walls[k].kind)}: allowed: plane walls")
+            na, nb = np.asarray(walls[a].normal, float), np.asarray(walls[b].normal, float)
+            if abs(abs(float(na @ nb)) - 1.0) > 1e-9:
+                raise SceneError(f"{key} = [{a}, {b}]: the two walls' normals {fmt(list(walls[a].normal))} and "
+                                 f"{fmt(list(walls[b].normal))} are not parallel, so they have no distance")
 
 
 # ------------------------------------------------------------------------------------ kernel part
@@ -249,11 +340,24 @@ def move(g0, mot, sv, t, g, wv):
     time t, each by its motion (the module docstring): fixed and translating walls p0 + u t (the
     direction kept), rotating walls the rigid motion about c(t), servo walls p0 + u t + s n0
     with velocity u + v_n n0."""
+    tg = t
     for w in range(g0.shape[0]):
+        t = tg - mot[w, M_T0]
         for c in range(NG):
             g[w, c] = g0[w, c]
         for c in range(3):
             wv[w, c] = mot[w, M_U + c]
+        b0 = b1 = b2 = 0.0
+        om_c = mot[w, M_COSW]
+        if om_c != 0.0:
+            h = 0.5 * (1.0 - np.cos(om_c * t))
+            hd = 0.5 * om_c * np.sin(om_c * t)
+            b0 = mot[w, M_COS] * h
+            b1 = mot[w, M_COS + 1] * h
+            b2 = mot[w, M_COS + 2] * h
+            wv[w, 0] += mot[w, M_COS] * hd
+            wv[w, 1] += mot[w, M_COS + 1] * hd
+            wv[w, 2] += mot[w, M_COS + 2] * hd
         if mot[w, M_ROT] != 0.0:
             o0 = mot[w, M_OMEGA]
             o1 = mot[w, M_OMEGA + 1]
@@ -268,16 +372,17 @@ def move(g0, mot, sv, t, g, wv):
             q1 = g0[w, G_P + 1] - mot[w, M_CENTER + 1]
             q2 = g0[w, G_P + 2] - mot[w, M_CENTER + 2]
             r0, r1, r2 = turn(k0, k1, k2, cs, sn, q0, q1, q2)
-            g[w, G_P] = mot[w, M_CENTER] + mot[w, M_U] * t + r0
-            g[w, G_P + 1] = mot[w, M_CENTER + 1] + mot[w, M_U + 1] * t + r1
-            g[w, G_P + 2] = mot[w, M_CENTER + 2] + mot[w, M_U + 2] * t + r2
+            g[w, G_P] = mot[w, M_CENTER] + mot[w, M_U] * t + b0 + r0
+            g[w, G_P + 1] = mot[w, M_CENTER + 1] + mot[w, M_U + 1] * t + b1 + r1
+            g[w, G_P + 2] = mot[w, M_CENTER + 2] + mot[w, M_U + 2] * t + b2 + r2
             d0, d1, d2 = turn(k0, k1, k2, cs, sn, g0[w, G_D], g0[w, G_D + 1], g0[w, G_D + 2])
             g[w, G_D] = d0
             g[w, G_D + 1] = d1
             g[w, G_D + 2] = d2
         else:
-            for c in range(3):
-                g[w, G_P + c] = g0[w, G_P + c] + mot[w, M_U + c] * t
+            g[w, G_P] = g0[w, G_P] + mot[w, M_U] * t + b0
+            g[w, G_P + 1] = g0[w, G_P + 1] + mot[w, M_U + 1] * t + b1
+            g[w, G_P + 2] = g0[w, G_P + 2] + mot[w, M_U + 2] * t + b2
             if mot[w, M_SERVO] != 0.0:
                 for c in range(3):
                     g[w, G_P + c] += sv[w, S_OFF] * g0[w, G_D + c]
@@ -292,9 +397,11 @@ def surface_velocity(mot, wv, w, t, c0, c1, c2):
     u1 = wv[w, 1]
     u2 = wv[w, 2]
     if mot[w, M_ROT] != 0.0:
-        r0 = c0 - (mot[w, M_CENTER] + mot[w, M_U] * t)
-        r1 = c1 - (mot[w, M_CENTER + 1] + mot[w, M_U + 1] * t)
-        r2 = c2 - (mot[w, M_CENTER + 2] + mot[w, M_U + 2] * t)
+        t = t - mot[w, M_T0]
+        h = 0.5 * (1.0 - np.cos(mot[w, M_COSW] * t))
+        r0 = c0 - (mot[w, M_CENTER] + mot[w, M_U] * t + mot[w, M_COS] * h)
+        r1 = c1 - (mot[w, M_CENTER + 1] + mot[w, M_U + 1] * t + mot[w, M_COS + 1] * h)
+        r2 = c2 - (mot[w, M_CENTER + 2] + mot[w, M_U + 2] * t + mot[w, M_COS + 2] * h)
         o0 = mot[w, M_OMEGA]
         o1 = mot[w, M_OMEGA + 1]
         o2 = mot[w, M_OMEGA + 2]
@@ -305,15 +412,37 @@ def surface_velocity(mot, wv, w, t, c0, c1, c2):
 
 
 @njit(**INLINE)
-def servo_step(mot, sv, wload, dt):
+def _distance(g, a, b):
+    """|(p_a − p_b)·n_a| of plane walls a and b (geometry rows g)."""
+    d = 0.0
+    for c in range(3):
+        d += (g[a, G_P + c] - g[b, G_P + c]) * g[a, G_D + c]
+    return abs(d)
+
+
+@njit(**INLINE)
+def servo_target(mot, g, w):
+    """Servo wall w's target load: F, or σ A(t) with A the distance of its span walls (times the
+    second pair's) in the geometry rows g."""
+    if mot[w, M_SPAN] < 0.0:
+        return mot[w, M_TARGET]
+    area = _distance(g, int(mot[w, M_SPAN]), int(mot[w, M_SPAN + 1]))
+    if mot[w, M_SPAN + 2] >= 0.0:
+        area *= _distance(g, int(mot[w, M_SPAN + 2]), int(mot[w, M_SPAN + 3]))
+    return mot[w, M_STRESS] * area
+
+
+@njit(**INLINE)
+def servo_step(mot, sv, wload, dt, g):
     """After a step: each servo wall's load P = Σ_i wload[w, i] (index order), its normal speed
-    v_n = clip(G (F − P), ±v_max) and its offset s += v_n dt."""
+    v_n = clip(G (F − P), ±v_max) and its offset s += v_n dt; F from :func:`servo_target` with the
+    walls' geometry rows g of the step just done."""
     for w in range(mot.shape[0]):
         if mot[w, M_SERVO] != 0.0:
             p = 0.0
             for i in range(wload.shape[1]):
                 p += wload[w, i]
-            vn = mot[w, M_GAIN] * (mot[w, M_TARGET] - p)
+            vn = mot[w, M_GAIN] * (servo_target(mot, g, w) - p)
             vmax = mot[w, M_VMAX]
             if vn > vmax:
                 vn = vmax
