@@ -31,8 +31,9 @@ DEBIAN13_ROOT := .debian13/root
 demo: venv
 	$(VENV)/bin/grainbridge demo cooling --quick --out $(DEMO_OUT)
 
+# PYTEST_ARGS: a subset, e.g. make test PYTEST_ARGS="tests/test_hertz.py -k tsuji"
 test: venv
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q $(PYTEST_ARGS)
 
 test-slow: venv
 	$(PY) -m pytest -q -m slow
