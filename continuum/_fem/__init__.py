@@ -437,13 +437,16 @@ class SNESSolver:
     F(w; v) = 0 with Jacobian dF/dw; direct LU (MUMPS) for the linear steps unless overridden.
 
     ``options`` are PETSc options set under a private prefix, e.g. ``{"snes_rtol": 1e-10,
-    "ksp_type": "gmres", "pc_type": "ilu"}``.
+    "ksp_type": "gmres", "pc_type": "ilu"}``. ``update``: a callable run at each Newton iterate
+    after the unknowns are synchronised and before F or J is assembled (a state at quadrature
+    points that the forms read as coefficients: :mod:`continuum.constitutive.fem`).
     """
 
     _count = 0
 
-    def __init__(self, F, w, bcs, options=None, J=None, restriction=None):
+    def __init__(self, F, w, bcs, options=None, J=None, restriction=None, update=None):
         self.w = w
+        self.update = update
         self.bcs = bcs
         self.R = restriction
         du = ufl.TrialFunction(w.function_space)
@@ -489,6 +492,8 @@ class SNESSolver:
 
     def _F(self, snes, x, b):
         self._sync(x)
+        if self.update is not None:
+            self.update()
         with b.localForm() as bl:
             bl.set(0.0)
         dolfinx.fem.petsc.assemble_vector(b, self.L)
@@ -497,6 +502,9 @@ class SNESSolver:
         dolfinx.fem.petsc.set_bc(b, self.bcs, x, -1.0)
 
     def _J(self, snes, x, A, P):
+        if self.update is not None:
+            self._sync(x)
+            self.update()
         A.zeroEntries()
         dolfinx.fem.petsc.assemble_matrix(A, self.a, bcs=self.bcs)
         A.assemble()
