@@ -39,10 +39,17 @@ increment has not reached yet) that of the point's last increment (+1 at the sta
 increment this is the exact derivative of the update (consistent: Newton converges in one step
 while no point changes its sign of dγ); the shear row 4 G S is the law's deviatoric stiffness for
 an increment at 45°, without the A coupling, and the rotation of the frame is left out of the
-tangent (Newton converges more slowly when the axes rotate). ``tangent="elastic"`` uses the
-isotropic initial stiffness (A = 0, S = 1: 2B, 2G) instead: the initial-stiffness iteration, which
-converges linearly but stays regular at the critical state, where S → 0 makes the consistent
-tangent singular.
+tangent (Newton converges more slowly when the axes rotate). At the critical state S → 0 and the
+exact tangent is singular: the deviatoric deformations of the mesh cost nothing, and the linear
+solve would amplify round-off along them into the displacement (seen: a cyclic path that reaches
+s = −s_max to 1e-12 fails in the first increment after it). The deviatoric stiffness of the tangent
+is therefore 2G S with |S| raised to 1e-6 where it is smaller (:data:`S_FLOOR`; its sign kept):
+exact wherever |S| > 1e-6 — also past the critical state, S < 0, where an explicit step of the law
+overshot s_max — and within 1e-6 of the critical state Newton converges linearly instead of in
+one step. ``tangent="elastic"`` uses the isotropic initial
+stiffness (A = 0, S = 1: 2B, 2G) instead: the initial-stiffness iteration, converging linearly
+(it fails where the law is stiffer than that, S up to 2 right after a reversal from the critical
+state).
 
 The specimen (:class:`BiaxialSpecimen`)
 ---------------------------------------
@@ -77,6 +84,8 @@ __all__ = ["STATE", "TANGENTS", "update", "BiaxialSpecimen"]
 STATE = ("sigma_xx", "sigma_yy", "sigma_xy", "A", "eps_xx", "eps_yy", "eps_xy")
 #: the tangents the Newton solve may use
 TANGENTS = ("consistent", "elastic")
+#: the floor of S in the tangent's deviatoric stiffness 2G S (module docstring, "The tangent")
+S_FLOOR = 1e-6
 
 
 def _frame(d_eps):
@@ -131,6 +140,8 @@ def update(sigma, A, d_eps, params, sign_prev=None, tangent="consistent"):
     if tangent == "consistent":
         M = _law.tangent(st, params, 2, sign)            # [[2B, A S], [A, 2G S]], S of sign(dγ)
         S = 1.0 - np.asarray(_law.stress_ratio(p, tau), dtype=float) / (sign * params.s_max)
+        S = np.where(np.abs(S) < S_FLOOR, np.where(S < 0.0, -S_FLOOR, S_FLOOR), S)
+        M[:, 1, 1] = 2.0 * G * S
     else:
         M = np.zeros((len(p), 2, 2))
         M[:, 0, 0] = 2.0 * B
@@ -160,7 +171,7 @@ class BiaxialSpecimen:
     ``degree``: the displacement's Lagrange degree (1 or 2; the quadrature degree is 2 for both:
     exact for the stiffness of P2, whose strain is linear); ``width``, ``height`` [length];
     ``tangent``: "consistent" or "elastic"; ``newton_steps``: None (Newton to convergence:
-    SNES rtol 1e-10, at most 25 iterations, else :class:`StepFailed`) or a number k ≥ 1 of Newton
+    SNES rtol 1e-10 or atol 1e-12 p_side max(W, H), at most 25 iterations, else :class:`StepFailed`) or a number k ≥ 1 of Newton
     steps per load step taken without a convergence check (the law is piecewise linear: with the
     consistent tangent one step is exact while no point changes its sign of dγ); ``solver_options``:
     more PETSc options.
@@ -200,6 +211,7 @@ class BiaxialSpecimen:
         self.V = _fem.vector_space(msh, int(degree), 2)
         self.u = _fem.function(self.V, "u")
         self.u_n = _fem.function(self.V, "u_n")
+        self.u_nm1 = _fem.function(self.V, "u_nm1")       # the one before (the predictor)
         nst = len(STATE)
         self.Qs = _q.quadrature_space(msh, self.qdeg, nst)
         self.Qc = _q.quadrature_space(msh, self.qdeg, 9)
@@ -238,7 +250,10 @@ class BiaxialSpecimen:
             if face == "y+":
                 self._top = g
         self.bcs = bcs
-        opts = {"snes_linesearch_type": "basic", "snes_rtol": 1e-10, "snes_atol": 1e-14,
+        # converged: residual reduced 1e10-fold, or below round-off of the loads (force per unit
+        # thickness ~ p_side × side length): a predictor that is already exact must not iterate
+        opts = {"snes_linesearch_type": "basic", "snes_rtol": 1e-10,
+                "snes_atol": 1e-12 * self.p_side * max(self.W, self.H),
                 "snes_max_it": 25 if self.newton_steps is None else self.newton_steps}
         opts.update(solver_options or {})
         self.solver = _fem.SNESSolver(F, self.u, bcs, opts, J=J, update=self._update)
@@ -256,7 +271,7 @@ class BiaxialSpecimen:
         _q.set_quadrature_values(self.trial, init)
         self._sign = np.ones((ncells, npts))
         self._sign_trial = self._sign.copy()
-        self.eps_zz = 0.0
+        self.eps_zz = self._eps_prev = 0.0
         self.history = {k: [] for k in ("eps_zz", "eps_xx", "p", "tau", "A", "p_range", "tau_range",
                                         "A_range", "newton")}
         self._record(0)
@@ -281,6 +296,12 @@ class BiaxialSpecimen:
         if not math.isfinite(e) or abs(e) >= 0.5:
             raise ValueError(f"eps_zz = {eps_zz!r} outside the allowed range (-0.5, 0.5) (axial strain, "
                              "compression positive; the law is one of small strains)")
+        # predictor: the last increment's displacement scaled to this one (at a reversal every
+        # point starts on the new sign of dγ), then the prescribed top displacement
+        de_prev = self.eps_zz - self._eps_prev
+        if de_prev != 0.0:
+            r = (e - self.eps_zz) / de_prev
+            self.u.x.array[:] = self.u_n.x.array + r * (self.u_n.x.array - self.u_nm1.x.array)
         self._top.x.array[:] = -self.H * e
         _fem.apply_dirichlet(self.u, self.bcs)
         ok, its, reason = self.solver.solve()
@@ -290,7 +311,9 @@ class BiaxialSpecimen:
         self._update()                      # the state at the accepted displacement
         self.state.x.array[:] = self.trial.x.array
         self._sign = self._sign_trial.copy()
+        self.u_nm1.x.array[:] = self.u_n.x.array
         self.u_n.x.array[:] = self.u.x.array
+        self._eps_prev = self.eps_zz
         self.eps_zz = e
         self._record(its)
         return its
@@ -300,6 +323,27 @@ class BiaxialSpecimen:
         for e in eps_zz_values:
             self.step(e)
         return self.history
+
+    def axial_strains(self, segments):
+        """The axial strains of a loading path of :mod:`continuum.constitutive.path` that this
+        specimen can apply: every segment ``{"e1": change, "sigma2": p_side}`` (mode 3, the
+        bi-axial test with the side stress held), e1 in equal increments as the material-point
+        driver takes them. Anything else is refused."""
+        out, e = [], self.eps_zz
+        for k, seg in enumerate(segments):
+            c = dict(seg.controls)
+            if set(c) != {"e1", "sigma2"} or abs(c["sigma2"] - self.p_side) > 1e-12 * self.p_side:
+                raise ValueError(f"segment {k}: controls = {c!r}: the specimen applies e1 (axial strain) "
+                                 f"with sigma2 held at p_side = {self.p_side!r} (mode 3) only")
+            d = c["e1"] / seg.steps
+            for _ in range(seg.steps):
+                e += d
+                out.append(e)
+        return out
+
+    def load_path(self, segments):
+        """Apply a mode-3 loading path (:meth:`axial_strains`); returns :attr:`history`."""
+        return self.load(self.axial_strains(segments))
 
     # --- results ---------------------------------------------------------------------------------
     def point_values(self):
