@@ -147,3 +147,21 @@ def test_bad_load_is_refused(cyclic):
         sp.step(float("nan"))
     with pytest.raises(ValueError, match="segment 0: controls = .*sigma2 held at p_side = 1.0"):
         sp.axial_strains(path.mode_path(4, 0.01, 2, 2, p=1.0))
+
+
+def test_demo_biaxial_fem_quick(tmp_path, capsys):
+    """demos/biaxial_fem.py --quick: its FEM and material point agree to 1e-8 and it says where its
+    picture and data are."""
+    import importlib.util
+    from pathlib import Path
+    spec = importlib.util.spec_from_file_location(
+        "demo_biaxial_fem", Path(__file__).resolve().parent.parent / "demos" / "biaxial_fem.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    diff = mod.main(["--quick", "--out", str(tmp_path)])
+    assert max(diff.values()) < TOL, diff
+    out = capsys.readouterr().out
+    assert str(tmp_path / "biaxial_fem.png") in out and str(tmp_path / "biaxial_fem.csv") in out
+    assert (tmp_path / "biaxial_fem.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    rows = (tmp_path / "biaxial_fem.csv").read_text().splitlines()
+    assert rows[0].startswith("eps_zz,eps_xx_fem") and len(rows) == 1 + 41
