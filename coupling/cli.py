@@ -1,4 +1,4 @@
-"""The ``grainbridge`` command: ``run``, ``export``, ``demo``, ``cg``. The commands' synopsis and
+"""The ``grainbridge`` command: ``run``, ``export``, ``demo``, ``cg``, ``calibrate``. The commands' synopsis and
 the exit codes are :data:`EPILOG` (what ``grainbridge --help`` prints after the options).
 """
 from __future__ import annotations
@@ -186,6 +186,25 @@ def _cmd_cg(a) -> int:
     return 0
 
 
+def _cmd_calibrate(a) -> int:
+    from .calibrate import calibrate_data
+    t0 = time.perf_counter()
+    res = calibrate_data(a.data, a.out, dim=a.dim, leave_out=a.leave_out, force=a.force, log=log.info)
+    f = res["fit"]
+    print(f"calibrate: {len(f.used)} curve(s) fitted ({a.dim}D), s² = {f.s2:.3g}; "
+          + ", ".join(f"{k} = {f.value(k):.4g} ± {f.std[k]:.2g}" for k in f.std))
+    for label, why in f.left_out:
+        print(f"calibrate: {label} left out: {why}")
+    if res["loo_fit"] is not None:
+        for pr, _, errs in res["predictions"]:
+            print(f"calibrate: {pr.curve.label} predicted by the fit without mode {res['loo_mode']}: RMS error "
+                  + ", ".join(f"{t} {e:.3g} ({rel:.1%} of its range)" for t, (e, rel) in zip(pr.targets, errs)))
+    for p in res["paths"]:
+        print(f"wrote {p}")
+    print(f"calibrate: {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
 def _version() -> str:
     """grainbridge's version (the installed distribution's) and the stack it runs on."""
     import importlib
@@ -233,6 +252,7 @@ commands:
   grainbridge export lammps SCENE.toml|NAME --out DIR
   grainbridge demo cooling [--quick] --out DIR [--threads T] [--quiet]
   grainbridge cg INPUT... --width W [--grid AXES] [--fields LIST] --out FILE [--force]
+  grainbridge calibrate --data CURVES.csv --out DIR [--dim 2|3] [--leave-out MODE|none] [--force]
 
 NAME is a bundled reference scene (grainbridge run --help lists them). Exit codes: 0 done;
 2 bad input (the message names the key, the value and the allowed range); 3 the run could not
@@ -306,6 +326,20 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--dimension", type=int, default=3, choices=[2, 3], help="dimension of LAMMPS dumps (default 3)")
     c.add_argument("--dt", type=float, default=1.0, help="LAMMPS time step: time = timestep × dt (default 1)")
     c.set_defaults(func=_cmd_cg)
+
+    k = sub.add_parser("calibrate", help="fit the anisotropic law (Magnanimo & Luding 2011) to element-test curves "
+                                         "from any source (CSV), with uncertainties")
+    k.add_argument("--data", required=True, metavar="CURVES.csv",
+                   help="curves with the columns mode, step, eps_v, gamma, p, tau (modes 0-4, compression "
+                        "positive, the box's eigen-system; from any DEM code or experiment; docs/constitutive.md)")
+    k.add_argument("--out", required=True, metavar="DIR",
+                   help="output folder (made if missing): params.toml, report.md, PNGs; refused if not empty, unless --force")
+    k.add_argument("--dim", type=int, default=2, choices=[2, 3], help="2 (default: p = (σ1+σ2)/2) or 3 (axisymmetric)")
+    k.add_argument("--leave-out", metavar="MODE",
+                   help="the mode left out of a second fit and predicted by it (default: the highest mode "
+                        "in the data; none: no second fit)")
+    k.add_argument("--force", action="store_true", help="write into a non-empty --out folder")
+    k.set_defaults(func=_cmd_calibrate)
     return ap
 
 

@@ -183,46 +183,65 @@ def drive_steps(params: Params, dim: int, start: State, names, values) -> Curve:
         raise ValueError(f"controls ({n1!r}, {n2!r}): two different ones of {', '.join(STRAINS + STRESSES)}")
     rows = [(coef[n1], stress[0]), (coef[n2], stress[1])]
     n = len(v1)
-    out = np.empty((6, n + 1))
-    rec = out.T
+    out = []
     ev, g, p, tau, A = (float(x) for x in start)
     sm, am, bA = params.s_max, params.A_max, params.beta_A
+    const = not (params.n_B or params.n_G)
+    B, G = params.B, params.G
+    dB = d * B
+    strain_only = not any(stress)
+    if strain_only:                              # two strain controls: the increments directly
+        (a00, a01), (a10, a11) = coef[n1], coef[n2]
+        det = a00 * a11 - a01 * a10
+        if det == 0.0:
+            raise ValueError(f"controls ({n1!r}, {n2!r}): not independent")
+        x1, x2 = np.asarray(v1), np.asarray(v2)
+        devs = ((x1 * a11 - a01 * x2) / det).tolist()
+        dgs = ((a00 * x2 - x1 * a10) / det).tolist()
     sign = 1.0
     for k in range(n + 1):
-        s = _ratio(p, tau)
-        rec[k] = (ev, g, p, tau, A, s)
+        if p > 0.0:
+            s = tau / p
+        elif p == 0.0 and tau == 0.0:
+            s = 0.0
+        else:
+            s = math.nan
+        out.append((ev, g, p, tau, A, s))
         if k == n:
             break
-        B, G = _float_moduli(p, params)
-        rhs = []
-        for (c, is_stress), v in zip(rows, (v1[k], v2[k])):
-            rhs.append(v - (c[0] * p + c[1] * tau) if is_stress else v)
-        sol = None
-        for sg in (sign, -sign):
-            S = 1.0 - s / (sg * sm)
-            M = ((d * B, A * S), (A, 2.0 * G * S))
-            trial = _solve(M, rows, rhs)
-            if trial is None:
-                continue
-            if trial[1] == 0.0 or (trial[1] > 0.0) == (sg > 0.0):
-                sol = trial
-                sign = sg if trial[1] != 0.0 else sign
+        if not const:
+            B, G = _float_moduli(p, params)
+            dB = d * B
+        if strain_only:
+            dev, dg = devs[k], dgs[k]
+        else:
+            rhs = [v - (c[0] * p + c[1] * tau) if is_stress else v
+                   for (c, is_stress), v in zip(rows, (v1[k], v2[k]))]
+            sol = None
+            for sg in (sign, -sign):
+                S = 1.0 - s / (sg * sm)
+                trial = _solve(((dB, A * S), (A, 2.0 * G * S)), rows, rhs)
+                if trial is None:
+                    continue
+                if trial[1] == 0.0 or (trial[1] > 0.0) == (sg > 0.0):
+                    sol = trial
+                    sign = sg if trial[1] != 0.0 else sign
+                    break
+                if sol is None or abs(trial[1]) < abs(sol[1]):
+                    sol = trial        # no consistent sign (a step across dγ = 0): the smaller dγ
+            if sol is None:
+                out += [(math.nan,) * 6] * (n - k)
                 break
-            if sol is None or abs(trial[1]) < abs(sol[1]):
-                sol = trial        # no consistent sign (a step across dγ = 0): the smaller dγ
-        if sol is None:
-            out[:, k + 1:] = math.nan
-            break
-        dev, dg = sol
-        sg = -1.0 if dg < 0.0 else 1.0
-        S = 1.0 - s / (sg * sm)
-        dp = d * B * dev + A * S * dg
+            dev, dg = sol
+        S = 1.0 + s / sm if dg < 0.0 else 1.0 - s / sm        # s_max with the sign of dγ
+        dp = dB * dev + A * S * dg
         dtau = A * dev + 2.0 * G * S * dg
-        A = A + bA * (sg * am - A) * abs(dg)
+        A = A + bA * ((am if dg >= 0.0 else -am) - A) * abs(dg)
         ev, g, p, tau = ev + dev, g + dg, p + dp, tau + dtau
         if not (math.isfinite(p) and math.isfinite(tau) and math.isfinite(A)):
-            out[:, k + 1:] = math.nan
+            out += [(math.nan,) * 6] * (n - k)
             break
+    out = np.array(out).T
     return Curve(*out)
 
 

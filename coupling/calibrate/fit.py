@@ -1,0 +1,289 @@
+"""Least-squares calibration of the anisotropic law on measured curves, with uncertainties.
+
+Every curve is replayed on the material-point driver (``continuum.constitutive.path.drive_steps``)
+along its own path: the controls :func:`~coupling.calibrate.data.infer_controls` reads from it —
+the measured strain increments of a strain-controlled component, the held value of a
+stress-controlled one — from its first row's strains. The model then predicts the conjugates of the
+controls (p and τ for a strain-controlled curve; ε_v and τ for an isobaric one; σ1 and e2 for a
+bi-axial one), and the residuals are model − data of those, each (curve, quantity) divided by its
+noise level σ_k. The start stresses not held by the path are fitted with the six parameters
+(nuisance parameters, one or two per curve), so that the noise of a first row does not bias them.
+
+Weights and uncertainty (feasible generalised least squares): a first fit with σ_k = the standard
+deviation of the data quantity; then σ_k = the RMS residual of that fit (the noise estimate of each
+curve and quantity) and a second fit from there. The covariance is s² (JᵀJ)⁻¹ at the solution,
+J the Jacobian of the weighted residuals (scipy.optimize.least_squares, two-point differences),
+s² = Σr²/(m − n); the parameters' standard deviations are the square roots of the diagonal of its
+block of the six (the nuisance parameters marginalised).
+
+A curve that cannot be fitted — too short, diverging data, p ≤ 0 (``data.screen``), a model that
+gives non-finite values on it, or an RMS misfit above 20 % of its scale after the fit (the mean p
+for a stress, the largest strain range for a strain) — is reported
+with its reason and left out; the fit is then redone without it.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from continuum.constitutive.law import PARAM_KEYS, Params, State, check_dim
+from continuum.constitutive.path import COEFFICIENTS, STRESSES, drive_steps
+
+from .data import CONJUGATE, CurveData, infer_controls, screen
+
+#: RMS misfit (relative to the data's range) above which a fitted curve counts as failed
+MISFIT = 0.20
+#: the residual of a non-finite model value (in noise units), so that the optimiser backs away
+PENALTY = 1e3
+
+
+@dataclass
+class Prepared:
+    """A curve made ready for the model."""
+    curve: CurveData
+    names: tuple          # the two controls
+    why: str              # how they were read from the curve
+    values: tuple         # per step: strain increments, stress targets
+    targets: tuple        # the predicted quantities (conjugates of the controls)
+    data: tuple           # their measured values
+    free: str             # which start stresses are fitted: "p,tau", "tau", "p" or ""
+    u0: list              # their first-row values
+    sigma: list = field(default_factory=lambda: [1.0, 1.0])
+
+    @property
+    def nfree(self):
+        return len(self.u0)
+
+
+def prepare(c: CurveData, dim: int) -> Prepared:
+    names, why = infer_controls(c, dim)
+    vals = []
+    for nm in names:
+        q = c.quantity(nm, dim)
+        if nm in STRESSES:
+            vals.append(np.full(len(c) - 1, float(np.mean(q))))     # held: its mean, not its noise
+        else:
+            vals.append(np.diff(q))
+    targets = tuple(CONJUGATE[n] for n in names)
+    data = tuple(c.quantity(t, dim) for t in targets)
+    held = [n for n in names if n in STRESSES]
+    if not held:
+        free, u0 = "p,tau", [float(c.p[0]), float(c.tau[0])]
+    elif held[0] == "p":
+        free, u0 = "tau", [float(c.tau[0])]
+    else:
+        free, u0 = "p", [float(c.p[0])]
+    pr = Prepared(c, names, why, tuple(vals), targets, data, free, u0)
+    pr.sigma = [_floor(float(np.std(y)), t, c) for y, t in zip(data, targets)]
+    return pr
+
+
+def _floor(s, name, c):
+    """A noise level, at least 1e-9 of the curve's scale (noise-free data)."""
+    scale = float(np.mean(np.abs(c.p))) if name in STRESSES else max(float(np.ptp(c.eps_v)), float(np.ptp(c.gamma)))
+    return max(s, 1e-9 * max(scale, 1e-300))
+
+
+def start_state(pr: Prepared, A0: float, u, dim: int) -> State:
+    c = pr.curve
+    held = [(n, v[0]) for n, v in zip(pr.names, pr.values) if n in STRESSES]
+    if pr.free == "p,tau":
+        p0, t0 = u
+    elif pr.free == "tau":
+        p0, t0 = held[0][1], u[0]
+    else:
+        nm, target = held[0]
+        k = COEFFICIENTS[dim][nm]
+        p0 = u[0]
+        t0 = (target - k[0] * p0) / k[1]
+    return State(float(c.eps_v[0]), float(c.gamma[0]), float(p0), float(t0), float(A0))
+
+
+def predict(pr: Prepared, params: Params, dim: int, u=None):
+    """The model's curve on the prepared path and its two predicted quantities."""
+    st = start_state(pr, params.A0, pr.u0 if u is None else u, dim)
+    cv = drive_steps(params, dim, st, pr.names, pr.values)
+    out = []
+    for t in pr.targets:
+        k = COEFFICIENTS[dim][t]
+        if t in ("eps_v", "gamma", "e1", "e2"):
+            out.append(k[0] * cv.eps_v + k[1] * cv.gamma)
+        else:
+            out.append(k[0] * cv.p + k[1] * cv.tau)
+    return cv, out
+
+
+def _params(x) -> Params:
+    return Params(**dict(zip(PARAM_KEYS, (float(v) for v in x[:6]))))
+
+
+def _residuals(x, preps, dim):
+    P = _params(x)
+    res, i = [], 6
+    for pr in preps:
+        u = x[i:i + pr.nfree]
+        i += pr.nfree
+        _, ys = predict(pr, P, dim, u)
+        for y, d, s in zip(ys, pr.data, pr.sigma):
+            r = (y - d) / s
+            res.append(np.where(np.isfinite(r), r, PENALTY))
+    return np.concatenate(res)
+
+
+def _slope(x, y):
+    if len(x) < 2 or float(np.ptp(x)) == 0.0:
+        return None
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def initial_guess(preps, dim) -> np.ndarray:
+    """Estimates from the curves' shapes: B and A0 from isotropic curves' slopes, G from the shear
+    curves' initial slopes, s_max from their largest stress ratio; A_max and β_A on a coarse grid."""
+    B = A0 = G = None
+    smax = 0.0
+    gam_range = 0.0
+    for pr in preps:
+        c = pr.curve
+        if float(np.std(c.gamma)) < 0.1 * float(np.std(c.eps_v)):               # isotropic-like
+            b, a = _slope(c.eps_v, c.p), _slope(c.eps_v, c.tau)
+            if b is not None and b > 0:
+                B, A0 = b / dim, a
+        else:
+            n = max(3, len(c) // 10)
+            g = _slope(c.gamma[:n], c.tau[:n])
+            if g is not None and g > 0:
+                G = g / 2.0 if G is None else max(G, g / 2.0)
+            smax = max(smax, float(np.max(np.abs(c.tau / c.p))))
+            gam_range = max(gam_range, float(np.ptp(c.gamma)))
+    G = G or (B or 1.0)
+    B = B or G
+    A0 = A0 or 0.0
+    smax = 1.05 * smax if smax > 0 else 0.5
+    gam_range = gam_range or 1.0
+    amp = math.sqrt(dim * B * 2.0 * G)
+    x = [B, G, A0, 0.0, 1.0, smax] + [u for pr in preps for u in pr.u0]
+    best = None
+    for am in (0.05, 0.2, 0.4, 0.7):
+        for ba in (1.0, 4.0, 15.0, 60.0):
+            x[3], x[4] = am * amp, ba / gam_range
+            cost = float(np.sum(_residuals(np.array(x), preps, dim) ** 2))
+            if best is None or cost < best[0]:
+                best = (cost, x[3], x[4])
+    x[3], x[4] = best[1], best[2]
+    return np.array(x, dtype=float)
+
+
+def _bounds(x0, preps):
+    tiny = 1e-12
+    lo = [tiny * x0[0], tiny * x0[1], -np.inf, 0.0, 0.0, tiny]
+    hi = [np.inf] * 6
+    for pr in preps:
+        lo += [-np.inf] * pr.nfree
+        hi += [np.inf] * pr.nfree
+    return np.array(lo), np.array(hi)
+
+
+@dataclass
+class Fit:
+    """A calibration: the parameters and their standard deviations, the curves used and left out."""
+    params: Params
+    std: dict
+    cov: np.ndarray
+    used: list                       # Prepared curves of the fit
+    left_out: list                   # (label, reason)
+    cost: float
+    s2: float
+    nfev: int
+    x: np.ndarray
+
+    def value(self, key):
+        return getattr(self.params, key)
+
+
+def scale(pr: Prepared, name: str) -> float:
+    """A curve's scale of a quantity: its mean p for a stress, its largest strain range for a strain."""
+    c = pr.curve
+    if name in STRESSES:
+        return max(float(np.mean(np.abs(c.p))), 1e-300)
+    return max(float(np.ptp(c.eps_v)), float(np.ptp(c.gamma)), 1e-300)
+
+
+def misfit(pr: Prepared, ys) -> list:
+    """RMS of model − data of each predicted quantity, relative to the curve's scale of it (inf if
+    the model is not finite)."""
+    return [float(np.sqrt(np.mean((y - d) ** 2))) / scale(pr, t) if np.all(np.isfinite(y)) else math.inf
+            for y, d, t in zip(ys, pr.data, pr.targets)]
+
+
+def _lsq(x0, preps, dim):
+    lo, hi = _bounds(x0, preps)
+    x0 = np.clip(x0, lo + 1e-300, hi)
+    return least_squares(_residuals, x0, bounds=(lo, hi), args=(preps, dim), x_scale="jac",
+                         xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=400)
+
+
+def fit_curves(curves, dim: int = 2, log=None) -> Fit:
+    """Fit the six parameters to the curves (module docstring). ``log(msg)`` receives progress."""
+    dim = check_dim(dim)
+    say = log or (lambda m: None)
+    left_out, preps = [], []
+    for c in curves:
+        why = screen(c)
+        if why:
+            left_out.append((c.label, why))
+            say(f"{c.label}: left out ({why})")
+        else:
+            preps.append(prepare(c, dim))
+    for attempt in range(len(preps) + 1):
+        if not preps:
+            raise ValueError("no curve left to fit: " + "; ".join(f"{l}: {w}" for l, w in left_out))
+        x0 = initial_guess(preps, dim)
+        r1 = _lsq(x0, preps, dim)
+        x1 = r1.x
+        P1 = _params(x1)
+        bad = []
+        i = 6
+        for pr in preps:
+            u = x1[i:i + pr.nfree]
+            i += pr.nfree
+            _, ys = predict(pr, P1, dim, u)
+            rel = misfit(pr, ys)
+            if max(rel) > MISFIT and len(preps) > 1:
+                why = ("the model gives non-finite values" if math.isinf(max(rel))
+                       else f"RMS misfit {min(max(rel), 99.0):.0%} of the curve's scale after the fit")
+                bad.append((pr, why))
+            else:
+                pr.sigma = [_floor(float(np.sqrt(np.mean((y - d) ** 2))), t, pr.curve)
+                            for y, d, t in zip(ys, pr.data, pr.targets)]
+        if not bad:
+            break
+        worst = bad[0]
+        left_out.append((worst[0].curve.label, worst[1]))
+        say(f"{worst[0].curve.label}: left out ({worst[1]}); fitting again without it")
+        preps = [p for p in preps if p is not worst[0]]
+        for p in preps:
+            p.sigma = [_floor(float(np.std(y)), t, p.curve) for y, t in zip(p.data, p.targets)]
+    r2 = _lsq(x1, preps, dim)
+    J = r2.jac
+    m, n = J.shape
+    s2 = float(np.sum(r2.fun ** 2)) / max(m - n, 1)
+    cov = s2 * np.linalg.pinv(J.T @ J, rcond=1e-15)
+    P = _params(r2.x)
+    std = {k: float(math.sqrt(max(cov[j, j], 0.0))) for j, k in enumerate(PARAM_KEYS)}
+    return Fit(P, std, cov[:6, :6], preps, left_out, float(2.0 * r2.cost), s2, int(r1.nfev + r2.nfev), r2.x)
+
+
+def prediction_error(fit: Fit, curve: CurveData, dim: int):
+    """The fitted law's prediction of a curve not in the fit, from its measured first row: the
+    prepared curve, the model's curve, and per predicted quantity (RMS error, RMS error relative to
+    the range of the data)."""
+    pr = prepare(curve, dim)
+    cv, ys = predict(pr, fit.params, dim)
+    errs = []
+    for y, d in zip(ys, pr.data):
+        rms = float(np.sqrt(np.mean((y - d) ** 2))) if np.all(np.isfinite(y)) else math.inf
+        errs.append((rms, rms / max(float(np.ptp(d)), 1e-300)))
+    return pr, cv, errs

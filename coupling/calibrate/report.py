@@ -1,0 +1,182 @@
+"""What ``grainbridge calibrate --data`` writes, every file atomically (``dem.io.atomic``):
+
+* ``params.toml`` — the keys ``B, G, A0, A_max, beta_A, s_max`` and ``<key>_std`` for each (the
+  fit of all usable curves), readable back with :func:`read_params`;
+* ``report.md`` — the curves and how each was replayed, the rows and curves left out and why, the
+  parameters with their standard deviations and correlations, the residuals of every curve, and
+  the prediction of the mode left out of a second fit, with its error;
+* ``<curve>.png`` — per curve, data and model: p and τ against the driven strain (γ; ε_v for an
+  isotropic curve) and ε_v against it; the left-out mode's prediction dashed.
+"""
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from continuum.constitutive.law import PARAM_KEYS, Params
+from dem.io import atomic_write, atomic_write_text
+
+from .fit import predict
+
+UNITS = {"B": "stress", "G": "stress", "A0": "stress", "A_max": "stress", "beta_A": "-", "s_max": "-"}
+
+
+def params_toml(fit, source: str, dim: int) -> str:
+    lines = [f"# the anisotropic law (Magnanimo & Luding 2011) fitted by grainbridge calibrate to {source}",
+             f"# {dim}D; B, G, A0, A_max in the stress unit of the data; beta_A, s_max dimensionless;",
+             "# <key>_std: one standard deviation (s² (JᵀJ)⁻¹ at the least-squares solution)"]
+    for k in PARAM_KEYS:
+        lines.append(f"{k} = {fit.value(k)!r}")
+        lines.append(f"{k}_std = {fit.std[k]!r}")
+    return "\n".join(lines) + "\n"
+
+
+def read_params(path):
+    """(Params, {key: std}) from a params.toml that ``grainbridge calibrate`` wrote."""
+    with open(path, "rb") as f:
+        d = tomllib.load(f)
+    missing = [k for k in PARAM_KEYS if k not in d]
+    if missing:
+        raise ValueError(f"{path}: missing key(s) {', '.join(missing)}")
+    return Params(**{k: d[k] for k in PARAM_KEYS}), {k: d.get(f"{k}_std", math.nan) for k in PARAM_KEYS}
+
+
+def _slug(label: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_]+", "", label.replace(" #", "_"))
+
+
+def _abscissa(c):
+    """The driven strain of a curve: γ, or ε_v when γ hardly moves (isotropic)."""
+    if float(np.ptp(c.gamma)) < 0.1 * float(np.ptp(c.eps_v)):
+        return "eps_v", "ε_v", c.eps_v
+    return "gamma", "γ", c.gamma
+
+
+def plot_curve(path, pr, model, title, predicted=False):
+    """Data (points) and model (line) of one curve: p, τ and ε_v against the driven strain."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    c = pr.curve
+    key, sym, x = _abscissa(c)
+    xm = getattr(model, key)
+    held = [n for n in pr.names if n in ("p", "tau")]
+    panels = [(q, f"{sym_q} [stress]" + (" (held)" if q in held else "")) for q, sym_q in (("p", "p"), ("tau", "τ"))]
+    panels += [("eps_v", "ε_v [-]")] if key != "eps_v" else []
+    fig, axs = plt.subplots(1, len(panels), figsize=(4.3 * len(panels), 3.6), dpi=110, squeeze=False)
+    for a, (q, lab) in zip(axs[0], panels):
+        a.plot(x, getattr(c, q), "o", ms=2.5, color="0.45", label="data")
+        a.plot(xm, getattr(model, q), "--" if predicted else "-", color="tab:red" if predicted else "tab:blue",
+               lw=1.6, label="model, predicted (not fitted)" if predicted else "model (fitted)")
+        a.set_xlabel(f"{sym} [-] (compression positive)", fontsize=9)
+        a.set_ylabel(lab, fontsize=9)
+        a.tick_params(labelsize=8)
+        a.legend(fontsize=7, loc="best")
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    with atomic_write(path, "wb") as f:
+        fig.savefig(f, format="png")
+    plt.close(fig)
+    return Path(path)
+
+
+def _cell(text: str) -> str:
+    """Text for a Markdown table cell (a | would end the cell)."""
+    return str(text).replace("|", "\\|")
+
+
+def _fmt(v, s=None):
+    if s is None:
+        return f"{v:.6g}"
+    return f"{v:.6g} ± {s:.2g}"
+
+
+def write_report(out, curves, fit, loo, dim, source):
+    """Write params.toml, report.md and the PNGs into ``out`` (a folder); returns the paths.
+    ``loo`` is None or (mode, fit without it, [(prepared curve, model curve, errors)])."""
+    out = Path(out)
+    paths = [out / "params.toml"]
+    atomic_write_text(paths[0], params_toml(fit, source, dim))
+    L = [f"# Calibration of the anisotropic law on {source}", "",
+         f"{dim}D; the law and its conventions: docs/constitutive.md (Magnanimo & Luding, Granular Matter 13 "
+         f"(2011) 225). Stresses in the unit of the data; strains compression positive.", "",
+         "## Curves", "", "| curve | rows | first line | replayed with | fitted |", "|---|---|---|---|---|"]
+    used = {id(p.curve): p for p in fit.used}
+    why_out = dict(fit.left_out)
+    for c in curves.curves:
+        pr = used.get(id(c))
+        how = pr.why if pr else "—"
+        state = "yes" if pr else f"no: {why_out.get(c.label, 'left out for the validation fit')}"
+        L.append(f"| {c.label} | {len(c)} | {c.first_line} | {_cell(how)} | {_cell(state)} |")
+    L.append("")
+    if curves.dropped:
+        L.append(f"Rows dropped (a value empty, NaN or infinite): {len(curves.dropped)}, lines "
+                 + ", ".join(str(n) for n, _ in curves.dropped[:40]) + (" …" if len(curves.dropped) > 40 else "") + ".")
+        L.append("")
+    if curves.ignored_columns:
+        L.append(f"Columns ignored: {', '.join(curves.ignored_columns)}.")
+        L.append("")
+    if fit.left_out:
+        L += ["Curves left out of the fit:", ""] + [f"- {l}: {w}" for l, w in fit.left_out] + [""]
+    m = sum(len(d) for p in fit.used for d in p.data)
+    L += ["## Parameters", "",
+          f"Least squares on {len(fit.used)} curves ({m} residuals; the start stresses not held by a path "
+          f"fitted with them), weighted by each curve's and quantity's noise estimate; s² = {fit.s2:.3g} "
+          f"(≈ 1 when the law describes the curves to their noise). ± one standard deviation from "
+          f"s² (JᵀJ)⁻¹.", "",
+          "| key | value | std | std/value | unit |", "|---|---|---|---|---|"]
+    for k in PARAM_KEYS:
+        v, s = fit.value(k), fit.std[k]
+        rel = f"{s / abs(v):.1%}" if v != 0 else "—"
+        L.append(f"| {k} | {v:.6g} | {s:.3g} | {rel} | {UNITS[k]} |")
+    sd = np.sqrt(np.clip(np.diag(fit.cov), 1e-300, None))
+    corr = fit.cov / np.outer(sd, sd)
+    L += ["", "Correlations:", "", "| | " + " | ".join(PARAM_KEYS) + " |", "|---" * (len(PARAM_KEYS) + 1) + "|"]
+    for i, k in enumerate(PARAM_KEYS):
+        L.append(f"| {k} | " + " | ".join(f"{corr[i, j]:+.2f}" for j in range(len(PARAM_KEYS))) + " |")
+    try:
+        fit.params.check_stable(dim)
+    except ValueError as e:
+        L += ["", f"Warning: {e}."]
+    L += ["", "## Residuals (model − data)", "",
+          "| curve | quantity | RMS | RMS / scale | noise estimate σ |", "|---|---|---|---|---|"]
+    i = 6
+    for pr in fit.used:
+        u = fit.x[i:i + pr.nfree]
+        i += pr.nfree
+        cv, ys = predict(pr, fit.params, dim, u)
+        for t, y, d, s in zip(pr.targets, ys, pr.data, pr.sigma):
+            rms = float(np.sqrt(np.mean((y - d) ** 2)))
+            scl = float(np.mean(np.abs(pr.curve.p))) if t in ("p", "tau", "sigma1", "sigma2") else \
+                max(float(np.ptp(pr.curve.eps_v)), float(np.ptp(pr.curve.gamma)), 1e-300)
+            L.append(f"| {pr.curve.label} | {t} | {rms:.3g} | {rms / scl:.2%} | {s:.3g} |")
+        png = out / f"{_slug(pr.curve.label)}.png"
+        plot_curve(png, pr, cv, f"{pr.curve.label}: data and the fitted law ({pr.why})")
+        paths.append(png)
+    L += ["", "(scale: the curve's mean p for a stress, its largest strain range for a strain)", ""]
+    L += ["## A mode left out", ""]
+    if loo is None:
+        L += ["No validation fit: the data hold fewer than two modes, or `--leave-out none` was given.", ""]
+    else:
+        mode, lfit, preds = loo
+        L += [f"Fitted again without mode {mode}; the law with those parameters then predicts mode {mode} "
+              f"from its measured first row (nothing of mode {mode} fitted).", "",
+              "| key | without mode " + str(mode) + " | all curves |", "|---|---|---|"]
+        for k in PARAM_KEYS:
+            L.append(f"| {k} | {_fmt(lfit.value(k), lfit.std[k])} | {_fmt(fit.value(k), fit.std[k])} |")
+        L += ["", "| curve | quantity | RMS prediction error | relative to the data's range |", "|---|---|---|---|"]
+        for pr, cv, errs in preds:
+            for t, (e, rel) in zip(pr.targets, errs):
+                L.append(f"| {pr.curve.label} | {t} | {e:.3g} | {rel:.2%} |")
+            png = out / f"{_slug(pr.curve.label)}_predicted.png"
+            plot_curve(png, pr, cv, f"{pr.curve.label}: predicted by the law fitted without mode {mode}",
+                       predicted=True)
+            paths.append(png)
+        L.append("")
+    L += ["## Pictures", ""] + [f"![{p.stem}]({p.name})" for p in paths[1:]] + [""]
+    atomic_write_text(out / "report.md", "\n".join(L))
+    return [out / "report.md"] + paths
