@@ -170,11 +170,11 @@ class BiaxialSpecimen:
     side pressure (> 0, also the initial isotropic stress); ``n``: cells per side (1 … 64);
     ``degree``: the displacement's Lagrange degree (1 or 2; the quadrature degree is 2 for both:
     exact for the stiffness of P2, whose strain is linear); ``width``, ``height`` [length];
-    ``tangent``: "consistent" or "elastic"; ``newton_steps``: None (Newton to convergence:
-    SNES rtol 1e-10 or atol 1e-12 p_side max(W, H), at most 25 iterations, else :class:`StepFailed`) or a number k ≥ 1 of Newton
-    steps per load step taken without a convergence check (the law is piecewise linear: with the
-    consistent tangent one step is exact while no point changes its sign of dγ); ``solver_options``:
-    more PETSc options.
+    ``tangent``: "consistent" or "elastic"; ``newton_steps``: None (Newton to convergence: SNES
+    rtol 1e-10 or atol 1e-12 p_side max(W, H), at most 25 iterations, else :class:`StepFailed`)
+    or a number k ≥ 1 of Newton steps per load step taken without a convergence check (the law is
+    piecewise linear: with the consistent tangent one step is exact while no point changes its sign
+    of dγ); ``solver_options``: more PETSc options.
 
     :meth:`load` applies a sequence of axial strains; :attr:`history` holds per load step
     (and the start): ``eps_zz`` (prescribed), ``eps_xx`` (lateral strain, the mean over the
