@@ -129,8 +129,12 @@ def test_consistent_tangent_is_the_derivative_of_the_update():
 
 
 def test_bad_input_is_refused_before_compute():
+    """One-line errors naming the key, the value (a plain number, also for NumPy scalars) and the
+    allowed range."""
     with pytest.raises(ValueError, match=r"p_side = -1\.0 outside the allowed range \(0, inf\)"):
-        fem.BiaxialSpecimen(P, p_side=-1.0)
+        fem.BiaxialSpecimen(P, p_side=np.float64(-1.0))
+    with pytest.raises(ValueError, match=r"height = 0\.0 outside the allowed range \(0, inf\)"):
+        fem.BiaxialSpecimen(P, p_side=1.0, height=0.0)
     with pytest.raises(ValueError, match="n = 0 outside the allowed range 1 … 64"):
         fem.BiaxialSpecimen(P, p_side=1.0, n=0)
     with pytest.raises(ValueError, match="degree = 3: allowed 1 or 2"):
@@ -144,7 +148,7 @@ def test_bad_input_is_refused_before_compute():
 def test_bad_load_is_refused(cyclic):
     sp, _ = cyclic
     with pytest.raises(ValueError, match=r"eps_zz = nan outside the allowed range \(-0.5, 0.5\)"):
-        sp.step(float("nan"))
+        sp.step(np.float64("nan"))
     with pytest.raises(ValueError, match="segment 0: controls = .*sigma2 held at p_side = 1.0"):
         sp.axial_strains(path.mode_path(4, 0.01, 2, 2, p=1.0))
 

@@ -156,10 +156,21 @@ def update(sigma, A, d_eps, params, sign_prev=None, tangent="consistent"):
     return sig_new, A_new, C, sign
 
 
+def _num(x) -> str:
+    """A number as plain text for a message (``2.0``, never NumPy 2's ``np.float64(2.0)``)."""
+    if isinstance(x, (bool, np.bool_)):
+        return repr(bool(x))
+    if isinstance(x, (int, np.integer)):
+        return repr(int(x))
+    if isinstance(x, (float, np.floating)):
+        return repr(float(x))
+    return repr(x)
+
+
 def _positive(name, value):
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
             or not math.isfinite(float(value)) or not float(value) > 0.0:
-        raise ValueError(f"{name} = {value!r} outside the allowed range (0, inf)")
+        raise ValueError(f"{name} = {_num(value)} outside the allowed range (0, inf)")
     return float(value)
 
 
@@ -191,14 +202,14 @@ class BiaxialSpecimen:
         self.params = params
         self.p_side = _positive("p_side", p_side)
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= int(n) <= 64:
-            raise ValueError(f"n = {n!r} outside the allowed range 1 … 64 (cells per side, an integer)")
+            raise ValueError(f"n = {_num(n)} outside the allowed range 1 … 64 (cells per side, an integer)")
         if degree not in (1, 2) or isinstance(degree, bool):
-            raise ValueError(f"degree = {degree!r}: allowed 1 or 2 (Lagrange degree of the displacement)")
+            raise ValueError(f"degree = {_num(degree)}: allowed 1 or 2 (Lagrange degree of the displacement)")
         if tangent not in TANGENTS:
             raise ValueError(f"tangent = {tangent!r}: allowed {TANGENTS}")
         if newton_steps is not None and (isinstance(newton_steps, bool) or not isinstance(
                 newton_steps, (int, np.integer)) or not 1 <= int(newton_steps) <= 100):
-            raise ValueError(f"newton_steps = {newton_steps!r}: allowed None or an integer 1 … 100")
+            raise ValueError(f"newton_steps = {_num(newton_steps)}: allowed None or an integer 1 … 100")
         self.W = _positive("width", width)
         self.H = _positive("height", height)
         self.tangent = tangent
@@ -294,7 +305,7 @@ class BiaxialSpecimen:
         Newton iterations."""
         e = float(eps_zz)
         if not math.isfinite(e) or abs(e) >= 0.5:
-            raise ValueError(f"eps_zz = {eps_zz!r} outside the allowed range (-0.5, 0.5) (axial strain, "
+            raise ValueError(f"eps_zz = {_num(eps_zz)} outside the allowed range (-0.5, 0.5) (axial strain, "
                              "compression positive; the law is one of small strains)")
         # predictor: the last increment's displacement scaled to this one (at a reversal every
         # point starts on the new sign of dγ), then the prescribed top displacement
@@ -333,7 +344,8 @@ class BiaxialSpecimen:
         for k, seg in enumerate(segments):
             c = dict(seg.controls)
             if set(c) != {"e1", "sigma2"} or abs(c["sigma2"] - self.p_side) > 1e-12 * self.p_side:
-                raise ValueError(f"segment {k}: controls = {c!r}: the specimen applies e1 (axial strain) "
+                shown = "{" + ", ".join(f"{key!r}: {_num(v)}" for key, v in c.items()) + "}"
+                raise ValueError(f"segment {k}: controls = {shown}: the specimen applies e1 (axial strain) "
                                  f"with sigma2 held at p_side = {self.p_side!r} (mode 3) only")
             d = c["e1"] / seg.steps
             for _ in range(seg.steps):
