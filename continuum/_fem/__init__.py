@@ -32,6 +32,11 @@ Everything else the solvers use (``mesh.create_interval/rectangle/box``, ``locat
 against the 0.9 and 0.10 API reference: ``set_bc(b, bcs, x0=None, alpha=1)`` keeps its first two
 positional arguments, ``collapse()`` returns the pair since 0.5).
 
+A state at the quadrature points (the FEM material of :mod:`continuum.constitutive.fem`) has its
+own version-specific calls (quadrature elements, the cell → node map, ``Expression.eval``) in
+:mod:`continuum._fem.quadrature`; :class:`SNESSolver` takes an ``update`` callback that refreshes
+such a state from each Newton iterate.
+
 Users of the continuum never import this package: :mod:`continuum.solver` (the solver layer),
 :mod:`continuum.fields` (meshes, spaces, Functions as numpy, point evaluation) and the physics
 packages are the public API; only they call in here.
