@@ -189,7 +189,8 @@ def _cmd_cg(a) -> int:
 def _cmd_calibrate(a) -> int:
     from .calibrate import calibrate_data
     t0 = time.perf_counter()
-    res = calibrate_data(a.data, a.out, dim=a.dim, leave_out=a.leave_out, force=a.force, log=log.info)
+    res = calibrate_data(a.data, a.out, dim=a.dim, leave_out=a.leave_out, force=a.force, log=log.info,
+                         substeps=a.substeps)
     f = res["fit"]
     print(f"calibrate: {len(f.used)} curve(s) fitted ({a.dim}D), s² = {f.s2:.3g}; "
           + ", ".join(f"{k} = {f.value(k):.4g} ± {f.std[k]:.2g}" for k in f.std))
@@ -252,7 +253,7 @@ commands:
   grainbridge export lammps SCENE.toml|NAME --out DIR
   grainbridge demo cooling [--quick] --out DIR [--threads T] [--quiet]
   grainbridge cg INPUT... --width W [--grid AXES] [--fields LIST] --out FILE [--force]
-  grainbridge calibrate --data CURVES.csv --out DIR [--dim 2|3] [--leave-out MODE|none] [--force]
+  grainbridge calibrate --data CURVES.csv --out DIR [--dim 2|3] [--leave-out MODE|none] [--substeps N] [--force]
 
 NAME is a bundled reference scene (grainbridge run --help lists them). Exit codes: 0 done;
 2 bad input (the message names the key, the value and the allowed range); 3 the run could not
@@ -338,6 +339,9 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--leave-out", metavar="MODE",
                    help="the mode left out of a second fit and predicted by it (default: the highest mode "
                         "in the data; none: no second fit)")
+    k.add_argument("--substeps", type=int, default=1, metavar="N",
+                   help="model increments per CSV row (default 1; more for coarse curves: report.md estimates "
+                        "the increments' error)")
     k.add_argument("--force", action="store_true", help="write into a non-empty --out folder")
     k.set_defaults(func=_cmd_calibrate)
     return ap

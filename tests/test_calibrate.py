@@ -123,3 +123,19 @@ def test_cli_end_to_end(tmp_path, capsys):
     assert main(["calibrate", "--data", str(tiny), "--out", str(tmp_path / "x"), "--leave-out", "3"]) == 2
     assert "--leave-out = '3': allowed a mode of the data (0, 2, 4) or none" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()                   # refused before any output
+
+
+def test_substeps_for_curves_of_finer_increments(tmp_path):
+    """Curves of the law integrated 10× finer than their rows (as a continuous material's are) are
+    fitted within 3 std with --substeps 10, while one model increment per row is biased beyond
+    3 std (β_A dγ = 0.17 per row: the explicit step's first-order error, docs/constitutive.md)."""
+    rows = synthetic_rows(noise=0.002, seed=4, tests=((0, 0.01, 300, 0.5), (2, 0.1, 300, 1.0), (4, 0.1, 300, 1.0)))
+    rows = [r for r in rows if r[1] % 10 == 0]
+    rows = [(m, k // 10, *rest) for m, k, *rest in rows]
+    cs = read_curves(_csv(tmp_path, rows))
+    fine = fit_curves(cs.curves, 2, substeps=10)
+    assert all(abs(fine.value(k) - getattr(TRUTH, k)) < 3.0 * fine.std[k] for k in PARAM_KEYS)
+    coarse = fit_curves(cs.curves, 2)
+    assert any(abs(coarse.value(k) - getattr(TRUTH, k)) > 3.0 * coarse.std[k] for k in PARAM_KEYS)
+    with pytest.raises(ValueError, match="--substeps = 0: allowed an integer from 1 to 1000"):
+        fit_curves(cs.curves, 2, substeps=0)

@@ -12,7 +12,7 @@ from pathlib import Path
 from continuum.constitutive.law import check_dim
 
 from .data import CurveData, Curves, read_curves
-from .fit import Fit, fit_curves, prediction_error
+from .fit import Fit, check_substeps, fit_curves, prediction_error
 from .report import read_params, write_report
 
 __all__ = ["calibrate_data", "read_curves", "fit_curves", "read_params", "Fit", "Curves", "CurveData",
@@ -48,23 +48,25 @@ def _leave_out_mode(curves, leave_out):
     return m
 
 
-def calibrate_data(data, out, dim: int = 2, leave_out=None, force: bool = False, log=None) -> dict:
+def calibrate_data(data, out, dim: int = 2, leave_out=None, force: bool = False, log=None,
+                   substeps: int = 1) -> dict:
     """Fit the law to the curves CSV ``data`` and write the results into the folder ``out``.
     Returns {fit, loo_mode, loo_fit, predictions, paths, curves}."""
     say = log or (lambda m: None)
     dim = check_dim(dim)
+    substeps = check_substeps(substeps)
     outp = check_out(out, force)
     curves = read_curves(data)                         # every input checked before any output
     mode = _leave_out_mode(curves.curves, leave_out)
     for n, why in curves.dropped:
         say(f"line {n}: dropped ({why})")
     say(f"{len(curves.curves)} curve(s): " + ", ".join(f"{c.label} ({len(c)} rows)" for c in curves.curves))
-    fit = fit_curves(curves.curves, dim, log=say)
+    fit = fit_curves(curves.curves, dim, log=say, substeps=substeps)
     loo = None
     if mode is not None:
         rest = [c for c in curves.curves if c.mode != mode]
         try:
-            lfit = fit_curves(rest, dim, log=lambda m: say(f"without mode {mode}: {m}"))
+            lfit = fit_curves(rest, dim, log=lambda m: say(f"without mode {mode}: {m}"), substeps=substeps)
             kept = {id(p.curve) for p in fit.used}
             preds = [prediction_error(lfit, c, dim) for c in curves.curves if c.mode == mode and id(c) in kept]
             loo = (mode, lfit, preds)

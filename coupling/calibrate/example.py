@@ -17,6 +17,7 @@ import argparse
 import csv
 import io
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -76,6 +77,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if not a.noise >= 0.0:
         ap.error(f"--noise = {a.noise}: must be >= 0")
+    Path(a.out).resolve().parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(a.out, rows_csv(synthetic_rows(dim=a.dim, noise=a.noise, seed=a.seed)))
     print(f"wrote {a.out}: modes 0, 2, 4 of the law with {', '.join(f'{k} = {v:g}' for k, v in TRUTH.as_dict().items() if k in ('B', 'G', 'A0', 'A_max', 'beta_A', 's_max'))} "
           f"(noise {a.noise:g})")

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import least_squares
 
-from continuum.constitutive.law import PARAM_KEYS, Params, State, check_dim
+from continuum.constitutive.law import PARAM_KEYS, Params, State, check_dim, isobaric_beta_s
 from continuum.constitutive.path import COEFFICIENTS, STRESSES, drive_steps
 
 from .data import CONJUGATE, CurveData, infer_controls, screen
@@ -52,21 +52,31 @@ class Prepared:
     free: str             # which start stresses are fitted: "p,tau", "tau", "p" or ""
     u0: list              # their first-row values
     sigma: list = field(default_factory=lambda: [1.0, 1.0])
+    substeps: int = 1     # model increments per row
 
     @property
     def nfree(self):
         return len(self.u0)
 
 
-def prepare(c: CurveData, dim: int) -> Prepared:
+def check_substeps(substeps) -> int:
+    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or not 1 <= substeps <= 1000:
+        raise ValueError(f"--substeps = {substeps!r}: allowed an integer from 1 to 1000")
+    return int(substeps)
+
+
+def prepare(c: CurveData, dim: int, substeps: int = 1) -> Prepared:
+    """A curve's path for the driver: its controls, each row's increment split into ``substeps``
+    equal model increments (the model is sampled back at the rows)."""
     names, why = infer_controls(c, dim)
+    r = check_substeps(substeps)
     vals = []
     for nm in names:
         q = c.quantity(nm, dim)
         if nm in STRESSES:
-            vals.append(np.full(len(c) - 1, float(np.mean(q))))     # held: its mean, not its noise
+            vals.append(np.full((len(c) - 1) * r, float(np.mean(q))))     # held: its mean, not its noise
         else:
-            vals.append(np.diff(q))
+            vals.append(np.repeat(np.diff(q) / r, r))
     targets = tuple(CONJUGATE[n] for n in names)
     data = tuple(c.quantity(t, dim) for t in targets)
     held = [n for n in names if n in STRESSES]
@@ -76,7 +86,7 @@ def prepare(c: CurveData, dim: int) -> Prepared:
         free, u0 = "tau", [float(c.tau[0])]
     else:
         free, u0 = "p", [float(c.p[0])]
-    pr = Prepared(c, names, why, tuple(vals), targets, data, free, u0)
+    pr = Prepared(c, names, why, tuple(vals), targets, data, free, u0, substeps=r)
     pr.sigma = [_floor(float(np.std(y)), t, c) for y, t in zip(data, targets)]
     return pr
 
@@ -106,6 +116,8 @@ def predict(pr: Prepared, params: Params, dim: int, u=None):
     """The model's curve on the prepared path and its two predicted quantities."""
     st = start_state(pr, params.A0, pr.u0 if u is None else u, dim)
     cv = drive_steps(params, dim, st, pr.names, pr.values)
+    if pr.substeps > 1:
+        cv = type(cv)(*(x[::pr.substeps] for x in cv))
     out = []
     for t in pr.targets:
         k = COEFFICIENTS[dim][t]
@@ -198,6 +210,7 @@ class Fit:
     s2: float
     nfev: int
     x: np.ndarray
+    substeps: int = 1
 
     def value(self, key):
         return getattr(self.params, key)
@@ -225,9 +238,11 @@ def _lsq(x0, preps, dim):
                          xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=400)
 
 
-def fit_curves(curves, dim: int = 2, log=None) -> Fit:
-    """Fit the six parameters to the curves (module docstring). ``log(msg)`` receives progress."""
+def fit_curves(curves, dim: int = 2, log=None, substeps: int = 1) -> Fit:
+    """Fit the six parameters to the curves (module docstring), with ``substeps`` model increments
+    per row. ``log(msg)`` receives progress."""
     dim = check_dim(dim)
+    substeps = check_substeps(substeps)
     say = log or (lambda m: None)
     left_out, preps = [], []
     for c in curves:
@@ -236,7 +251,7 @@ def fit_curves(curves, dim: int = 2, log=None) -> Fit:
             left_out.append((c.label, why))
             say(f"{c.label}: left out ({why})")
         else:
-            preps.append(prepare(c, dim))
+            preps.append(prepare(c, dim, substeps))
     for attempt in range(len(preps) + 1):
         if not preps:
             raise ValueError("no curve left to fit: " + "; ".join(f"{l}: {w}" for l, w in left_out))
@@ -273,14 +288,29 @@ def fit_curves(curves, dim: int = 2, log=None) -> Fit:
     cov = s2 * np.linalg.pinv(J.T @ J, rcond=1e-15)
     P = _params(r2.x)
     std = {k: float(math.sqrt(max(cov[j, j], 0.0))) for j, k in enumerate(PARAM_KEYS)}
-    return Fit(P, std, cov[:6, :6], preps, left_out, float(2.0 * r2.cost), s2, int(r1.nfev + r2.nfev), r2.x)
+    return Fit(P, std, cov[:6, :6], preps, left_out, float(2.0 * r2.cost), s2, int(r1.nfev + r2.nfev), r2.x,
+               substeps)
+
+
+def step_error(fit: Fit, dim: int) -> float:
+    """The explicit increments' error estimate: 0.5 β dγ (of a curve's range; docs/constitutive.md),
+    β the larger of β_A and the isobaric β_s at the curves' mean p, dγ the largest model increment."""
+    P = fit.params
+    worst = 0.0
+    for pr in fit.used:
+        c = pr.curve
+        dg = float(np.max(np.abs(np.diff(c.gamma)))) / pr.substeps if len(c) > 1 else 0.0
+        p = max(float(np.mean(c.p)), 1e-300)
+        bs = abs(float(isobaric_beta_s(p, 0.0, P, dim)))
+        worst = max(worst, 0.5 * max(P.beta_A, bs) * dg)
+    return worst
 
 
 def prediction_error(fit: Fit, curve: CurveData, dim: int):
     """The fitted law's prediction of a curve not in the fit, from its measured first row: the
     prepared curve, the model's curve, and per predicted quantity (RMS error, RMS error relative to
     the range of the data)."""
-    pr = prepare(curve, dim)
+    pr = prepare(curve, dim, fit.substeps)
     cv, ys = predict(pr, fit.params, dim)
     errs = []
     for y, d in zip(ys, pr.data):

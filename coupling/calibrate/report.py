@@ -20,7 +20,7 @@ import numpy as np
 from continuum.constitutive.law import PARAM_KEYS, Params
 from dem.io import atomic_write, atomic_write_text
 
-from .fit import predict
+from .fit import predict, step_error
 
 UNITS = {"B": "stress", "G": "stress", "A0": "stress", "A_max": "stress", "beta_A": "-", "s_max": "-"}
 
@@ -142,6 +142,12 @@ def write_report(out, curves, fit, loo, dim, source):
         fit.params.check_stable(dim)
     except ValueError as e:
         L += ["", f"Warning: {e}."]
+    err = step_error(fit, dim)
+    L += ["", f"Model increments: {fit.substeps} per row. For curves of a continuous material (DEM, "
+              f"experiment) their error is about 0.5 β dγ = {err:.2%} of a curve's range (docs/constitutive.md)"
+              + (f"; above 1 %, `--substeps {max(2, int(np.ceil(fit.substeps * err / 0.005)))}` brings it to "
+                 f"about 0.5 %. (Curves the law generated with these rows as its increments, as "
+                 f"`python -m coupling.calibrate.example` writes them, need none.)" if err > 0.01 else ".")]
     L += ["", "## Residuals (model − data)", "",
           "| curve | quantity | RMS | RMS / scale | noise estimate σ |", "|---|---|---|---|---|"]
     i = 6
