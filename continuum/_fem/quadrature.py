@@ -41,7 +41,9 @@ __all__ = ["quadrature_space", "quadrature_points", "quadrature_measure", "Quadr
 
 
 def _basix_cell(msh):
-    return basix.cell.string_to_type(msh.topology.cell_type.name)
+    """basix's cell type of the mesh (``basix.CellType.<name>``: both versions; basix 0.9 has no
+    ``basix.cell.string_to_type``)."""
+    return getattr(basix.CellType, msh.topology.cell_type.name)
 
 
 def quadrature_points(msh, degree):
