@@ -45,14 +45,20 @@ def test_recovers_known_parameters_within_reported_uncertainty(tmp_path, dim):
 
 def test_leave_one_mode_out_predicts_it(tmp_path):
     """Fitted on modes 0 and 2 only, the law predicts the isobaric mode 4 (its τ and its dilatancy
-    ε_v, nothing of mode 4 fitted) to within 5 % of each quantity's range; the null prediction — the
-    same fit with the anisotropy switched off (A0 = A_max = 0), which has no dilatancy — misses ε_v by
-    more than half its range."""
-    cs = read_curves(_csv(tmp_path, synthetic_rows(seed=3)))
-    fit = fit_curves([c for c in cs.curves if c.mode != 4], 2)
-    m4 = [c for c in cs.curves if c.mode == 4][0]
+    ε_v, nothing of mode 4 fitted) and the bi-axial mode 3 (σ1 and e2, replayed with e1 driven and
+    the side stress σ2 held) to within 5 % of each quantity's range; the null prediction — the same
+    fit with the anisotropy switched off (A0 = A_max = 0), which has no dilatancy — misses mode 4's
+    ε_v by more than half its range."""
+    rows = synthetic_rows(seed=3, tests=((0, 0.01, 100, 0.5), (2, 0.1, 100, 1.0), (4, 0.1, 100, 1.0),
+                                         (3, 0.02, 100, 1.0)))
+    cs = read_curves(_csv(tmp_path, rows))
+    fit = fit_curves([c for c in cs.curves if c.mode in (0, 2)], 2)
+    m4, m3 = ([c for c in cs.curves if c.mode == m][0] for m in (4, 3))
     pr, _, errs = prediction_error(fit, m4, 2)
     assert pr.targets == ("tau", "eps_v")
+    assert all(rel < 0.05 for _, rel in errs)
+    pr, _, errs = prediction_error(fit, m3, 2)
+    assert pr.names == ("e1", "sigma2") and pr.targets == ("sigma1", "e2")
     assert all(rel < 0.05 for _, rel in errs)
     fit.params = fit.params.replace(A0=0.0, A_max=0.0)
     _, _, null = prediction_error(fit, m4, 2)

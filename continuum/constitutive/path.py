@@ -43,7 +43,7 @@ from typing import Mapping, NamedTuple
 
 import numpy as np
 
-from .law import Params, State, check_dim, initial_state, principal_stress
+from .law import Params, State, _num, check_dim, initial_state, principal_stress
 
 __all__ = ["Segment", "Curve", "COEFFICIENTS", "STRAINS", "STRESSES", "MODES", "mode_path", "drive",
            "drive_steps", "run_path"]
@@ -72,12 +72,14 @@ class Segment:
     def __post_init__(self):
         c = dict(self.controls)
         if len(c) != 2:
-            raise ValueError(f"Segment: controls = {c!r}: need exactly two (one of {', '.join(STRAINS + STRESSES)} each)")
+            given = ", ".join(f"{k!r}: {_num(v)}" for k, v in c.items())
+            raise ValueError(f"Segment: controls = {{{given}}}: need exactly two "
+                             f"(one of {', '.join(STRAINS + STRESSES)} each)")
         for k, v in c.items():
             if k not in STRAINS + STRESSES:
                 raise ValueError(f"Segment: control {k!r}: allowed {', '.join(STRAINS + STRESSES)}")
             if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v):
-                raise ValueError(f"Segment: {k} = {v!r}: must be a finite number")
+                raise ValueError(f"Segment: {k} = {_num(v)}: must be a finite number")
         if isinstance(self.steps, bool) or not isinstance(self.steps, (int, np.integer)) or self.steps < 1:
             raise ValueError(f"Segment: steps = {self.steps!r}: must be an integer >= 1")
         object.__setattr__(self, "controls", {k: float(v) for k, v in c.items()})
@@ -110,7 +112,7 @@ def mode_path(mode: int, amplitude: float, steps: int, dim: int = 2, cycles: int
     if isinstance(cycles, bool) or not isinstance(cycles, (int, np.integer)) or cycles < 0:
         raise ValueError(f"cycles = {cycles!r}: must be an integer >= 0 (0: monotonic)")
     if not (isinstance(amplitude, (int, float, np.integer, np.floating)) and math.isfinite(amplitude)) or amplitude == 0:
-        raise ValueError(f"amplitude = {amplitude!r}: must be a finite non-zero number")
+        raise ValueError(f"amplitude = {_num(amplitude)}: must be a finite non-zero number")
     if mode == 4 and p is None:
         raise ValueError("mode 4 (isobaric): give p, the pressure held")
     if mode == 3 and side is None:

@@ -4,12 +4,13 @@
 
 Three element tests of the material point with known parameters (:data:`TRUTH`): mode 0
 (isotropic compression from p = 0.5 by ε_v = 0.01), mode 2 (constant volume, γ to 0.1 from
-p = 1) and mode 4 (isobaric at p = 1, γ to 0.1), 100 steps each, in the CSV columns ``mode, step, eps_v, gamma,
-p, tau``. Gaussian noise of standard deviation ``noise`` (in the stress unit, against p ≈ 1) is
-added to what each test measures, not to what it prescribes: to p and τ of modes 0 and 2; in mode
-4 to τ, while the held p jitters by ``noise`` about its target (a servo's fluctuation) and ε_v
-follows the law's response to it. The strains are exact, as a DEM box's are. Calibrating this file should give back :data:`TRUTH` within the reported
-uncertainties (tests/test_calibrate.py checks it).
+p = 1) and mode 4 (isobaric at p = 1, γ to 0.1), 100 steps each, in the CSV columns
+``mode, step, eps_v, gamma, p, tau``. Gaussian noise of standard deviation ``noise`` (in the
+stress unit, against p ≈ 1) is added to what each test measures, not to what it prescribes: to p
+and τ of modes 0 and 2; in mode 4 to τ, while the held p jitters by ``noise`` about its target (a
+servo's fluctuation) and ε_v follows the law's response to it. The strains are exact, as a DEM
+box's are. Calibrating this file gives back :data:`TRUTH` within the reported uncertainties
+(tests/test_calibrate.py checks it).
 """
 from __future__ import annotations
 
@@ -21,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from continuum.constitutive.law import Params, initial_state
+from continuum.constitutive.law import PARAM_KEYS, Params, initial_state
 from continuum.constitutive.path import drive_steps, run_path
 from dem.io import atomic_write_text
 
@@ -79,8 +80,8 @@ def main(argv=None) -> int:
         ap.error(f"--noise = {a.noise}: must be >= 0")
     Path(a.out).resolve().parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(a.out, rows_csv(synthetic_rows(dim=a.dim, noise=a.noise, seed=a.seed)))
-    print(f"wrote {a.out}: modes 0, 2, 4 of the law with {', '.join(f'{k} = {v:g}' for k, v in TRUTH.as_dict().items() if k in ('B', 'G', 'A0', 'A_max', 'beta_A', 's_max'))} "
-          f"(noise {a.noise:g})")
+    truth = ", ".join(f"{k} = {getattr(TRUTH, k):g}" for k in PARAM_KEYS)
+    print(f"wrote {a.out}: modes 0, 2, 4 of the law with {truth} (noise {a.noise:g})")
     return 0
 
 
