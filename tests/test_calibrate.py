@@ -145,3 +145,14 @@ def test_substeps_for_curves_of_finer_increments(tmp_path):
     assert any(abs(coarse.value(k) - getattr(TRUTH, k)) > 3.0 * coarse.std[k] for k in PARAM_KEYS)
     with pytest.raises(ValueError, match="--substeps = 0: allowed an integer from 1 to 1000"):
         fit_curves(cs.curves, 2, substeps=0)
+
+
+def test_a_parameter_the_curves_do_not_see_has_infinite_std(tmp_path):
+    """A constant-volume curve alone (mode 2: ε_v = 0) cannot see B, which multiplies dε_v only:
+    its standard deviation is reported infinite (not determined), not the zero a pseudo-inverse
+    gives; the parameters it does determine keep finite ones within 3 std of the truth."""
+    cs = read_curves(_csv(tmp_path, synthetic_rows(seed=6, tests=((2, 0.1, 25, 1.0),))))
+    f = fit_curves(cs.curves, 2)
+    assert math.isinf(f.std["B"])
+    for k in ("G", "A_max", "s_max"):
+        assert math.isfinite(f.std[k]) and abs(f.value(k) - getattr(TRUTH, k)) < 3.0 * f.std[k], k

@@ -84,7 +84,7 @@ def read_curves(path) -> Curves:
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"--data {str(path)!r}: no such file")
-    with open(path, newline="") as f:
+    with open(path, newline="", encoding="utf-8-sig") as f:       # -sig: a spreadsheet's byte-order mark
         rows = list(csv.reader(f))
     if not rows:
         raise ValueError(f"{path}: empty; need a header {', '.join(COLUMNS)} and rows")

@@ -235,7 +235,7 @@ def _lsq(x0, preps, dim):
     lo, hi = _bounds(x0, preps)
     x0 = np.clip(x0, lo + 1e-300, hi)
     return least_squares(_residuals, x0, bounds=(lo, hi), args=(preps, dim), x_scale="jac",
-                         xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=400)
+                         xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=400)
 
 
 def fit_curves(curves, dim: int = 2, log=None, substeps: int = 1) -> Fit:
@@ -285,11 +285,31 @@ def fit_curves(curves, dim: int = 2, log=None, substeps: int = 1) -> Fit:
     J = r2.jac
     m, n = J.shape
     s2 = float(np.sum(r2.fun ** 2)) / max(m - n, 1)
-    cov = s2 * np.linalg.pinv(J.T @ J, rcond=1e-15)
+    cov = covariance(J, s2)
     P = _params(r2.x)
-    std = {k: float(math.sqrt(max(cov[j, j], 0.0))) for j, k in enumerate(PARAM_KEYS)}
+    std = {k: float(math.sqrt(cov[j, j])) if cov[j, j] >= 0.0 else math.inf for j, k in enumerate(PARAM_KEYS)}
     return Fit(P, std, cov[:6, :6], preps, left_out, float(2.0 * r2.cost), s2, int(r1.nfev + r2.nfev), r2.x,
                substeps)
+
+
+def covariance(J, s2, rcond=1e-9):
+    """s² (JᵀJ)⁻¹ through the SVD of J with its columns scaled to unit norm. A direction of
+    parameter space the residuals do not see (a singular value below rcond of the largest) makes
+    the variance of every parameter it involves infinite — not determined by these curves — rather
+    than the zero a pseudo-inverse would report."""
+    J = np.asarray(J, dtype=float)
+    D = np.linalg.norm(J, axis=0)
+    D = np.where(D > 0.0, D, 1.0)
+    _, S, Vt = np.linalg.svd(J / D, full_matrices=False)
+    good = S > rcond * (S[0] if S.size else 0.0)
+    V = Vt.T
+    cov = (V[:, good] / S[good] ** 2) @ V[:, good].T / np.outer(D, D) * s2
+    if not np.all(good):
+        lost = np.any(np.abs(V[:, ~good]) > 1e-6, axis=1)
+        cov[lost, :] = np.nan
+        cov[:, lost] = np.nan
+        cov[lost, lost] = np.inf
+    return cov
 
 
 def step_error(fit: Fit, dim: int) -> float:

@@ -67,7 +67,7 @@ def plot_curve(path, pr, model, title, predicted=False):
     held = [n for n in pr.names if n in ("p", "tau")]
     panels = [(q, f"{sym_q} [stress]" + (" (held)" if q in held else "")) for q, sym_q in (("p", "p"), ("tau", "τ"))]
     panels += [("eps_v", "ε_v [-]")] if key != "eps_v" else []
-    fig, axs = plt.subplots(1, len(panels), figsize=(4.3 * len(panels), 3.6), dpi=110, squeeze=False)
+    fig, axs = plt.subplots(1, len(panels), figsize=(4.3 * len(panels), 3.6), dpi=100, squeeze=False)
     for a, (q, lab) in zip(axs[0], panels):
         a.plot(x, getattr(c, q), "o", ms=2.5, color="0.45", label="data")
         a.plot(xm, getattr(model, q), "--" if predicted else "-", color="tab:red" if predicted else "tab:blue",
@@ -75,11 +75,12 @@ def plot_curve(path, pr, model, title, predicted=False):
         a.set_xlabel(f"{sym} [-] (compression positive)", fontsize=9)
         a.set_ylabel(lab, fontsize=9)
         a.tick_params(labelsize=8)
-        a.legend(fontsize=7, loc="best")
+        a.legend(fontsize=7, loc="upper left" if q != "eps_v" else "upper right")   # "best" costs 0.1 s a panel
     fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.08 if len(panels) == 2 else 0.06, right=0.98, bottom=0.15, top=0.88,
+                        wspace=0.3)                  # fixed margins: tight_layout costs 0.2 s a figure
     with atomic_write(path, "wb") as f:
-        fig.savefig(f, format="png")
+        fig.savefig(f, format="png", pil_kwargs={"compress_level": 3})
     plt.close(fig)
     return Path(path)
 
@@ -131,13 +132,16 @@ def write_report(out, curves, fit, loo, dim, source):
           "| key | value | std | std/value | unit |", "|---|---|---|---|---|"]
     for k in PARAM_KEYS:
         v, s = fit.value(k), fit.std[k]
-        rel = f"{s / abs(v):.1%}" if v != 0 else "—"
-        L.append(f"| {k} | {v:.6g} | {s:.3g} | {rel} | {UNITS[k]} |")
-    sd = np.sqrt(np.clip(np.diag(fit.cov), 1e-300, None))
-    corr = fit.cov / np.outer(sd, sd)
+        rel = f"{s / abs(v):.1%}" if v != 0 and math.isfinite(s) else "—"
+        note = " (not determined by these curves)" if not math.isfinite(s) else ""
+        L.append(f"| {k} | {v:.6g} | {s:.3g}{note} | {rel} | {UNITS[k]} |")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sd = np.sqrt(np.clip(np.diag(fit.cov), 1e-300, None))
+        corr = fit.cov / np.outer(sd, sd)
     L += ["", "Correlations:", "", "| | " + " | ".join(PARAM_KEYS) + " |", "|---" * (len(PARAM_KEYS) + 1) + "|"]
     for i, k in enumerate(PARAM_KEYS):
-        L.append(f"| {k} | " + " | ".join(f"{corr[i, j]:+.2f}" for j in range(len(PARAM_KEYS))) + " |")
+        L.append(f"| {k} | " + " | ".join(f"{corr[i, j]:+.2f}" if np.isfinite(corr[i, j]) else "—"
+                                          for j in range(len(PARAM_KEYS))) + " |")
     try:
         fit.params.check_stable(dim)
     except ValueError as e:
