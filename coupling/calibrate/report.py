@@ -75,7 +75,7 @@ def plot_curve(path, pr, model, title, predicted=False):
         a.set_xlabel(f"{sym} [-] (compression positive)", fontsize=9)
         a.set_ylabel(lab, fontsize=9)
         a.tick_params(labelsize=8)
-        a.legend(fontsize=7, loc="upper left" if q != "eps_v" else "upper right")   # "best" costs 0.1 s a panel
+        a.legend(fontsize=7, loc="best")
     fig.suptitle(title, fontsize=9)
     fig.subplots_adjust(left=0.08 if len(panels) == 2 else 0.06, right=0.98, bottom=0.15, top=0.88,
                         wspace=0.3)                  # fixed margins: tight_layout costs 0.2 s a figure
