@@ -329,7 +329,11 @@ def build_parser() -> argparse.ArgumentParser:
     c.set_defaults(func=_cmd_cg)
 
     k = sub.add_parser("calibrate", help="fit the anisotropic law (Magnanimo & Luding 2011) to element-test curves "
-                                         "from any source (CSV), with uncertainties")
+                                         "from any source (CSV), with uncertainties",
+                       description="Fit B, G, A0, A_max, beta_A, s_max of the anisotropic law to element-test "
+                                   "curves from any source (our tests, MercuryDPM, YADE, LAMMPS, the laboratory): "
+                                   "no DEM is run. Writes params.toml (each key with <key>_std), report.md and "
+                                   "PNGs. docs/constitutive.md")
     k.add_argument("--data", required=True, metavar="CURVES.csv",
                    help="curves with the columns mode, step, eps_v, gamma, p, tau (modes 0-4, compression "
                         "positive, the box's eigen-system; from any DEM code or experiment; docs/constitutive.md)")
