@@ -156,3 +156,19 @@ def test_a_parameter_the_curves_do_not_see_has_infinite_std(tmp_path):
     assert math.isinf(f.std["B"])
     for k in ("G", "A_max", "s_max"):
         assert math.isfinite(f.std[k]) and abs(f.value(k) - getattr(TRUTH, k)) < 3.0 * f.std[k], k
+
+
+def test_cyclic_curves_are_replayed_through_their_reversals(tmp_path):
+    """Cyclic curves (modes 2 and 4, two cycles of γ = ±0.03, besides a monotonic mode 0) are
+    replayed through their reversals (S = 1 + s/s_max and A turning towards −A_max after each):
+    the fit recovers the truth within 3 std, and the reversals pin A_max and β_A far tighter than
+    the monotonic curves do (std below a quarter of the monotonic fit's on the same noise)."""
+    rows = synthetic_rows(seed=9, tests=((0, 0.01, 100, 0.5),))
+    rows += synthetic_rows(seed=9, tests=((2, 0.03, 25, 1.0), (4, 0.03, 25, 1.0)), cycles=2)
+    f = fit_curves(read_curves(_csv(tmp_path, rows)).curves, 2)
+    assert not f.left_out
+    for k in PARAM_KEYS:
+        assert abs(f.value(k) - getattr(TRUTH, k)) < 3.0 * f.std[k], k
+    mono = fit_curves(read_curves(_csv(tmp_path, synthetic_rows(seed=9), "mono.csv")).curves, 2)
+    for k in ("A_max", "beta_A"):
+        assert f.std[k] < 0.25 * mono.std[k], (k, f.std[k], mono.std[k])

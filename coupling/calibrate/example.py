@@ -36,20 +36,23 @@ TESTS = ((0, 0.01, 100, 0.5), (2, 0.1, 100, 1.0), (4, 0.1, 100, 1.0))
 
 
 def synthetic_rows(params: Params = TRUTH, dim: int = 2, noise: float = 0.005, seed: int = 1,
-                   tests=TESTS) -> list:
-    """Rows (mode, step, eps_v, gamma, p, tau) of the law's monotonic curves with noise (module
-    docstring): the strains as prescribed, the stresses measured with noise; in mode 4 the held p
-    jitters by ``noise`` about its target, as a servo's does, and ε_v responds to it."""
+                   tests=TESTS, cycles: int = 0) -> list:
+    """Rows (mode, step, eps_v, gamma, p, tau) of the law's curves with noise (module docstring):
+    the strains as prescribed, the stresses measured with noise; in mode 4 the held p jitters by
+    ``noise`` about its target, as a servo's does, and ε_v responds to it. ``cycles`` ≥ 1: cyclic
+    curves (``continuum.constitutive.path.mode_path``: amplitude a, ``steps`` per a)."""
     rng = np.random.default_rng(seed)
     rows = []
     for mode, amp, steps, p0 in tests:
         if mode == 4:
-            jitter = p0 + rng.normal(scale=noise, size=steps)
-            c = drive_steps(params, dim, initial_state(params, p0=p0), ("gamma", "p"),
-                            (np.full(steps, amp / steps), jitter))
+            dg = [np.full(steps, amp / steps)] if cycles == 0 else \
+                [np.full(n, f * amp / n) for _ in range(cycles) for f, n in ((1, steps), (-2, 2 * steps), (1, steps))]
+            dg = np.concatenate(dg)
+            jitter = p0 + rng.normal(scale=noise, size=dg.size)
+            c = drive_steps(params, dim, initial_state(params, p0=p0), ("gamma", "p"), (dg, jitter))
             p = c.p
         else:
-            c = run_path(params, dim, mode, amp, steps, p0=p0)
+            c = run_path(params, dim, mode, amp, steps, cycles=cycles, p0=p0)
             p = c.p + rng.normal(scale=noise, size=len(c.p))
         tau = c.tau + rng.normal(scale=noise, size=len(c.p))
         for k in range(len(c.p)):
