@@ -45,14 +45,20 @@ def test_recovers_known_parameters_within_reported_uncertainty(tmp_path, dim):
 
 def test_leave_one_mode_out_predicts_it(tmp_path):
     """Fitted on modes 0 and 2 only, the law predicts the isobaric mode 4 (its τ and its dilatancy
-    ε_v, nothing of mode 4 fitted) to within 5 % of each quantity's range; the null prediction — the
-    same fit with the anisotropy switched off (A0 = A_max = 0), which has no dilatancy — misses ε_v by
-    more than half its range."""
-    cs = read_curves(_csv(tmp_path, synthetic_rows(seed=3)))
-    fit = fit_curves([c for c in cs.curves if c.mode != 4], 2)
-    m4 = [c for c in cs.curves if c.mode == 4][0]
+    ε_v, nothing of mode 4 fitted) and the bi-axial mode 3 (σ1 and e2, replayed with e1 driven and
+    the side stress σ2 held) to within 5 % of each quantity's range; the null prediction — the same
+    fit with the anisotropy switched off (A0 = A_max = 0), which has no dilatancy — misses mode 4's
+    ε_v by more than half its range."""
+    rows = synthetic_rows(seed=3, tests=((0, 0.01, 100, 0.5), (2, 0.1, 100, 1.0), (4, 0.1, 100, 1.0),
+                                         (3, 0.02, 100, 1.0)))
+    cs = read_curves(_csv(tmp_path, rows))
+    fit = fit_curves([c for c in cs.curves if c.mode in (0, 2)], 2)
+    m4, m3 = ([c for c in cs.curves if c.mode == m][0] for m in (4, 3))
     pr, _, errs = prediction_error(fit, m4, 2)
     assert pr.targets == ("tau", "eps_v")
+    assert all(rel < 0.05 for _, rel in errs)
+    pr, _, errs = prediction_error(fit, m3, 2)
+    assert pr.names == ("e1", "sigma2") and pr.targets == ("sigma1", "e2")
     assert all(rel < 0.05 for _, rel in errs)
     fit.params = fit.params.replace(A0=0.0, A_max=0.0)
     _, _, null = prediction_error(fit, m4, 2)
@@ -139,3 +145,30 @@ def test_substeps_for_curves_of_finer_increments(tmp_path):
     assert any(abs(coarse.value(k) - getattr(TRUTH, k)) > 3.0 * coarse.std[k] for k in PARAM_KEYS)
     with pytest.raises(ValueError, match="--substeps = 0: allowed an integer from 1 to 1000"):
         fit_curves(cs.curves, 2, substeps=0)
+
+
+def test_a_parameter_the_curves_do_not_see_has_infinite_std(tmp_path):
+    """A constant-volume curve alone (mode 2: ε_v = 0) cannot see B, which multiplies dε_v only:
+    its standard deviation is reported infinite (not determined), not the zero a pseudo-inverse
+    gives; the parameters it does determine keep finite ones within 3 std of the truth."""
+    cs = read_curves(_csv(tmp_path, synthetic_rows(seed=6, tests=((2, 0.1, 25, 1.0),))))
+    f = fit_curves(cs.curves, 2)
+    assert math.isinf(f.std["B"])
+    for k in ("G", "A_max", "s_max"):
+        assert math.isfinite(f.std[k]) and abs(f.value(k) - getattr(TRUTH, k)) < 3.0 * f.std[k], k
+
+
+def test_cyclic_curves_are_replayed_through_their_reversals(tmp_path):
+    """Cyclic curves (modes 2 and 4, two cycles of γ = ±0.03, besides a monotonic mode 0) are
+    replayed through their reversals (S = 1 + s/s_max and A turning towards −A_max after each):
+    the fit recovers the truth within 3 std, and the reversals pin A_max and β_A far tighter than
+    the monotonic curves do (std below a quarter of the monotonic fit's on the same noise)."""
+    rows = synthetic_rows(seed=9, tests=((0, 0.01, 100, 0.5),))
+    rows += synthetic_rows(seed=9, tests=((2, 0.03, 25, 1.0), (4, 0.03, 25, 1.0)), cycles=2)
+    f = fit_curves(read_curves(_csv(tmp_path, rows)).curves, 2)
+    assert not f.left_out
+    for k in PARAM_KEYS:
+        assert abs(f.value(k) - getattr(TRUTH, k)) < 3.0 * f.std[k], k
+    mono = fit_curves(read_curves(_csv(tmp_path, synthetic_rows(seed=9), "mono.csv")).curves, 2)
+    for k in ("A_max", "beta_A"):
+        assert f.std[k] < 0.25 * mono.std[k], (k, f.std[k], mono.std[k])

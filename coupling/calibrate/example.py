@@ -4,12 +4,13 @@
 
 Three element tests of the material point with known parameters (:data:`TRUTH`): mode 0
 (isotropic compression from p = 0.5 by ε_v = 0.01), mode 2 (constant volume, γ to 0.1 from
-p = 1) and mode 4 (isobaric at p = 1, γ to 0.1), 100 steps each, in the CSV columns ``mode, step, eps_v, gamma,
-p, tau``. Gaussian noise of standard deviation ``noise`` (in the stress unit, against p ≈ 1) is
-added to what each test measures, not to what it prescribes: to p and τ of modes 0 and 2; in mode
-4 to τ, while the held p jitters by ``noise`` about its target (a servo's fluctuation) and ε_v
-follows the law's response to it. The strains are exact, as a DEM box's are. Calibrating this file should give back :data:`TRUTH` within the reported
-uncertainties (tests/test_calibrate.py checks it).
+p = 1) and mode 4 (isobaric at p = 1, γ to 0.1), 100 steps each, in the CSV columns
+``mode, step, eps_v, gamma, p, tau``. Gaussian noise of standard deviation ``noise`` (in the
+stress unit, against p ≈ 1) is added to what each test measures, not to what it prescribes: to p
+and τ of modes 0 and 2; in mode 4 to τ, while the held p jitters by ``noise`` about its target (a
+servo's fluctuation) and ε_v follows the law's response to it. The strains are exact, as a DEM
+box's are. Calibrating this file gives back :data:`TRUTH` within the reported uncertainties
+(tests/test_calibrate.py checks it).
 """
 from __future__ import annotations
 
@@ -21,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from continuum.constitutive.law import Params, initial_state
+from continuum.constitutive.law import PARAM_KEYS, Params, initial_state
 from continuum.constitutive.path import drive_steps, run_path
 from dem.io import atomic_write_text
 
@@ -35,20 +36,23 @@ TESTS = ((0, 0.01, 100, 0.5), (2, 0.1, 100, 1.0), (4, 0.1, 100, 1.0))
 
 
 def synthetic_rows(params: Params = TRUTH, dim: int = 2, noise: float = 0.005, seed: int = 1,
-                   tests=TESTS) -> list:
-    """Rows (mode, step, eps_v, gamma, p, tau) of the law's monotonic curves with noise (module
-    docstring): the strains as prescribed, the stresses measured with noise; in mode 4 the held p
-    jitters by ``noise`` about its target, as a servo's does, and ε_v responds to it."""
+                   tests=TESTS, cycles: int = 0) -> list:
+    """Rows (mode, step, eps_v, gamma, p, tau) of the law's curves with noise (module docstring):
+    the strains as prescribed, the stresses measured with noise; in mode 4 the held p jitters by
+    ``noise`` about its target, as a servo's does, and ε_v responds to it. ``cycles`` ≥ 1: cyclic
+    curves (``continuum.constitutive.path.mode_path``: amplitude a, ``steps`` per a)."""
     rng = np.random.default_rng(seed)
     rows = []
     for mode, amp, steps, p0 in tests:
         if mode == 4:
-            jitter = p0 + rng.normal(scale=noise, size=steps)
-            c = drive_steps(params, dim, initial_state(params, p0=p0), ("gamma", "p"),
-                            (np.full(steps, amp / steps), jitter))
+            dg = [np.full(steps, amp / steps)] if cycles == 0 else \
+                [np.full(n, f * amp / n) for _ in range(cycles) for f, n in ((1, steps), (-2, 2 * steps), (1, steps))]
+            dg = np.concatenate(dg)
+            jitter = p0 + rng.normal(scale=noise, size=dg.size)
+            c = drive_steps(params, dim, initial_state(params, p0=p0), ("gamma", "p"), (dg, jitter))
             p = c.p
         else:
-            c = run_path(params, dim, mode, amp, steps, p0=p0)
+            c = run_path(params, dim, mode, amp, steps, cycles=cycles, p0=p0)
             p = c.p + rng.normal(scale=noise, size=len(c.p))
         tau = c.tau + rng.normal(scale=noise, size=len(c.p))
         for k in range(len(c.p)):
@@ -79,8 +83,8 @@ def main(argv=None) -> int:
         ap.error(f"--noise = {a.noise}: must be >= 0")
     Path(a.out).resolve().parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(a.out, rows_csv(synthetic_rows(dim=a.dim, noise=a.noise, seed=a.seed)))
-    print(f"wrote {a.out}: modes 0, 2, 4 of the law with {', '.join(f'{k} = {v:g}' for k, v in TRUTH.as_dict().items() if k in ('B', 'G', 'A0', 'A_max', 'beta_A', 's_max'))} "
-          f"(noise {a.noise:g})")
+    truth = ", ".join(f"{k} = {getattr(TRUTH, k):g}" for k in PARAM_KEYS)
+    print(f"wrote {a.out}: modes 0, 2, 4 of the law with {truth} (noise {a.noise:g})")
     return 0
 
 
