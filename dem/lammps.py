@@ -97,11 +97,221 @@ def _safe_name(name: str) -> str:
 
 
 def _comment(text: str) -> str:
-    return re.sub(r"[\n\r]", " ", str(text)).replace("$", "").replace("\"", "").replace("'", "")
+    return re.sub(r"[\n\r]", " ", str(text)).replace("$", "").replace("\"", "")
 
 
 def _pair_label(a: str, b: str) -> str:
     return f"interaction [{a!r}, {b!r}]"
+
+
+def _gran_parts(scene, names, present, pair_meff_range, by_pair, per, notes) -> dict:
+    """The scene through ``pair_style gran/hooke[/history]`` and ``fix wall/gran hooke[/history]``
+    (one global coefficient set), or ValueError saying why not."""
+    nspec = len(names)
+    by_it = {k: v[1] for k, v in by_pair.items()}
+    # ---- particle-particle law
+    pair_coeffs: list[tuple[str, GranCoefficients]] = []
+    excludes: list[tuple[int, int]] = []
+    for a in range(nspec):
+        for b in range(a, nspec):
+            rng = pair_meff_range(a, b)
+            if rng is None:
+                continue
+            it = by_it.get((a, b))
+            if it is None:
+                excludes.append((a + 1, b + 1))
+                continue
+            label = _pair_label(names[a], names[b])
+            pair_coeffs.append((label, _coefficients(it, label, rng[0], rng[1], notes)))
+    for label, c in pair_coeffs[1:]:
+        if not c.same_as(pair_coeffs[0][1]):
+            ref_label, ref = pair_coeffs[0]
+            raise ValueError(f"{label} and {ref_label} translate to different LAMMPS coefficients "
+                             f"(gran/{c.style()} {c.args()} vs gran/{ref.style()} {ref.args()}); the gran "
+                             f"pair styles of LAMMPS take one global set of coefficients, so this scene "
+                             f"cannot be exported")
+
+    # ---- walls
+    wall_fixes: list[str] = []
+    groups: list[str] = []
+    for w, wall in enumerate(scene.walls):
+        wl = f"wall {w} (species {wall.species!r})"
+        geometry = wall.lammps(wl, per, _num)
+        wspec = names.index(wall.species)
+        laws: list[tuple[GranCoefficients, list[int]]] = []
+        for s in sorted(present):
+            it = by_it.get((s, wspec))
+            if it is None:
+                continue
+            label = f"{wl} with species {names[s]!r}"
+            c = _coefficients(it, label, float(present[s][0]), float(present[s][-1]), notes)
+            for entry in laws:
+                if entry[0].same_as(c):
+                    entry[1].append(s)
+                    break
+            else:
+                laws.append((c, [s]))
+        for g, (c, members) in enumerate(laws):
+            if len(members) == len(present):
+                group = "all"
+            else:
+                group = f"wall{w}_g{g}"
+                groups.append(f"group           {group} type {' '.join(str(s + 1) for s in members)}")
+            fid = f"wall{w}" if len(laws) == 1 else f"wall{w}_{g}"
+            wall_fixes.append(f"fix             {fid} {group} wall/gran {c.style()} {c.args()} {geometry}")
+
+    pair_lines = []
+    if pair_coeffs:
+        c = pair_coeffs[0][1]
+        pair_lines.append(f"pair_style      gran/{c.style()} {c.args()}")
+        pair_lines.append("pair_coeff      * *")
+    else:
+        pair_lines.append("pair_style      none             # no particle-particle interaction in this scene")
+    return {"style": "gran", "pair": pair_lines, "excludes": excludes, "groups": groups, "walls": wall_fixes,
+            "regions": [], "approximations": []}
+
+
+_GRANULAR_HEADER = [
+    "# pair_style granular, one pair_coeff per type pair (type = species index + 1), and fix wall/gran",
+    "# granular (axis-aligned planes) or wall/gran/region granular (regions) with the same models:",
+    "#   hooke k gamma damping velocity:  F_n = k delta - gamma v_n  (grainbridge's linear law, gamma in force/velocity)",
+    "#   hooke k g damping mass_velocity: gamma = g m_eff (a linear law given as restitution and contact time)",
+    "#   hertz k_n e' damping tsuji: F_n = k_n a delta - alpha(e') sqrt(m_eff k_n a) v_n,  a = sqrt(R* delta),",
+    "#     alpha = LAMMPS' Tsuji polynomial of e'; e' is chosen so that alpha(e') = grainbridge's D = sqrt(5)|beta(r)|",
+    "#   tangential linear_history k_t x mu / mindlin 8G* x mu: F_t = -k_t xi - x (normal damping) v_t, |F_t| <= mu |F_n|",
+    "#   rolling sds 4k_r 4gamma_r 2mu_r: LAMMPS' rolling lever is R*, grainbridge's a' = 2R*",
+    "#   twisting sds k_o a'^2 gamma_o a'^2 mu_o a': LAMMPS' twisting spring is an angle, grainbridge's an arc a' theta",
+]
+
+
+def _interaction_label(idx: int, a: str, b: str) -> str:
+    return f"interactions[{idx}] [{a!r}, {b!r}]"
+
+
+def _granular_args(it, label: str, meff: tuple, rs: tuple, notes: list) -> str:
+    """The model arguments of ``pair_coeff`` / ``fix wall/gran granular`` for one interaction: each
+    law's own mapping (``lammps_granular`` of its module in :mod:`dem.laws`), which says why when
+    there is none."""
+    normal, gamma_n = it.normal.lammps_granular(label, meff, rs, notes, _num)
+    tl = it.tangential
+    if tl is None:
+        tang = "tangential linear_nohistory 0.0 0.0"
+    elif tl.mindlin:
+        tang = tl.lammps_granular(label, it.normal, notes, _num)
+    else:
+        tang = tl.lammps_granular(label, gamma_n, notes, _num)
+    words = [normal, tang]
+    for part in ("rolling", "torsion"):
+        law = getattr(it, part, None)
+        if law is not None:
+            words.append(law.lammps_granular(label, rs, notes, _num))
+    return " ".join(words)
+
+
+_LEVER_NOTE = ("tangential: LAMMPS' relative tangential velocity takes the radii a_i, a_j as the spin's lever arms "
+               "(grainbridge: a - delta/2, to the contact point; the torque lever is a - delta/2 in both), a "
+               "relative difference of order delta/a in the spin part; and LAMMPS turns the spring into the new "
+               "tangent plane but not about n by the pair's mean spin, as grainbridge does")
+
+
+def _granular_parts(scene, names, present, radii, pair_meff_range, by_pair, per, notes, why_not_gran) -> dict:
+    """The scene through ``pair_style granular`` (per type pair) and granular walls, or ValueError
+    naming the key and why not."""
+    nspec = len(names)
+    approx: list[str] = []
+
+    def uses_rs(it) -> bool:
+        return it.normal.law == "hertz" or it.rolling is not None or it.torsion is not None
+
+    def add(note):
+        if note not in approx:
+            approx.append(note)
+
+    pair_lines = ["pair_style      granular",
+                  "pair_coeff      * * hooke 0.0 0.0 tangential linear_nohistory 0.0 0.0   # pairs without "
+                  "particles or without interaction (excluded below)"]
+    excludes: list[tuple[int, int]] = []
+    for a in range(nspec):
+        for b in range(a, nspec):
+            mr = pair_meff_range(a, b)
+            if mr is None:
+                continue
+            entry = by_pair.get((a, b))
+            if entry is None:
+                excludes.append((a + 1, b + 1))
+                continue
+            idx, it = entry
+            ra, rb = radii[a], radii[b]
+            if a == b:
+                rs = (float(ra[0] * ra[1] / (ra[0] + ra[1])), float(ra[-1] * ra[-2] / (ra[-1] + ra[-2])))
+            else:
+                rs = (float(ra[0] * rb[0] / (ra[0] + rb[0])), float(ra[-1] * rb[-1] / (ra[-1] + rb[-1])))
+            label = _interaction_label(idx, names[a], names[b])
+            args = _granular_args(it, label, mr, rs, notes)
+            if it.tangential is not None:
+                add(_LEVER_NOTE)
+            pair_lines.append(f"pair_coeff      {a + 1} {b + 1} {args}")
+
+    wall_fixes: list[str] = []
+    groups: list[str] = []
+    regions: list[str] = []
+    for w, wall in enumerate(scene.walls):
+        wl = f"walls[{w}] (species {wall.species!r})"
+        rid = f"wall{w}"
+        wspec = names.index(wall.species)
+        geometry = None
+        if wall.kind == "plane":
+            try:
+                geometry = wall.lammps(wl, per, _num)
+            except ValueError:
+                geometry = None
+        laws: list[tuple[str, list[int]]] = []
+        curved = []
+        for sidx in sorted(present):
+            entry = by_pair.get((sidx, wspec))
+            if entry is None:
+                continue
+            idx, it = entry
+            label = f"{wl} with species {names[sidx]!r}, {_interaction_label(idx, names[sidx], wall.species)}"
+            m, r = present[sidx], radii[sidx]
+            args = _granular_args(it, label, (float(m[0]), float(m[-1])), (float(r[0]), float(r[-1])), notes)
+            if it.tangential is not None:
+                add(_LEVER_NOTE)
+            if wall.motion.rotating and (it.rolling is not None or it.torsion is not None):
+                add(f"{wl}: LAMMPS' rolling and twisting resistance take a wall's spin as zero (grainbridge: "
+                    f"relative to the wall's angular velocity)")
+            if uses_rs(it):
+                curved.append(sidx)
+            for e in laws:
+                if e[0] == args:
+                    e[1].append(sidx)
+                    break
+            else:
+                laws.append((args, [sidx]))
+        if not laws:
+            continue
+        if geometry is None:
+            lines, wall_approx = wall.lammps_region(wl, rid, per, _num)
+            regions.extend(lines)
+            if curved:
+                for a in wall_approx:
+                    add(a)
+            if wall.motion.kind in ("translating", "rotating"):
+                add(f"{wl}: LAMMPS gives a moving region the velocity of its last step's displacement, zero "
+                    f"on step 0 (grainbridge: the wall's velocity from t = 0)")
+        for g, (args, members) in enumerate(laws):
+            if len(members) == len(present):
+                group = "all"
+            else:
+                group = f"wall{w}_g{g}"
+                groups.append(f"group           {group} type {' '.join(str(s + 1) for s in members)}")
+            fid = f"wall{w}" if len(laws) == 1 else f"wall{w}_{g}"
+            if geometry is not None:
+                wall_fixes.append(f"fix             {fid} {group} wall/gran granular {args} {geometry}")
+            else:
+                wall_fixes.append(f"fix             {fid} {group} wall/gran/region granular {args} region {rid}")
+    return {"style": "granular", "pair": pair_lines, "excludes": excludes, "groups": groups, "walls": wall_fixes,
+            "regions": regions, "approximations": approx, "why_not_gran": why_not_gran}
 
 
 def export_lammps(scene, out_dir) -> dict:
@@ -186,60 +396,17 @@ def export_lammps(scene, out_dir) -> dict:
                     float(ma[-1] * ma[-2] / (ma[-1] + ma[-2])))
         return float(ma[0] * mb[0] / (ma[0] + mb[0])), float(ma[-1] * mb[-1] / (ma[-1] + mb[-1]))
 
-    # ---- particle-particle law
+    radii = {k: np.sort(radius[spec == k]) for k in present}
     by_pair = {}
-    for it in scene.interactions:
+    for idx, it in enumerate(scene.interactions):
         a, b = names.index(it.species[0]), names.index(it.species[1])
-        by_pair[(a, b)] = by_pair[(b, a)] = it
-    pair_coeffs: list[tuple[str, GranCoefficients]] = []
-    excludes: list[tuple[int, int]] = []
-    for a in range(nspec):
-        for b in range(a, nspec):
-            rng = pair_meff_range(a, b)
-            if rng is None:
-                continue
-            it = by_pair.get((a, b))
-            if it is None:
-                excludes.append((a + 1, b + 1))
-                continue
-            label = _pair_label(names[a], names[b])
-            pair_coeffs.append((label, _coefficients(it, label, rng[0], rng[1], notes)))
-    for label, c in pair_coeffs[1:]:
-        if not c.same_as(pair_coeffs[0][1]):
-            ref_label, ref = pair_coeffs[0]
-            raise ValueError(f"{label} and {ref_label} translate to different LAMMPS coefficients "
-                             f"(gran/{c.style()} {c.args()} vs gran/{ref.style()} {ref.args()}); the gran "
-                             f"pair styles of LAMMPS take one global set of coefficients, so this scene "
-                             f"cannot be exported")
-
-    # ---- walls
-    wall_fixes: list[str] = []
-    groups: list[str] = []
-    for w, wall in enumerate(scene.walls):
-        wl = f"wall {w} (species {wall.species!r})"
-        geometry = wall.lammps(wl, per, _num)
-        wspec = names.index(wall.species)
-        laws: list[tuple[GranCoefficients, list[int]]] = []
-        for s in sorted(present):
-            it = by_pair.get((s, wspec))
-            if it is None:
-                continue
-            label = f"{wl} with species {names[s]!r}"
-            c = _coefficients(it, label, float(present[s][0]), float(present[s][-1]), notes)
-            for entry in laws:
-                if entry[0].same_as(c):
-                    entry[1].append(s)
-                    break
-            else:
-                laws.append((c, [s]))
-        for g, (c, members) in enumerate(laws):
-            if len(members) == len(present):
-                group = "all"
-            else:
-                group = f"wall{w}_g{g}"
-                groups.append(f"group           {group} type {' '.join(str(s + 1) for s in members)}")
-            fid = f"wall{w}" if len(laws) == 1 else f"wall{w}_{g}"
-            wall_fixes.append(f"fix             {fid} {group} wall/gran {c.style()} {c.args()} {geometry}")
+        by_pair[(a, b)] = by_pair[(b, a)] = (idx, it)
+    try:
+        parts = _gran_parts(scene, names, present, pair_meff_range, by_pair, per, notes)
+    except ValueError as e:
+        why_not_gran = str(e)
+        notes = []
+        parts = _granular_parts(scene, names, present, radii, pair_meff_range, by_pair, per, notes, why_not_gran)
 
     every = int(scene.output.series_every)
     steps = int(scene.run.steps)
@@ -266,13 +433,25 @@ def export_lammps(scene, out_dir) -> dict:
     L.append(f"# Run from this folder:  lmp -in in.{name}.lmp   (optional: -var steps N -var data FILE -var series FILE)")
     L.append(f"# Output: {series_name} every {every} steps, columns: step t E_trans E_rot (as grainbridge's series.csv)")
     L.append("#")
-    L.append("# Damping conversion. gran/hooke(/history) and wall/gran damp per unit reduced mass:")
-    L.append("#   F_n = k_n delta - m_eff gamma_n v_n,   F_t = -(k_t xi + m_eff gamma_t v_t),  |F_t| <= xmu |F_n|")
-    L.append("# while grainbridge's dashpot is f = k delta + gamma d(delta)/dt with gamma in force/velocity, so")
-    L.append("#   gamma_n(LAMMPS) = gamma / m_eff,   gamma_t(LAMMPS) = gamma_t / m_eff")
-    L.append("# with m_eff = m_i m_j / (m_i + m_j) for particle pairs and m_eff = m_i for walls.")
+    if parts["style"] == "gran":
+        L.append("# Damping conversion. gran/hooke(/history) and wall/gran damp per unit reduced mass:")
+        L.append("#   F_n = k_n delta - m_eff gamma_n v_n,   F_t = -(k_t xi + m_eff gamma_t v_t),  |F_t| <= xmu |F_n|")
+        L.append("# while grainbridge's dashpot is f = k delta + gamma d(delta)/dt with gamma in force/velocity, so")
+        L.append("#   gamma_n(LAMMPS) = gamma / m_eff,   gamma_t(LAMMPS) = gamma_t / m_eff")
+        L.append("# with m_eff = m_i m_j / (m_i + m_j) for particle pairs and m_eff = m_i for walls.")
+    else:
+        L.extend(_GRANULAR_HEADER)
+        L.append(f"# (not gran/hooke: {_comment(parts['why_not_gran'])})")
     for note in notes:
         L.append(f"#   {_comment(note)}")
+    approx = parts["approximations"]
+    L.append("#")
+    if approx:
+        L.append("# APPROXIMATIONS (printed into the log too): this input is not the scene's physics exactly:")
+        for a in approx:
+            L.append(f"#   APPROXIMATION: {_comment(a)}")
+    else:
+        L.append("# No approximation: every law and wall above is the scene's own.")
     if dim == 2:
         L.append("# 2D: LAMMPS sets mass = density * 4/3 pi r^3 even in 2D; scene.data holds the densities that")
         L.append("# give grainbridge's disk masses (pi a^2 rho, unit thickness); nve/sphere disc uses I = m a^2 / 2.")
@@ -289,19 +468,17 @@ def export_lammps(scene, out_dir) -> dict:
     L.append("newton          off")
     L.append("comm_modify     vel yes")
     L.append("read_data       ${data}")
+    for a in approx:
+        L.append(f'print           "grainbridge APPROXIMATION: {_comment(a)}"')
     L.append("")
-    if pair_coeffs:
-        c = pair_coeffs[0][1]
-        L.append(f"pair_style      gran/{c.style()} {c.args()}")
-        L.append("pair_coeff      * *")
-    else:
-        L.append("pair_style      none             # no particle-particle interaction in this scene")
+    L.extend(parts["pair"])
     L.append(f"neighbor        {_num(scene.run.skin)} bin")
     L.append("neigh_modify    delay 0 every 1 check yes")
-    for a, b in excludes:
+    for a, b in parts["excludes"]:
         L.append(f"neigh_modify    exclude type {a} {b}   # {_comment(names[a - 1])}-{_comment(names[b - 1])}: no interaction")
-    L.extend(groups)
-    L.extend(wall_fixes)
+    L.extend(parts["groups"])
+    L.extend(parts["regions"])
+    L.extend(parts["walls"])
     if np.any(grav != 0.0):
         g = float(np.linalg.norm(grav))
         L.append(f"fix             grav all gravity {_num(g)} vector {_num(grav[0])} {_num(grav[1])} {_num(grav[2])}")

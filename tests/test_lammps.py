@@ -257,29 +257,41 @@ def test_export_refuses_what_lammps_cannot_represent(tmp_path):
     assert "neigh_modify    exclude type 1 2" in text and "neigh_modify    exclude type 2 2" in text
     assert "group           wall0_g0 type 1" in text and "wall0 wall0_g0 wall/gran hooke " in text
 
+    # per-pair coefficients, a Hertz pair and unlike masses: no longer gran/hooke, but pair_style
+    # granular with one pair_coeff per type pair, and the reason named in the header
     stiff = dataclasses.replace(it[("b", "b")], normal=dataclasses.replace(it[("b", "b")].normal, stiffness=2e4))
-    with pytest.raises(ValueError, match=r"\['b', 'b'\].*global set of coefficients"):
-        lmp.export_lammps(dataclasses.replace(sc, interactions=tuple(
-            stiff if k == ("b", "b") else v for k, v in it.items())), tmp_path / "x")
-
+    text = Path(lmp.export_lammps(dataclasses.replace(sc, interactions=tuple(
+        stiff if k == ("b", "b") else v for k, v in it.items())), tmp_path / "stiff")["input"]).read_text()
+    assert "pair_coeff      2 2 hooke 20000.0 1.0 damping velocity tangential linear_nohistory 0.0 0.0" in text
+    assert "pair_coeff      1 1 hooke 10000.0 1.0 damping velocity" in text
+    assert "global set of coefficients" in text and "No approximation" in text
     hertz = dataclasses.replace(it[("a", "a")], normal=Hertz(stiffness=1e5, restitution=0.9))
-    with pytest.raises(ValueError, match="normal law 'hertz'"):
-        lmp.export_lammps(dataclasses.replace(sc, interactions=(hertz,) + sc.interactions[1:]), tmp_path / "x")
-
+    text = Path(lmp.export_lammps(dataclasses.replace(sc, interactions=(hertz,) + sc.interactions[1:]),
+                                  tmp_path / "hertz")["input"]).read_text()
+    assert "pair_coeff      1 1 hertz 200000.0 " in text and "damping tsuji" in text   # K/sqrt(R*), R* = 1/4
     st = sc.particles.copy()
     st.radius[1] = 0.4
     st.mass[1] = 4.0 / 3.0 * math.pi * 0.4 ** 3
     st.inertia[:] = 0.4 * st.mass * st.radius ** 2
-    with pytest.raises(ValueError, match=r"interaction \['a', 'b'\].*reduced masses of the pairs differ"):
-        lmp.export_lammps(dataclasses.replace(sc, particles=st), tmp_path / "x")
+    text = Path(lmp.export_lammps(dataclasses.replace(sc, particles=st), tmp_path / "mass")["input"]).read_text()
+    assert "pair_coeff      1 2 hooke 10000.0 1.0 damping velocity" in text
+    hertz_ab = dataclasses.replace(it[("a", "b")], normal=hertz.normal)
+    with pytest.raises(ValueError, match=r"interactions\[1\] \['a', 'b'\]: normal.stiffness = 100000.0 .*R\* here "
+                                         r"spans 0.2222"):
+        lmp.export_lammps(dataclasses.replace(sc, particles=st, interactions=tuple(
+            hertz_ab if k == ("a", "b") else v for k, v in it.items())), tmp_path / "x")
 
     w = sc.walls[0]
-    for wall, msg in [(dataclasses.replace(w, normal=(0.6, 0.0, 0.8)), "not along x, y or z"),
-                      (moving(w, (0.0, 0.0, 0.1)), "along its normal"),
-                      (moving(w, (0.1, 0.2, 0.0)), "two tangential components"),
-                      (dataclasses.replace(w, normal=(1.0, 0.0, 0.0)), "periodic axis x")]:
-        with pytest.raises(ValueError, match=msg):
-            lmp.export_lammps(dataclasses.replace(sc, walls=(wall,)), tmp_path / "x")
+    text = Path(lmp.export_lammps(dataclasses.replace(sc, walls=(dataclasses.replace(w, normal=(0.6, 0.0, 0.8)),)),
+                                  tmp_path / "tilted")["input"]).read_text()
+    assert "region          wall0 plane 0.0 0.0 0.0 0.6 0.0 0.8 side in units box" in text
+    assert "wall/gran/region granular hooke 10000.0 2.0 damping velocity" in text
+    text = Path(lmp.export_lammps(dataclasses.replace(sc, walls=(moving(w, (0.1, 0.2, 0.3)),)),
+                                  tmp_path / "lift")["input"]).read_text()
+    assert "variable        wall0_dz equal 0.3*step*dt" in text
+    assert "side in units box move v_wall0_dx v_wall0_dy v_wall0_dz" in text
+    assert "APPROXIMATION: walls[0] (species 'floor'): LAMMPS gives a moving region the velocity" in text
+    assert 'print           "grainbridge APPROXIMATION: walls[0]' in text
     out = lmp.export_lammps(dataclasses.replace(sc, walls=(moving(w, (0.0, -0.5, 0.0)),)),
                             tmp_path / "shear")
     assert "zplane 0.0 NULL shear y -0.5" in Path(out["input"]).read_text()

@@ -11,8 +11,10 @@ Time step: with (E, ν), dt ≤ 0.3 t_R, the Rayleigh time t_R = π a √(ρ/G)/
 of the smallest particle (G = E/(2(1 + ν)); validation case 35, common practice 0.1–0.3 t_R);
 with K alone, dt ≤ t_c/10 of the fastest collision a run accepts, the one whose δ_max reaches
 HERTZ_OVERLAP_LIMIT of the radius, t_c = 2.94327 δ_max/v (validation case 5).
-Event-driven rule: the constant restitution r. LAMMPS: not by the gran styles (issue #21 maps it
-to ``pair_style granular hertz/material``).
+Event-driven rule: the constant restitution r. LAMMPS: not by the gran styles; ``pair_style
+granular`` ``hertz k_n e' damping tsuji`` with k_n = (4/3) E* (or K/√R* for one R* per type pair)
+and e' the argument whose Tsuji polynomial α(e') (LAMMPS turns its damping argument into α by it)
+equals D: the same force, f = k_n √(R*δ) δ + α √(m_eff k_n √(R*δ)) δ̇.
 """
 from __future__ import annotations
 
@@ -26,7 +28,7 @@ from dem.errors import SceneError
 from dem.jit import INLINE, njit
 from dem.validate import check_keys, fmt, in_range, positive, require
 
-from .base import DT_FRACTION, PairContext
+from .base import DT_FRACTION, PairContext, uniform
 
 NAME = "hertz"
 KEYS = ("law", "stiffness", "youngs_modulus", "poisson_ratio", "restitution")
@@ -47,6 +49,32 @@ def rayleigh_time(radius: float, density: float, youngs_modulus: float, poisson_
     """t_R = π a √(ρ/G)/(0.1631 ν + 0.8766), G = E/(2(1 + ν)) [time] (validation case 35)."""
     g = youngs_modulus / (2.0 * (1.0 + poisson_ratio))
     return math.pi * radius * math.sqrt(density / g) / (0.1631 * poisson_ratio + 0.8766)
+
+
+#: LAMMPS' Tsuji polynomial α(e) = Σ c_k e^k (pair_style granular, damping tsuji; Tsuji, Tanaka &
+#: Ishida, Powder Technol. 71 (1992) 239): the coefficient of √(m_eff k_n a) δ̇ it damps with
+TSUJI_POLY = (1.2728, -4.2783, 11.087, -22.348, 27.467, -18.022, 4.8218)
+#: α decreases monotonically on this interval (from 89.3 to -0.031): every D ≥ 0 has one argument
+TSUJI_INTERVAL = (-1.0, 1.1)
+
+
+def tsuji_alpha(e: float) -> float:
+    """α(e) of LAMMPS' Tsuji damping (its argument e is nominally a restitution)."""
+    return sum(c * e ** k for k, c in enumerate(TSUJI_POLY))
+
+
+def tsuji_argument(d: float) -> float:
+    """The argument e in TSUJI_INTERVAL with α(e) = d (bisection to the last bit)."""
+    lo, hi = TSUJI_INTERVAL
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if mid in (lo, hi):
+            break
+        if tsuji_alpha(mid) > d:
+            lo = mid
+        else:
+            hi = mid
+    return lo if abs(tsuji_alpha(lo) - d) <= abs(tsuji_alpha(hi) - d) else hi
 
 
 def hertz_beta(restitution: float) -> float:
@@ -138,6 +166,31 @@ class Hertz:
     def lammps(self, label: str, meff_min: float, meff_max: float, notes: list):
         raise ValueError(f"{label}: normal law {NAME!r} cannot be exported; LAMMPS gran/hooke is the "
                          f"linear spring-dashpot (law = \"linear\")")
+
+    def lammps_granular(self, label: str, meff: tuple, rs: tuple, notes: list, num) -> tuple:
+        """(normal-model arguments of ``pair_style granular``, None) for pairs whose R* span rs:
+        ``hertz k_n e' damping tsuji`` (``damping velocity`` with 0 when r = 1). None: the normal
+        damping depends on δ (a constant tangential dashpot cannot be expressed against it)."""
+        if self.stiffness is not None:
+            if not uniform(*rs):
+                raise ValueError(f"{label}: normal.stiffness = {fmt(self.stiffness)} gives f = K δ^(3/2) for every "
+                                 f"pair, but LAMMPS' hertz is f = k_n √(R* δ) δ with one k_n per type pair, and R* "
+                                 f"here spans {fmt(rs[0])} to {fmt(rs[1])}; give youngs_modulus and poisson_ratio "
+                                 f"(K = 4/3 E* √R*), or one radius per species")
+            kn = self.stiffness / math.sqrt(rs[0])
+            src = f"K/sqrt(R*) = {num(self.stiffness)}/sqrt({num(rs[0])})"
+        else:
+            kn = 4.0 / 3.0 * self.effective_modulus
+            src = f"(4/3) E* = (4/3) E/(2(1 - nu^2)), E = {num(self.youngs_modulus)}, nu = {num(self.poisson_ratio)}"
+        d = math.sqrt(5.0) * hertz_beta(self.restitution)
+        if d == 0.0:
+            notes.append(f"{label}: hertz k_n = {src} = {num(kn)}; r = 1: no damping")
+            return f"hertz {num(kn)} 0.0 damping velocity", None
+        e = tsuji_argument(d)
+        notes.append(f"{label}: hertz k_n = {src} = {num(kn)}; damping D = sqrt(5)|beta(r = {num(self.restitution)})| "
+                     f"= {num(d)}, passed as tsuji argument {num(e)} (not a restitution: LAMMPS' Tsuji polynomial "
+                     f"of it is D, {num(tsuji_alpha(e))})")
+        return f"hertz {num(kn)} {num(e)} damping tsuji", None
 
 
 # ------------------------------------------------------------------------------------ kernel part

@@ -14,7 +14,9 @@ Sources: Luding, Eur. J. Environ. Civ. Eng. 12 (2008) 785; MercuryDPM
 Table columns: k = K_ABS + K_PER·m_eff, γ = G_ABS + G_PER·m_eff. Elastic energy ½ k δ².
 Time step: dt ≤ t_c/10 at the smallest m_eff of the pair, and η·dt ≤ DAMPING_STEP_LIMIT.
 Event-driven rule: r (given), or r = exp(−η π/ω) of each colliding pair's m_eff (mode 1).
-LAMMPS: ``gran/hooke`` k_n and γ_n = γ/m_eff (LAMMPS damps per unit reduced mass).
+LAMMPS: ``gran/hooke`` k_n and γ_n = γ/m_eff (LAMMPS damps per unit reduced mass); ``pair_style
+granular`` ``hooke k γ damping velocity`` (any masses), or ``hooke k damping mass_velocity`` with
+γ = γ_per·m_eff for (r, t_c) (one m_eff per type pair, which k needs).
 """
 from __future__ import annotations
 
@@ -147,6 +149,24 @@ class Linear:
         notes.append(f"{label}: r = {_num(self.restitution)}, t_c = {_num(self.contact_time)}, m_eff = {_num(meff)} "
                      f"-> k = {_num(kn)}, gamma = {_num(g_per * meff)}, gamma_n(LAMMPS) = gamma / m_eff = {_num(g_per)}")
         return kn, g_per
+
+
+    def lammps_granular(self, label: str, meff: tuple, rs: tuple, notes: list, num) -> tuple:
+        """(normal-model arguments of ``pair_style granular``, the dashpot γ [force/velocity] of
+        every pair of the type pair) for pairs whose m_eff span meff."""
+        if self.stiffness is not None:
+            g = float(self.damping or 0.0)
+            return f"hooke {num(self.stiffness)} {num(g)} damping velocity", g
+        if not uniform(*meff):
+            raise ValueError(f"{label}: normal = {{restitution = {fmt(self.restitution)}, contact_time = "
+                             f"{fmt(self.contact_time)}}} makes k proportional to each pair's m_eff, but LAMMPS "
+                             f"takes one k_n per type pair and m_eff here spans {fmt(meff[0])} to {fmt(meff[1])}; "
+                             f"give (stiffness, damping), or species of one size each")
+        k_per, g_per = sp.stiffness_damping_per_meff(self.restitution, self.contact_time)
+        kn = k_per * meff[0]
+        notes.append(f"{label}: r = {num(self.restitution)}, t_c = {num(self.contact_time)}, m_eff = {num(meff[0])} "
+                     f"-> k = {num(kn)}; gamma = {num(g_per)} m_eff (damping mass_velocity)")
+        return f"hooke {num(kn)} {num(g_per)} damping mass_velocity", g_per * meff[0]
 
 
 def check_dt_damped(tc: float, gamma: float, ctx: PairContext, dt: float) -> None:

@@ -92,6 +92,12 @@ class Luding:
                          f"linear spring-dashpot (law = \"linear\"), and no LAMMPS pair style has Luding's "
                          f"elasto-plastic adhesive law")
 
+    def lammps_granular(self, label: str, meff: tuple, rs: tuple, notes: list, num):
+        raise ValueError(f"{label}: normal.law = {NAME!r} cannot be exported: no LAMMPS pair style has Luding's "
+                         f"elasto-plastic adhesive law (loading stiffness k1, unloading k2 growing with the "
+                         f"largest overlap, adhesion kc); pair_style granular's hooke, hertz, dmt and jkr are "
+                         f"elastic")
+
 
 # ------------------------------------------------------------------------------------ kernel part
 @njit(**INLINE)

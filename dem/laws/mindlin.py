@@ -6,7 +6,9 @@ with E, ν and the restitution r (β = ln r/√(ln² r + π²)) of the Hertz nor
 given by (youngs_modulus, poisson_ratio) (LIGGGHTS ``normal_model_hertz.h``; Mindlin 1949). For one
 material k_t/(dF_n/dδ) = 2(1 − ν)/(2 − ν). The spring update and the Coulomb limits are those of
 :mod:`dem.laws.sliding`. Elastic energy ½ k_t(δ) |ξ|². No fixed time-step limit of its own (k_t
-grows with δ; the Hertz law's Rayleigh-time check covers it). LAMMPS: not by the gran styles.
+grows with δ; the Hertz law's Rayleigh-time check covers it). LAMMPS: not by the gran styles;
+``pair_style granular`` ``tangential mindlin 8G* x μ`` (LAMMPS multiplies k_t by a = √(R*δ)) with
+x = 2√(G*/E*): LAMMPS' tangential damping is x times the normal (Tsuji) one, D √(m_eff K √δ).
 """
 from __future__ import annotations
 
@@ -22,7 +24,7 @@ from dem.validate import fmt
 
 from .base import PairContext
 from .hertz import hertz_beta
-from .sliding import MU, MU_S
+from .sliding import MU, MU_S, check_one_friction
 
 #: parameter-table columns: k_t = KT_HM √(R* δ) (= 8 G*), γ_t = GT_HM √(m_eff k_t)
 KT_HM, GT_HM = 25, 26
@@ -79,6 +81,16 @@ class Mindlin:
     def lammps(self, label: str, meff_min: float, meff_max: float, notes: list, num):
         raise ValueError(f"{label}: the Hertz–Mindlin sliding spring cannot be exported; LAMMPS "
                          f"gran/hooke/history has one linear spring and one friction coefficient")
+
+
+    def lammps_granular(self, label: str, normal, notes: list, num) -> str:
+        """``tangential mindlin k_t x μ``: k_t = 8 G*, x = γ_t/γ_n = 2√(G*/E*) (both ∝ √(m_eff k √δ))."""
+        check_one_friction(label, "tangential", self)
+        g = shear_modulus_effective(normal.youngs_modulus, normal.poisson_ratio)
+        x = 2.0 * math.sqrt(g / normal.effective_modulus)
+        notes.append(f"{label}: mindlin k_t = 8 G* = {num(8.0 * g)} (times sqrt(R* delta) in LAMMPS), damping "
+                     f"x = 2 sqrt(G*/E*) = {num(x)} of the normal (tsuji) damping")
+        return f"tangential mindlin {num(8.0 * g)} {num(x)} {num(self.friction)}"
 
 
 # ------------------------------------------------------------------------------------ kernel part

@@ -8,7 +8,9 @@ f_r = −k_r ξ_r − γ_r v_r capped at μ_r |f_n| (μ_r,s to start rolling); t
 j the opposite). Keys: ``stiffness`` k_r [force/length], ``damping`` γ_r [force/velocity],
 ``friction`` μ_r, ``static_friction`` μ_r,s ≥ μ_r. History ξ_r (3 columns). Elastic energy
 ½ k_r |ξ_r|². Time step: ω·dt ≤ 1 with ω² = (a'/a)² k_r/(q m_eff) (relative rotation of inertia
-q m_eff a², q = I/(m a²); a'/a = 1 for equal spheres, 2 at a wall). LAMMPS: not by gran/hooke.
+q m_eff a², q = I/(m a²); a'/a = 1 for equal spheres, 2 at a wall). LAMMPS: not by gran/hooke;
+``pair_style granular`` ``rolling sds 4k_r 4γ_r 2μ_r``: LAMMPS' rolling velocity and torque lever
+are R* = a'/2, so its spring displacement is half ours and its force twice ours for one torque.
 """
 from __future__ import annotations
 
@@ -17,8 +19,10 @@ from typing import ClassVar
 from dem.jit import INLINE, njit
 from dem.state import INERTIA_FACTOR
 
-from .base import PairContext, Spring, check_spring_dt
-from .sliding import spring
+from dem.validate import fmt
+
+from .base import PairContext, Spring, check_spring_dt, uniform
+from .sliding import check_one_friction, spring
 
 NAME = "rolling"
 KEYS = ("stiffness", "damping", "friction", "static_friction")
@@ -42,6 +46,23 @@ class Resistance(Spring):
     def lammps(self, label: str, meff_min: float, meff_max: float, notes: list, num):
         raise ValueError(f"{label}: {self.part} resistance cannot be exported; LAMMPS gran/hooke/history "
                          f"has no {self.part} spring (remove the {self.part} table)")
+
+
+    def lammps_granular(self, label: str, rs: tuple, notes: list, num) -> str:
+        """``rolling sds 4k 4γ 2μ`` (the module docstring), or for torsion ``twisting sds k a'² γ a'² μ a'``
+        (LAMMPS' twisting has no lever: its spring is an angle, its torque limit μ |f_n|)."""
+        check_one_friction(label, self.part, self)
+        if self.part == "rolling":
+            return f"rolling sds {num(4.0 * self.stiffness)} {num(4.0 * self.damping)} {num(2.0 * self.friction)}"
+        if not uniform(*rs):
+            raise ValueError(f"{label}: torsion cannot be exported when R* spans {fmt(rs[0])} to {fmt(rs[1])}: "
+                             f"LAMMPS' twisting spring acts on the angle with one coefficient per type pair, and "
+                             f"ours on the arc a' = 2R* times it (k_twist = k_o a'^2); use one radius per species")
+        ap = 2.0 * rs[0]
+        notes.append(f"{label}: torsion lever a' = 2R* = {num(ap)}: twisting k = k_o a'^2, gamma = gamma_o a'^2, "
+                     f"mu = mu_o a'")
+        return (f"twisting sds {num(self.stiffness * ap * ap)} {num(self.damping * ap * ap)} "
+                f"{num(self.friction * ap)}")
 
 
 class Rolling(Resistance):

@@ -17,7 +17,9 @@ Keys: ``stiffness`` k_t [force/length], ``damping`` γ_t [force/velocity], ``fri
 ``static_friction`` μ_s ≥ μ_d (default μ_d); ``mindlin = true`` takes the Hertz–Mindlin spring
 instead (:mod:`dem.laws.mindlin`). Torque on i: l_i (−n × f_t). Elastic energy ½ k_t |ξ|².
 Time step: ω·dt ≤ 1 with ω² = k_t (1 + q)/(q m_eff) (contact-point mass q/(1 + q) m_eff,
-q = I/(m a²); validation case 8). LAMMPS: ``gran/hooke/history`` k_t, γ_t/m_eff, xmu.
+q = I/(m a²); validation case 8). LAMMPS: ``gran/hooke/history`` k_t, γ_t/m_eff, xmu; ``pair_style
+granular`` ``tangential linear_history k_t x μ`` with x = γ_t/γ_n (LAMMPS damps the tangential
+force by x times the normal dashpot; a constant one only for the linear normal law).
 """
 from __future__ import annotations
 
@@ -78,6 +80,32 @@ class Sliding(Spring):
         notes.append(f"{label}: k_t = {num(self.stiffness)}, gamma_t = {num(gt_abs)} -> gamma_t(LAMMPS) = "
                      f"gamma_t / m_eff = {num(gt)}, xmu = {num(mu)}")
         return float(self.stiffness), gt, mu
+
+
+    def lammps_granular(self, label: str, gamma_n, notes: list, num) -> str:
+        """``tangential linear_history k_t x μ`` of ``pair_style granular`` against the normal
+        dashpot gamma_n [force/velocity] (None: a normal damping that depends on δ)."""
+        check_one_friction(label, "tangential", self)
+        gt = float(self.damping)
+        if gt == 0.0:
+            x = 0.0
+        elif gamma_n is None or gamma_n == 0.0:
+            why = ("depends on the overlap (hertz, tsuji)" if gamma_n is None else "is zero")
+            raise ValueError(f"{label}: tangential.damping = {fmt(gt)} cannot be exported: LAMMPS damps the "
+                             f"tangential force by x times the normal damping, which here {why}; allowed: "
+                             f"tangential.damping = 0, or a linear normal law with damping > 0")
+        else:
+            x = gt / gamma_n
+            notes.append(f"{label}: tangential gamma_t = {num(gt)} = x gamma_n with x = {num(x)}")
+        return f"tangential linear_history {num(self.stiffness)} {num(x)} {num(self.friction)}"
+
+
+def check_one_friction(label: str, part: str, law) -> None:
+    """LAMMPS' granular models take one friction coefficient: μ_s must equal μ_d."""
+    if law.mu_s != law.friction:
+        raise ValueError(f"{label}: {part}.static_friction = {fmt(law.mu_s)} differs from {part}.friction = "
+                         f"{fmt(law.friction)}; LAMMPS' granular {part} models have one friction coefficient "
+                         f"(remove {part}.static_friction to export)")
 
 
 # ------------------------------------------------------------------------------------ kernel part

@@ -6,7 +6,8 @@ Coulomb limit (Luding, EJECE 12 (2008) 785; validation case 10).
 (objective by construction: a scalar along n); while sliding |f_o| = μ_o |f_n| and
 ξ_o = −(f_o + γ_o v_o)/k_o. Torque on i a' f_o n (on j the opposite). Keys as for rolling
 (k_o, γ_o, μ_o, μ_o,s). History ξ_o (1 column). Elastic energy ½ k_o ξ_o². Time step as for
-rolling. LAMMPS: not by gran/hooke.
+rolling. LAMMPS: not by gran/hooke; ``pair_style granular`` ``twisting sds k_o a'² γ_o a'² μ_o a'``
+(one a' per type pair).
 """
 from __future__ import annotations
 

@@ -16,8 +16,10 @@ Keys: ``point`` [length], ``axis`` (3D, non-zero; normalised), ``radius`` R > 0 
 ``side`` ("inside" or "outside"), and the motion keys of :mod:`dem.walls.motion`. A periodic
 axis must be parallel to the cylinder's axis (2D: no periodic axis). The event engine predicts a
 collision in closed form when gravity is parallel to the axis (or zero): the radial motion is
-then free, |d + u τ| = R ∓ a is a quadratic in τ. LAMMPS: a cylinder along z through x = y = 0
-with the particles inside is ``fix wall/gran ... zcylinder R``.
+then free, |d + u τ| = R ∓ a is a quadratic in τ. LAMMPS: a cylinder along x, y or z is a ``region
+cylinder`` (side in or out, INF ends; ``move``/``rotate`` as the wall) for ``fix wall/gran/region``;
+LAMMPS puts the surface's curvature into the contact's effective radius, we do not (R* = a): an
+approximation of relative size a/(2R) where R* enters the law (Hertz, rolling, torsion).
 """
 from __future__ import annotations
 
@@ -123,6 +125,25 @@ class Cylinder(Moving):
             raise ValueError(f"{label}: the axis passes through x = {fmt(self.point[0])}, y = {fmt(self.point[1])}; "
                              f"fix wall/gran's zcylinder is centred on x = y = 0 (move the scene's origin)")
         return f"zcylinder {num(self.radius)}"
+
+    def lammps_region(self, label: str, rid: str, periodic, num) -> tuple:
+        """(lines, approximations): a ``region cylinder`` for ``fix wall/gran/region``."""
+        ax = [abs(c) for c in self.axis]
+        k = int(np.argmax(ax))
+        if abs(ax[k] - 1.0) > 1e-12:
+            raise ValueError(f"{label}: axis {list(self.axis)} is not along x, y or z; LAMMPS' region cylinder "
+                             f"(for fix wall/gran/region) has axis-aligned axes only")
+        lines, words = self.lammps_motion(label, rid, self.point, num)
+        p = [0.0, 0.0, 0.0]
+        p[:len(self.point)] = self.point
+        c1, c2 = (p[a] for a in range(3) if a != k)
+        side = "in" if self.side == "inside" else "out"
+        lines.append(f"region          {rid} cylinder {_AXES[k]} {num(c1)} {num(c2)} {num(self.radius)} INF INF "
+                     f"side {side} units box" + (f" {words}" if words else ""))
+        approx = [f"{label}: LAMMPS takes the cylinder's curvature into the contact's effective radius "
+                  f"(grainbridge: R* = a, a flat wall at the contact), a relative difference of about a/(2R) "
+                  f"= a/{num(2.0 * self.radius)} where R* enters the law (hertz, rolling, torsion)"]
+        return lines, approx
 
     def servo_area(self, lower, upper) -> Optional[float]:
         return None

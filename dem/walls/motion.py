@@ -204,6 +204,38 @@ class Motion:
 class Moving:
     """What every wall kind's class takes from its ``motion``."""
 
+    def lammps_motion(self, label: str, rid: str, point, num) -> tuple:
+        """(variable lines, region keywords) that move a LAMMPS region as this wall moves: ``move``
+        by the displacement u t, ``rotate`` by |Ω| t about the axis Ω through c0 (LAMMPS rotates about
+        its point, then translates: c0 + R(t)(x − c0) + u t, as :func:`move`). A servo has none."""
+        m = self.motion
+        if m.servo is not None:
+            raise ValueError(f"{label}: a servo-controlled wall cannot be exported; LAMMPS has no wall that "
+                             f"moves to hold a load (fix wall/gran and wall/gran/region move by prescribed "
+                             f"motion only)")
+        lines, words = [], []
+        u = [0.0, 0.0, 0.0]
+        u[:len(m.velocity)] = m.velocity
+        if any(c != 0.0 for c in u):
+            names = []
+            for a, c in enumerate(u):
+                if c == 0.0:
+                    names.append("NULL")
+                else:
+                    lines.append(f"variable        {rid}_d{_AXES[a]} equal {num(c)}*step*dt")
+                    names.append(f"v_{rid}_d{_AXES[a]}")
+            words.append("move " + " ".join(names))
+        if m.rotating:
+            om = np.asarray(m.angular_velocity, dtype=float)
+            w = float(np.linalg.norm(om))
+            c = [0.0, 0.0, 0.0]
+            c0 = m.rotation_center if m.rotation_center is not None else point
+            c[:len(c0)] = c0
+            lines.append(f"variable        {rid}_th equal {num(w)}*step*dt")
+            words.append(f"rotate v_{rid}_th {num(c[0])} {num(c[1])} {num(c[2])} "
+                         + " ".join(num(x / w) for x in om))
+        return lines, " ".join(words)
+
     @property
     def velocity(self) -> tuple:
         """The translation velocity."""

@@ -10,7 +10,9 @@ Keys: ``point`` [length], ``normal`` (non-zero; normalised), and the motion keys
 :mod:`dem.walls.motion`. The normal must have no component along a periodic axis. The event
 engine predicts a wall collision from the gap h + B τ + A τ² (A = g·n/2; exact for free flight).
 LAMMPS: an axis-aligned plane is ``fix wall/gran ... xplane/yplane/zplane`` (a tangential
-velocity by ``shear``).
+velocity by ``shear``); any other plane, or one moving along its normal or rotating, a ``region
+plane`` (side in: the side its normal points to) with ``move``/``rotate`` for ``fix
+wall/gran/region``.
 """
 from __future__ import annotations
 
@@ -112,6 +114,18 @@ class Plane(Moving):
         shear = f" shear {_AXES[tang[0]]} {num(vel[tang[0]])}" if tang else ""
         place = f"{num(pnt[axis])} NULL" if nrm[axis] > 0 else f"NULL {num(pnt[axis])}"
         return f"{_AXES[axis]}plane {place}{shear}"
+
+    def lammps_region(self, label: str, rid: str, periodic, num) -> tuple:
+        """(lines, approximations): a ``region plane`` for ``fix wall/gran/region`` (any normal,
+        moving and rotating as the wall does)."""
+        lines, words = self.lammps_motion(label, rid, self.point, num)
+        p = [0.0, 0.0, 0.0]
+        p[:len(self.point)] = self.point
+        n = [0.0, 0.0, 0.0]
+        n[:len(self.normal)] = self.normal
+        lines.append(f"region          {rid} plane {' '.join(num(c) for c in p)} {' '.join(num(c) for c in n)} "
+                     f"side in units box" + (f" {words}" if words else ""))
+        return lines, []
 
     def servo_area(self, lower, upper) -> Optional[float]:
         """The domain's cross-section perpendicular to an axis-aligned normal (a length in 2D)."""
