@@ -464,7 +464,7 @@ def test_2d_export_masses_inertia_and_plane(tmp_path):
          "run": {"dt": 1e-4, "steps": 3000, "skin": 0.1},
          "output": {"series_every": 1000, "snapshots_every": 3000}}
     (tmp_path / "g.csv").write_text("x,y\n1,1\n3,1\n")
-    with pytest.raises(ValueError, match="reduced masses differ"):
+    with pytest.raises(ValueError, match=r"interactions\[0\] \['g', 'g'\]: normal = \{restitution = 0.8, .*m_eff here spans"):
         lmp.export_lammps(scene_from_dict(d, base_dir=tmp_path), tmp_path / "x")
     d["interactions"] = [dict(it, normal={"law": "linear", "stiffness": 1e4, "damping": 0.0})
                          for it in d["interactions"]]
