@@ -5,6 +5,7 @@ The peers' LAMMPS inputs and tools are in benchmarks/peers/; every output goes t
 import dataclasses
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -13,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from dem import Simulation
 from dem import lammps as lmp
 from dem.laws.hertz import Hertz
 from dem.data import scene_dir
@@ -505,3 +507,148 @@ def test_shearing_floor_drags_a_sphere_to_rolling(tmp_path):
     c = lmp.read_dump(out["dump"])[-1]["columns"]
     assert c["vx"][0] == pytest.approx(0.2, rel=2e-3)
     assert c["omegay"][0] * 0.5 == pytest.approx(-0.5, rel=2e-3)   # v - ω a = v_w at the contact
+
+
+# ------------------------------------------------------------------ pair_style granular: both back ends
+MPIRUN = shutil.which("mpirun")
+#: the native engine's result of a scene run on several rank counts (computed once)
+_NATIVE = {}
+RANKS = [1, pytest.param(2, marks=[pytest.mark.mpi,
+                                   pytest.mark.skipif(MPIRUN is None, reason="mpirun is not installed")])]
+
+
+def _run_ranks(cwd, infile, ranks):
+    """lmp on `ranks` MPI ranks (``mpirun -np N lmp``; ``--allow-run-as-root`` when root)."""
+    if ranks == 1:
+        return _run_lmp(cwd, infile)
+    args = [MPIRUN] + (["--allow-run-as-root"] if os.geteuid() == 0 else []) + ["-np", str(ranks), LMP, "-in",
+                                                                                 str(infile), "-screen", "none"]
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    r = subprocess.run(args, cwd=cwd, capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 0, f"mpirun lmp failed ({r.returncode}):\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}"
+    return r
+
+
+def _scene_with_particles(tmp_path, d, x, v, omega=None, diameter=1.0):
+    from conftest import write_particles
+    write_particles(tmp_path / "p.csv", x, v, omega)
+    d = dict(d, particles={"file": "p.csv", "species": "grain", "diameter": diameter})
+    return scene_from_dict(d, base_dir=tmp_path)
+
+
+@pytest.mark.lammps
+@needs_lmp
+@pytest.mark.parametrize("ranks", RANKS)
+def test_hertz_collision_same_restitution_on_both_back_ends(tmp_path, ranks):
+    """Validation cases 5/6: glass spheres (E = 63 GPa, ν = 0.23, a = 1 mm) meeting head-on at 1 m/s
+    with Hertz's law and the Tsuji-type damping D = √5 |β(r)| (Tsuji, Tanaka & Ishida, Powder
+    Technol. 71 (1992) 239, in the form of Antypov & Elliott, EPL 94 (2011) 50004), r = 0.5, dt =
+    t_c/200. The exported input (pair_style granular hertz, damping tsuji with the argument whose
+    Tsuji polynomial is D) gives the native engine's restitution within 0.5 % (measured: 0.49980
+    LAMMPS, 0.50044 native, 0.13 %; the same bits on 1 and 2 ranks); the null model — r passed as
+    LAMMPS' tsuji argument, as its docs suggest — is refused by the same check (r = 0.616)."""
+    from test_hertz import A, closed_form, hertz_scene
+    v = 1.0
+    dt = closed_form(v)[1] / 200
+    d, x, vv, gap = hertz_scene(v, 0.5, dt)
+    d["output"].update(snapshots_every=d["run"]["steps"], series_every=d["run"]["steps"])
+    sc = _scene_with_particles(tmp_path, d, x, vv, diameter=2 * A)
+    out = lmp.export_lammps(sc, tmp_path / "run")
+    text = Path(out["input"]).read_text()
+    assert "hertz 44345898004.434586 0.36665" in text and "damping tsuji" in text   # (4/3) E*
+    assert "No approximation" in text
+
+    def lammps_r(infile):
+        _run_ranks(tmp_path / "run", infile, ranks)
+        first, last = lmp.read_dump(out["dump"])
+        c0, c1 = first["columns"], last["columns"]
+        return -(c1["vx"][1] - c1["vx"][0]) / (c0["vx"][1] - c0["vx"][0])
+
+    r_lmp = lammps_r(out["input"])
+    if "hertz" not in _NATIVE:                     # the same scene for 1 and 2 ranks: run it once
+        sim = Simulation(sc)
+        sim.run()
+        _NATIVE["hertz"] = (sim.state.v[1, 0] - sim.state.v[0, 0]) / v
+    r_nat = _NATIVE["hertz"]
+    print(f"hertz r = 0.5 at t_c/200: LAMMPS {r_lmp:.6f} ({ranks} ranks), native {r_nat:.6f}")
+    assert r_lmp == pytest.approx(r_nat, rel=5e-3)
+    assert r_nat == pytest.approx(0.5, rel=5e-3)
+    null = re.sub(r"(hertz \S+) \S+ damping tsuji", r"\1 0.5 damping tsuji", text)
+    (tmp_path / "run" / "in.null.lmp").write_text(null)
+    r_null = lammps_r("in.null.lmp")
+    print(f"null model (tsuji argument = r): {r_null:.6f}")
+    assert r_null != pytest.approx(r_nat, rel=5e-3)
+
+
+@pytest.mark.lammps
+@needs_lmp
+@pytest.mark.parametrize("ranks", RANKS)
+def test_rolling_resistance_same_deceleration_on_both_back_ends(tmp_path, ranks):
+    """Validation case 10.4: a sphere rolling on a floor with rolling friction μ_r = 0.02 decelerates
+    at v̇ = −(5/7) μ_r g a'/a = −(10/7) μ_r g (a' = 2a at a wall; Luding, EJECE 12 (2008) 785). The
+    export (fix wall/gran granular ... rolling sds 4k_r 4γ_r 2μ_r, twisting sds) gives the native
+    engine's deceleration within 0.5 % (measured: −0.028575 LAMMPS, −0.028610 native, analytic
+    −0.028571), and the null model — our coefficients passed unchanged to rolling sds, LAMMPS'
+    lever being R* = a'/2 — fails the same check (half the deceleration). The grain–grain law (one
+    grain: never used, not exported) keeps test_rolling's static friction, so the native run uses
+    the engine variant that file compiles."""
+    from test_rolling import KN, floor_scene
+    mu_r, v0, g = 0.02, 1.0, 1.0
+    d = floor_scene([0.0, 0.0, -g], 5000, rolling={"stiffness": 0.5 * KN, "damping": 0.0, "friction": mu_r})
+    wall_it = d["interactions"][1]
+    wall_it["tangential"] = {k: v for k, v in wall_it["tangential"].items() if k != "static_friction"}
+    d["output"]["snapshots_every"] = 1000
+    sc = _scene_with_particles(tmp_path, d, [[0.0, 0.0, 0.5 - g / KN]], [[v0, 0.0, 0.0]], [[0.0, v0 / 0.5, 0.0]])
+    out = lmp.export_lammps(sc, tmp_path / "run")
+    text = Path(out["input"]).read_text()
+    assert f"rolling sds {lmp._num(2.0 * KN)} 0.0 0.04 twisting sds" in text
+
+    def lammps_acc(infile):
+        _run_ranks(tmp_path / "run", infile, ranks)
+        frames = lmp.read_dump(out["dump"])
+        return (frames[5]["columns"]["vx"][0] - frames[1]["columns"]["vx"][0]) / (4000 * sc.run.dt)
+
+    acc_lmp = lammps_acc(out["input"])
+    if "rolling" not in _NATIVE:
+        sim = Simulation(sc)
+        sim.run(steps=1000)
+        v1, t1 = sim.state.v[0, 0], sim.time
+        sim.run()
+        _NATIVE["rolling"] = (sim.state.v[0, 0] - v1) / (sim.time - t1)
+    acc_nat = _NATIVE["rolling"]
+    print(f"rolling mu_r = 0.02: LAMMPS {acc_lmp:.7f} ({ranks} ranks), native {acc_nat:.7f}")
+    assert acc_lmp == pytest.approx(acc_nat, rel=5e-3)
+    assert acc_nat == pytest.approx(-10.0 / 7.0 * mu_r * g, rel=5e-3)
+    null = text.replace(f"rolling sds {lmp._num(2.0 * KN)} 0.0 0.04", f"rolling sds {lmp._num(0.5 * KN)} 0.0 0.02")
+    (tmp_path / "run" / "in.null.lmp").write_text(null)
+    acc_null = lammps_acc("in.null.lmp")
+    print(f"null model (coefficients unchanged): {acc_null:.7f}")
+    assert acc_null != pytest.approx(acc_nat, rel=5e-3)
+
+
+def test_unsupported_scenes_raise_naming_the_key(tmp_path):
+    """What LAMMPS cannot represent is refused before anything is written, naming the key and why."""
+    from conftest import scene_dict
+    hertz = {"law": "hertz", "youngs_modulus": 1e7, "poisson_ratio": 0.3, "restitution": 0.7}
+    floor = {"kind": "plane", "point": [0.0, 0.0, -4.0], "normal": [0.0, 0.0, 1.0], "species": "floor"}
+    cases = [
+        (dict(normal={"law": "luding", "k1": 1e4, "k2_max": 5e4, "kc": 1e4, "phi_f": 0.05, "damping": 5.0}),
+         r"interactions\[0\] \['grain', 'grain'\]: normal.law = 'luding' cannot be exported: no LAMMPS pair style"),
+        (dict(normal=hertz, tangential={"stiffness": 1e3, "damping": 1.0, "friction": 0.5}),
+         r"interactions\[0\] .*tangential.damping = 1.0 cannot be exported: .*depends on the overlap"),
+        (dict(tangential={"stiffness": 1e3, "damping": 0.0, "friction": 0.5, "static_friction": 0.6}),
+         r"interactions\[0\] .*tangential.static_friction = 0.6 differs from tangential.friction = 0.5"),
+        (dict(walls=[dict(floor, servo={"force": 1.0, "gain": 1e-3})]),
+         r"walls\[0\] \(species 'floor'\): a servo-controlled wall cannot be exported"),
+        (dict(walls=[{"kind": "cylinder", "point": [0.0, 0.0, 0.0], "axis": [0.0, 0.6, 0.8], "radius": 4.0,
+                      "side": "inside", "species": "floor"}]),
+         r"walls\[0\] \(species 'floor'\): axis .* is not along x, y or z"),
+    ]
+    for i, (kw, msg) in enumerate(cases):
+        d = scene_dict(dt=1e-5, steps=10, **kw)
+        sc = _scene_with_particles(tmp_path, d, [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0]], None)
+        with pytest.raises(ValueError, match=msg):
+            lmp.export_lammps(sc, tmp_path / f"x{i}")
+        assert not (tmp_path / f"x{i}").exists()
+    with pytest.raises(ValueError, match=r"scene.engine = 'event'"):
+        lmp.export_lammps(dataclasses.replace(sc, engine="event"), tmp_path / "x")
