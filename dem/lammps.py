@@ -1,7 +1,8 @@
 """Exporting a scene as a LAMMPS input (and LIGGGHTS-style granular styles).
 
 Everything here targets ``atom_style sphere`` and the GRANULAR package of LAMMPS 29 Sep 2021
-(Debian 12's ``lmp``). The LAMMPS *files* — data files and dump files, each reader beside its
+(Debian 12's ``lmp``): ``pair_style gran/hooke[/history]`` when one global coefficient set
+represents the scene, ``pair_style granular`` per type pair otherwise (docs/lammps.md). The LAMMPS *files* — data files and dump files, each reader beside its
 writer — live in :mod:`dem.io.lammps`; they are imported here, so ``from dem.lammps import
 read_data`` (and the other names below) keeps working.
 
@@ -333,11 +334,18 @@ def export_lammps(scene, out_dir) -> dict:
     Gravity: ``fix gravity``; integration: ``fix nve/sphere`` (2D: ``dimension 2``, ``nve/sphere
     disc`` for the disk inertia ½ m a², ``fix enforce2d``, and densities that give our disk masses).
 
-    Refused with ``ValueError`` (naming the interaction or wall): non-linear normal laws, species
-    pairs whose LAMMPS coefficients differ (gran pair styles take global coefficients), dashpots
-    that cannot be represented per unit reduced mass (see the module docstring), walls that are not
-    axis-aligned planes, walls in periodic directions, walls moving along their normal or along two
-    axes, the event engine, and particles outside the box on non-periodic axes.
+    That is route 1, used when one global coefficient set represents the scene exactly. Otherwise
+    (unlike coefficients per species pair, dashpots with unlike masses, Hertz, Mindlin, rolling,
+    torsion, tilted, moving or rotating planes, cylinders) route 2: ``pair_style granular`` with
+    one ``pair_coeff`` per type pair and ``fix wall/gran granular`` / ``wall/gran/region granular``,
+    each law's ``lammps_granular`` and each wall kind's ``lammps_region`` giving its part; the
+    header names why route 1 did not apply, and every approximation (also ``print``-ed into the
+    log). docs/lammps.md has the table of what is exact, approximate, or refused.
+
+    Refused with ``ValueError`` (naming the key and why) before anything is written: what neither
+    route represents (Luding's law, (r, t_c) laws or Hertz K or torsion with unlike pairs inside
+    one species pair, a tangential dashpot with Hertz, static ≠ dynamic friction, servo walls,
+    tilted cylinders), the event engine, and particles outside the box on non-periodic axes.
 
     Returns ``{"input": path, "data": path, "series": path, "dump": path (if snapshots)}``; the
     series and dump paths are where lmp will write.
