@@ -39,10 +39,65 @@ class Progress:
             self.bar.close()
 
 
+def _cmd_run_lammps(a) -> int:
+    """``grainbridge run SCENE --on lammps``: the scene on LAMMPS, the run folder in our format."""
+    a.ranks = 1 if a.ranks is None else a.ranks
+    a.lmp = a.lmp or "lmp"
+    if a.ranks < 1:
+        raise ValueError(f"--ranks = {a.ranks} must be >= 1")
+    from dem import load_scene
+    from dem.data import scene_path
+    from dem.lammps import run_lammps
+    from dem.run import RUN_FILES
+    if a.resume:
+        raise ValueError("--resume continues a native run from its checkpoint; a run folder written "
+                         "--on lammps has none (run it again, with --force)")
+    if a.threads != 1:
+        raise ValueError(f"--threads = {a.threads} sets the native engine's threads; with --on lammps give "
+                         f"--ranks N (MPI ranks of lmp)")
+    if not a.scene or not a.out:
+        raise ValueError("`grainbridge run --on lammps` needs SCENE and --out DIR")
+    _check_out_dir(a.out)
+    held = [f for f in RUN_FILES if (Path(a.out) / f).exists()]
+    if held and not a.force:
+        raise ValueError(f"--out = {a.out!r} holds a run already ({', '.join(held)}): give --force to replace it")
+    scene = load_scene(scene_path(a.scene))
+    if a.steps is not None:
+        scene = scene.with_steps(a.steps)
+    if a.snapshots_every is not None:
+        scene = scene.with_snapshots(a.snapshots_every)
+    t0 = time.perf_counter()
+    bar = Progress(enabled=not a.quiet, desc="lammps steps")
+    try:
+        res = run_lammps(scene, a.out, ranks=a.ranks, lmp=a.lmp, progress=bar)
+    finally:
+        bar.close()
+    el = time.perf_counter() - t0
+    from dem.io import read_series_csv
+    s = read_series_csv(res["series"])
+    n = scene.particles.n
+    print(f"{scene.name} on LAMMPS ({a.ranks} rank{'s' if a.ranks > 1 else ''}): {int(s['step'][-1])} steps, "
+          f"t = {s['t'][-1]:g}, N = {n}, {el:.1f} s wall ({n * max(int(s['step'][-1]), 1) / max(el, 1e-9):.3g} "
+          f"particle-steps/s incl. output); E_trans = {s['E_trans'][-1]:.6g}, contacts = {int(s['contacts'][-1])}")
+    for note in res["approximations"]:
+        print(f"approximation: {note}")
+    for note in res["notes"]:
+        print(f"note: {note}")
+    out = Path(a.out)
+    print(f"wrote {out / 'series.csv'}, {out / 'scene.toml'}"
+          + (f", {out / 'particles.pvd'} ({res['snapshots']} snapshots)" if res["snapshots"] else "")
+          + f"; LAMMPS' files in {out / 'lammps'}")
+    return 0
+
+
 def _cmd_run(a) -> int:
     from dem import load_scene, resume_run, simulation_for
     from dem.data import scene_path
     from dem.run import RUN_FILES
+    if a.on == "lammps":
+        return _cmd_run_lammps(a)
+    if a.ranks is not None or a.lmp is not None:
+        raise ValueError("--ranks and --lmp are for --on lammps (the native engine takes --threads)")
     t0 = time.perf_counter()             # the wall time includes building the engine (compilation)
     if a.resume:
         if a.scene:
@@ -230,6 +285,7 @@ EPILOG = """\
 commands:
   grainbridge run SCENE.toml|NAME --out DIR [--steps N] [--snapshots-every N] [--threads T] [--force] [--quiet]
   grainbridge run --resume DIR [--steps N] [--threads T] [--quiet]
+  grainbridge run SCENE.toml|NAME --on lammps [--ranks N] [--lmp PATH] --out DIR [--steps N] [--snapshots-every N] [--force]
   grainbridge export lammps SCENE.toml|NAME --out DIR
   grainbridge demo cooling [--quick] --out DIR [--threads T] [--quiet]
   grainbridge cg INPUT... --width W [--grid AXES] [--fields LIST] --out FILE [--force]
@@ -262,6 +318,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--force", action="store_true",
                    help="replace the run already in --out (its checkpoint, series and snapshots go)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--on", choices=["native", "lammps"], default="native",
+                   help="the engine: native (default) or lammps (the scene exported and run by LAMMPS' lmp, "
+                        "the run folder in grainbridge's format; docs/lammps.md)")
+    r.add_argument("--ranks", type=int, help="--on lammps: MPI ranks (mpirun -np N lmp; default 1)")
+    r.add_argument("--lmp", help="--on lammps: the lmp executable (default: lmp on PATH)")
     r.set_defaults(func=_cmd_run)
 
     e = sub.add_parser("export", help="write the scene for another code")

@@ -29,15 +29,20 @@ it (a dashpot γ ≠ 0, a tangential γ_t ≠ 0, or a law given as (restitution,
 """
 from __future__ import annotations
 
+import math
 import os
 import re
+import subprocess
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from . import io as dio
 from .io.lammps import (LAMMPS_4PI3, _box3, _num, _pad3, _periodic3, contacts_path, dump_positions,
                         lammps_density, read_data, read_dump, read_local_dump, write_data, write_dump)
+from .run import RunWriter
+from .simulation import SERIES_COLUMNS, SimulationError
 from .state import INERTIA_FACTOR
 
 __all__ = ["read_data", "write_data", "read_dump", "read_local_dump", "dump_positions", "write_dump", "contacts_path",
@@ -134,6 +139,7 @@ def _gran_parts(scene, names, present, pair_meff_range, by_pair, per, notes) -> 
 
     # ---- walls
     wall_fixes: list[str] = []
+    wall_ids: list[tuple[int, str]] = []
     groups: list[str] = []
     for w, wall in enumerate(scene.walls):
         wl = f"wall {w} (species {wall.species!r})"
@@ -160,7 +166,10 @@ def _gran_parts(scene, names, present, pair_meff_range, by_pair, per, notes) -> 
                 groups.append(f"group           {group} type {' '.join(str(s + 1) for s in members)}")
             fid = f"wall{w}" if len(laws) == 1 else f"wall{w}_{g}"
             wall_fixes.append(f"fix             {fid} {group} wall/gran {c.style()} {c.args()} {geometry}")
+            wall_ids.append((w, fid))
 
+    approx = [_LEVER_NOTE] if any(c.history for _, c in pair_coeffs) or "hooke/history" in " ".join(wall_fixes) \
+        else []
     pair_lines = []
     if pair_coeffs:
         c = pair_coeffs[0][1]
@@ -169,7 +178,7 @@ def _gran_parts(scene, names, present, pair_meff_range, by_pair, per, notes) -> 
     else:
         pair_lines.append("pair_style      none             # no particle-particle interaction in this scene")
     return {"style": "gran", "pair": pair_lines, "excludes": excludes, "groups": groups, "walls": wall_fixes,
-            "regions": [], "approximations": []}
+            "wall_ids": wall_ids, "regions": [], "approximations": approx}
 
 
 _GRANULAR_HEADER = [
@@ -254,6 +263,7 @@ def _granular_parts(scene, names, present, radii, pair_meff_range, by_pair, per,
             pair_lines.append(f"pair_coeff      {a + 1} {b + 1} {args}")
 
     wall_fixes: list[str] = []
+    wall_ids: list[tuple[int, str]] = []
     groups: list[str] = []
     regions: list[str] = []
     for w, wall in enumerate(scene.walls):
@@ -311,11 +321,23 @@ def _granular_parts(scene, names, present, radii, pair_meff_range, by_pair, per,
                 wall_fixes.append(f"fix             {fid} {group} wall/gran granular {args} {geometry}")
             else:
                 wall_fixes.append(f"fix             {fid} {group} wall/gran/region granular {args} region {rid}")
+            wall_ids.append((w, fid))
     return {"style": "granular", "pair": pair_lines, "excludes": excludes, "groups": groups, "walls": wall_fixes,
-            "regions": regions, "approximations": approx, "why_not_gran": why_not_gran}
+            "wall_ids": wall_ids, "regions": regions, "approximations": approx, "why_not_gran": why_not_gran}
 
 
-def export_lammps(scene, out_dir) -> dict:
+#: the run back end's per-frame files (:func:`run_lammps`), written in the input's folder
+FRAMES_NAME = "frames.lammpstrj"
+FRAME_CONTACTS_NAME = "frames.contacts.lammpstrj"
+#: columns of the pair contacts' local dump: ids, then pair/local dist, the normal force on the
+#: first (fforce·del) and the tangential force on it (svector 0-2 of single(), in gran/hooke/history
+#: and granular alike)
+_PAIR_LOCAL = "dist fx fy fz p1 p2 p3"
+#: the per-atom array of fix wall/gran ``contacts``: flag, force on the particle (3), contact point (3), radius
+WALL_CONTACT_COLUMNS = 8
+
+
+def export_lammps(scene, out_dir, *, frames_every: int = 0) -> dict:
     """Write ``in.<name>.lmp`` and ``scene.data`` into ``out_dir``: the scene for Debian's ``lmp``.
 
     Run it from ``out_dir``: ``lmp -in in.<name>.lmp`` (variables ``steps``, ``data``, ``series``
@@ -346,6 +368,11 @@ def export_lammps(scene, out_dir) -> dict:
     route represents (Luding's law, (r, t_c) laws or Hertz K or torsion with unlike pairs inside
     one species pair, a tangential dashpot with Hertz, static ≠ dynamic friction, servo walls,
     tilted cylinders), the event engine, and particles outside the box on non-periodic axes.
+
+    ``frames_every`` > 0 (the run back end, :func:`run_lammps`): also a ``dump custom`` of every
+    particle (with mass and each wall fix's ``contacts`` array) and a ``dump local`` of the pair
+    contacts (ids, distance, normal and tangential force) every ``frames_every`` steps and after
+    the last step, into FRAMES_NAME and FRAME_CONTACTS_NAME.
 
     Returns ``{"input": path, "data": path, "series": path, "dump": path (if snapshots)}``; the
     series and dump paths are where lmp will write.
@@ -486,7 +513,7 @@ def export_lammps(scene, out_dir) -> dict:
         L.append(f"neigh_modify    exclude type {a} {b}   # {_comment(names[a - 1])}-{_comment(names[b - 1])}: no interaction")
     L.extend(parts["groups"])
     L.extend(parts["regions"])
-    L.extend(parts["walls"])
+    L.extend(line + " contacts" if frames_every > 0 else line for line in parts["walls"])
     if np.any(grav != 0.0):
         g = float(np.linalg.norm(grav))
         L.append(f"fix             grav all gravity {_num(g)} vector {_num(grav[0])} {_num(grav[1])} {_num(grav[2])}")
@@ -513,6 +540,259 @@ def export_lammps(scene, out_dir) -> dict:
     L.append("thermo_style    custom step time c_ke c_rot")
     L.append("thermo_modify   norm no flush yes")
     L.append(f"thermo          {thermo_every}")
+    if frames_every > 0:
+        wcols = " ".join(f"f_{fid}[{k}]" for _, fid in parts["wall_ids"] for k in range(1, WALL_CONTACT_COLUMNS + 1))
+        atoms = f"id type x y z vx vy vz omegax omegay omegaz radius mass ix iy iz {wcols}".strip()
+        npl = len(_PAIR_LOCAL.split())
+        local = "c_gbprop[1] c_gbprop[2] " + " ".join(f"c_gbpair[{k}]" for k in range(1, npl + 1))
+        out["frames"] = os.path.join(out_dir, FRAMES_NAME)
+        out["frame_contacts"] = os.path.join(out_dir, FRAME_CONTACTS_NAME)
+        out["wall_ids"] = list(parts["wall_ids"])
+        L.append(f"dump            gbframes all custom {frames_every} {FRAMES_NAME} {atoms}")
+        L.append("dump_modify     gbframes sort id format float %.17g")
+        if parts["pair"][0].startswith("pair_style      none"):
+            out["frame_contacts"] = None
+        else:
+            L.append("compute         gbprop all property/local patom1 patom2")
+            L.append(f"compute         gbpair all pair/local {_PAIR_LOCAL}")
+            L.append(f"dump            gbcontacts all local {frames_every} {FRAME_CONTACTS_NAME} {local}")
+            L.append("dump_modify     gbcontacts format float %.17g")
     L.append("run             ${steps}")
+    if frames_every > 0 and steps % frames_every:
+        L.append(f"write_dump      all custom {FRAMES_NAME}.last {atoms} modify sort id format float %.17g")
+        if out["frame_contacts"]:
+            L.append(f"write_dump      all local {FRAME_CONTACTS_NAME}.last {local} modify format float %.17g")
     dio.atomic_write_text(input_path, "\n".join(L) + "\n")
     return out
+
+
+# --------------------------------------------------------------------------------------------------
+# LAMMPS as a back end: run the exported input, write the run folder in our own format
+# --------------------------------------------------------------------------------------------------
+class LammpsRunError(SimulationError):
+    """lmp (or mpirun) failed or was killed; the message has the tail of its log."""
+
+
+class _Frames:
+    """What :class:`dem.run.RunWriter` reads from an engine, for frames that LAMMPS computed."""
+    SERIES_COLUMNS = SERIES_COLUMNS
+    COUNTER = "step"
+
+    def __init__(self, scene):
+        self.scene = scene
+        self.series = {c: [] for c in SERIES_COLUMNS}
+        self.step_count = 0
+        self.time = 0.0
+        self._snapshot = None
+
+    def snapshot_arrays(self):
+        return self._snapshot
+
+
+def _run_command(input_name: str, ranks: int, lmp: str, mpirun: str) -> list[str]:
+    cmd = [lmp, "-in", input_name, "-log", "log.lammps"]
+    if ranks == 1:
+        return cmd
+    root = ["--allow-run-as-root"] if hasattr(os, "geteuid") and os.geteuid() == 0 else []
+    return [mpirun] + root + ["-np", str(ranks)] + cmd
+
+
+def _log_tail(path: str, lines: int = 25) -> str:
+    try:
+        with open(path, errors="replace") as f:
+            return "".join(f.readlines()[-lines:])
+    except OSError:
+        return "(no log.lammps was written)"
+
+
+def _frame_rows(scene, frame, local, wall_ids):
+    """(series row values, snapshot arrays) of one LAMMPS frame, in the scene's particle order."""
+    st = scene.particles
+    dim = int(scene.dimension)
+    cols = frame["columns"]
+    index = {int(i): k for k, i in enumerate(st.ids)}
+    order = np.array([index[int(i)] for i in cols["id"]], dtype=np.int64)
+    n = st.n
+    inv = np.empty(n, dtype=np.int64)
+    inv[order] = np.arange(n)
+
+    def pick(names):
+        return np.stack([np.asarray(cols[c], dtype=np.float64)[inv] for c in names], axis=1)
+
+    x = pick(("x", "y", "z"))[:, :dim]
+    v = pick(("vx", "vy", "vz"))[:, :dim]
+    w = pick(("omegax", "omegay", "omegaz"))
+    radius = np.asarray(cols["radius"], dtype=np.float64)[inv]
+    mass = np.asarray(st.mass, dtype=np.float64)              # ours (LAMMPS' equals it: scene.data)
+    q = INERTIA_FACTOR[dim]
+    et = 0.5 * float(np.sum(mass * np.sum(v * v, axis=1)))
+    wsq = w[:, 2] ** 2 if dim == 2 else np.sum(w * w, axis=1)
+    er = 0.5 * float(np.sum(q * mass * radius ** 2 * wsq))
+
+    lo, hi = _box3(scene.lower, scene.upper)
+    per = _periodic3(scene.periodic)
+    L = hi - lo
+    ij, force, branch, kind, frac, eel = [], [], [], [], [], 0.0
+    names = [s.name for s in scene.species]
+    by_pair = {}
+    for it in scene.interactions:
+        a, b = names.index(it.species[0]), names.index(it.species[1])
+        by_pair[(a, b)] = by_pair[(b, a)] = it
+    spec = np.asarray(st.species, dtype=np.int64)
+    x3 = np.zeros((n, 3))
+    x3[:, :dim] = x
+    if local is not None and local["n"]:
+        c = local["columns"]
+        i = np.array([index[int(k)] for k in c["c_gbprop[1]"]], dtype=np.int64)
+        j = np.array([index[int(k)] for k in c["c_gbprop[2]"]], dtype=np.int64)
+        dist = np.asarray(c["c_gbpair[1]"], dtype=np.float64)
+        f = np.stack([np.asarray(c[f"c_gbpair[{k}]"], dtype=np.float64) + np.asarray(c[f"c_gbpair[{k + 3}]"])
+                      for k in (2, 3, 4)], axis=1)
+        d = x3[i] - x3[j]
+        for a in range(3):
+            if per[a]:
+                d[:, a] -= L[a] * np.round(d[:, a] / L[a])
+        delta = radius[i] + radius[j] - dist
+        for k in range(i.size):
+            it = by_pair[(int(spec[i[k]]), int(spec[j[k]]))]
+            meff = mass[i[k]] * mass[j[k]] / (mass[i[k]] + mass[j[k]])
+            rs = radius[i[k]] * radius[j[k]] / (radius[i[k]] + radius[j[k]])
+            eel += _normal_energy(it.normal, delta[k], meff, rs)
+        ij.append(np.stack([i, j], axis=1))
+        force.append(f)
+        branch.append(d)
+        kind.append(np.zeros(i.size, dtype=np.int64))
+        frac.append(delta / np.minimum(radius[i], radius[j]))
+    for wall, fid in wall_ids:
+        flag = np.asarray(cols[f"f_{fid}[1]"], dtype=np.float64)[inv]
+        hit = np.nonzero(flag != 0.0)[0]
+        if not hit.size:
+            continue
+        f = pick(tuple(f"f_{fid}[{k}]" for k in (2, 3, 4)))[hit]
+        cp = pick(tuple(f"f_{fid}[{k}]" for k in (5, 6, 7)))[hit]
+        d = x3[hit] - cp
+        delta = radius[hit] - np.sqrt(np.sum(d * d, axis=1))
+        wspec = names.index(scene.walls[wall].species)
+        for k, p in enumerate(hit):
+            eel += _normal_energy(by_pair[(int(spec[p]), wspec)].normal, delta[k], mass[p], radius[p])
+        ij.append(np.stack([hit, hit], axis=1))
+        force.append(f)
+        branch.append(d)
+        kind.append(np.full(hit.size, 1 + wall, dtype=np.int64))
+        frac.append(delta / radius[hit])
+    if ij:
+        ij, force, branch, kind, frac = (np.concatenate(a) for a in (ij, force, branch, kind, frac))
+    else:
+        ij, force, branch = np.zeros((0, 2), np.int64), np.zeros((0, 3)), np.zeros((0, 3))
+        kind, frac = np.zeros(0, np.int64), np.zeros(0)
+    row = dict(E_trans=et, E_rot=er, E_el=eel, contacts=int(kind.size),
+               max_overlap=float(frac.max()) if frac.size else 0.0)
+    point = dict(id=np.asarray(st.ids), radius=radius, velocity=v, angular_velocity=w, species=spec, mass=mass)
+    xw = x.copy()                         # LAMMPS' dump positions are folded into the box already
+    return row, (xw, point, ij, dict(force=force, branch=branch, contact_kind=kind))
+
+
+def _normal_energy(law, delta: float, meff: float, rs: float) -> float:
+    """The normal spring's elastic energy of one contact (linear ½ k δ², Hertz (2/5) K δ^{5/2})."""
+    if delta <= 0.0:
+        return 0.0
+    if law.law == "linear":
+        k = law.stiffness_damping(meff)[0]
+        return 0.5 * k * delta * delta
+    kk = law.stiffness if law.stiffness is not None else 4.0 / 3.0 * law.effective_modulus * np.sqrt(rs)
+    return 0.4 * kk * delta * delta * np.sqrt(delta)
+
+
+def run_lammps(scene, out, ranks: int = 1, lmp: str = "lmp", mpirun: str = "mpirun",
+               progress=None) -> dict:
+    """Run ``scene`` on LAMMPS (``mpirun -np ranks lmp``, ``--allow-run-as-root`` as root) and write
+    the run folder ``out`` in grainbridge's format: ``scene.toml`` (and ``particles.csv``),
+    ``series.csv`` with the native columns every ``output.series_every`` steps and at the end,
+    and, with ``output.snapshots_every``, VTU snapshots with their contacts and ``particles.pvd``
+    (what ``grainbridge cg`` and :mod:`coupling.cg` read). LAMMPS' own files stay in ``out/lammps``
+    (the input, the data file, ``log.lammps``, the frame dumps).
+
+    From LAMMPS' frames: E_trans = ½ Σ m v², E_rot = ½ Σ I ω²; contacts and max_overlap (δ over
+    the smaller radius) from the pair/local and wall contact dumps; E_el is the normal springs'
+    energy from the overlaps (the scene's law) — LAMMPS does not expose the sliding, rolling and
+    torsion springs' stretch, so with those parts E_el leaves their energy out (said in
+    ``notes``). No checkpoint (LAMMPS' restart files are not ours): a run cannot be resumed.
+    ``progress(step, total)`` follows LAMMPS' thermo output.
+
+    A failed or killed LAMMPS run raises :class:`LammpsRunError` with the tail of its log; what was
+    written (scene.toml, the LAMMPS folder) stays. Returns ``{"series": ..., "snapshots": n,
+    "approximations": [...], "notes": [...], "log": path}``.
+    """
+    if not isinstance(ranks, int) or ranks < 1:
+        raise ValueError(f"--ranks = {ranks!r}: allowed an integer >= 1")
+    out = Path(out)
+    every = int(scene.output.series_every)
+    snap = int(scene.output.snapshots_every or 0)
+    fe = math.gcd(every, snap) if snap > 0 else every
+    work = out / "lammps"
+    paths = export_lammps(scene, work, frames_every=fe)          # refuses before anything runs
+    steps = int(scene.run.steps)
+    frames_adapter = _Frames(scene)
+    writer = RunWriter(out, frames_adapter)
+    writer.start()
+    text = Path(paths["input"]).read_text()
+    approx = [ln.split("APPROXIMATION: ", 1)[1] for ln in text.splitlines() if ln.startswith("#   APPROXIMATION: ")]
+    notes = []
+    if any(it.tangential is not None or it.rolling is not None or it.torsion is not None
+           for it in scene.interactions):
+        notes.append("E_el in series.csv is the normal springs' energy only: LAMMPS does not give the "
+                     "stretch of the sliding, rolling and torsion springs")
+    cmd = _run_command(os.path.basename(paths["input"]), ranks, lmp, mpirun)
+    env = dict(os.environ, OMP_NUM_THREADS=os.environ.get("OMP_NUM_THREADS", "1"))
+    log_path = os.path.join(work, "log.lammps")
+    try:
+        proc = subprocess.Popen(cmd, cwd=work, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                env=env, bufsize=1)
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{cmd[0]!r} not found: install Debian's lammps (lmp) and, for --ranks > 1, "
+                                f"openmpi-bin (mpirun), or give --lmp PATH") from None
+    screen = []
+    thermo = re.compile(r"^\s*(\d+)\s+[-+0-9.eE]+(\s+[-+0-9.eEnaif]+)*\s*$")
+    try:
+        for line in proc.stdout:
+            screen.append(line)
+            m = thermo.match(line)
+            if m and progress is not None:
+                progress(min(int(m.group(1)), steps), steps)
+        rc = proc.wait()
+    except BaseException:
+        proc.kill()
+        proc.wait()
+        raise
+    dio.atomic_write_text(os.path.join(work, "screen.txt"), "".join(screen))
+    if rc != 0:
+        raise LammpsRunError(f"LAMMPS failed (exit status {rc}: {' '.join(cmd)}) in {work}; kept what was "
+                             f"written there. The end of log.lammps:\n{_log_tail(log_path)}")
+    frames = read_dump(paths["frames"])
+    local = read_local_dump(paths["frame_contacts"]) if paths.get("frame_contacts") else []
+    last = os.path.join(work, FRAMES_NAME + ".last")
+    if os.path.exists(last):
+        frames += read_dump(last)
+        if paths.get("frame_contacts"):
+            local += read_local_dump(os.path.join(work, FRAME_CONTACTS_NAME + ".last"))
+    by_step = {f["timestep"]: f for f in local}
+    nsnap = 0
+    dt = float(scene.run.dt)
+    for fr in frames:
+        s = int(fr["timestep"])
+        on_row = s % every == 0 or s == steps
+        on_snap = snap > 0 and (s % snap == 0)
+        if not (on_row or on_snap):
+            continue
+        row, arrays = _frame_rows(scene, fr, by_step.get(s), paths["wall_ids"])
+        frames_adapter.step_count, frames_adapter.time = s, s * dt
+        if on_row and (not frames_adapter.series["step"] or frames_adapter.series["step"][-1] != s):
+            for c, val in dict(step=s, t=s * dt, **row).items():
+                frames_adapter.series[c].append(val)
+        if on_snap:
+            frames_adapter._snapshot = arrays
+            writer.snapshot()
+            nsnap += 1
+    writer.write_series()
+    return {"series": out / "series.csv", "snapshots": nsnap, "approximations": approx, "notes": notes,
+            "log": log_path, "input": paths["input"]}

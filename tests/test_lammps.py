@@ -573,6 +573,8 @@ def test_hertz_collision_same_restitution_on_both_back_ends(tmp_path, ranks):
     print(f"hertz r = 0.5 at t_c/200: LAMMPS {r_lmp:.6f} ({ranks} ranks), native {r_nat:.6f}")
     assert r_lmp == pytest.approx(r_nat, rel=5e-3)
     assert r_nat == pytest.approx(0.5, rel=5e-3)
+    if ranks > 1:
+        return                                     # the null model once, on 1 rank
     null = re.sub(r"(hertz \S+) \S+ damping tsuji", r"\1 0.5 damping tsuji", text)
     (tmp_path / "run" / "in.null.lmp").write_text(null)
     r_null = lammps_r("in.null.lmp")
@@ -619,6 +621,8 @@ def test_rolling_resistance_same_deceleration_on_both_back_ends(tmp_path, ranks)
     print(f"rolling mu_r = 0.02: LAMMPS {acc_lmp:.7f} ({ranks} ranks), native {acc_nat:.7f}")
     assert acc_lmp == pytest.approx(acc_nat, rel=5e-3)
     assert acc_nat == pytest.approx(-10.0 / 7.0 * mu_r * g, rel=5e-3)
+    if ranks > 1:
+        return                                     # the null model once, on 1 rank
     null = text.replace(f"rolling sds {lmp._num(2.0 * KN)} 0.0 0.04", f"rolling sds {lmp._num(0.5 * KN)} 0.0 0.02")
     (tmp_path / "run" / "in.null.lmp").write_text(null)
     acc_null = lammps_acc("in.null.lmp")
@@ -652,3 +656,76 @@ def test_unsupported_scenes_raise_naming_the_key(tmp_path):
         assert not (tmp_path / f"x{i}").exists()
     with pytest.raises(ValueError, match=r"scene.engine = 'event'"):
         lmp.export_lammps(dataclasses.replace(sc, engine="event"), tmp_path / "x")
+
+
+# ------------------------------------------------------------------ grainbridge run SCENE --on lammps
+def _pile_scene(tmp_path, steps=1000, v=None, upper_z=10.0):
+    """18 spheres in two layers on a floor, each pressed 0.005 into what is below it (the settle
+    scene's laws and time step: the native engine variant the settle scene compiles)."""
+    from conftest import write_particles
+    x = [[0.65 + 1.3 * i, 0.65 + 1.3 * j, z] for z in (0.495, 1.49) for i in range(3) for j in range(3)]
+    write_particles(tmp_path / "pile.csv", x, v)
+    settle = load_scene(SCENES / "settle_n10000.toml").to_dict()
+    d = dict(settle, scene=dict(settle["scene"], name="pile"),
+             domain=dict(settle["domain"], upper=[3.9, 3.9, upper_z]),
+             particles={"file": "pile.csv", "species": "grain", "diameter": 1.0},
+             run=dict(settle["run"], steps=steps),
+             output=dict(settle["output"], series_every=100, snapshots_every=250))
+    return scene_from_dict(d, base_dir=tmp_path)
+
+
+@pytest.mark.lammps
+@needs_lmp
+def test_run_on_lammps_writes_a_run_folder_that_cg_reads_as_native(tmp_path):
+    """`grainbridge run SCENE --on lammps --ranks 2` writes series.csv (the native columns),
+    scene.toml and VTU snapshots with their contacts; `grainbridge cg` reads the folder, and at
+    t = 0 (the same positions, at rest) its density and stress profiles equal the native run's to
+    1e-10 (stress: contact forces kδ from LAMMPS' pair/local and wall contact dumps, through the
+    same VTU writer)."""
+    from coupling.cg import coarse_grain
+    from coupling.cli import main
+    from dem.io import read_series_csv
+    import tomli_w
+    sc = _pile_scene(tmp_path, steps=500)
+    (tmp_path / "pile.toml").write_text(tomli_w.dumps(sc.to_dict(particle_file="pile.csv")))
+    ranks = "2" if MPIRUN else "1"
+    assert main(["run", str(tmp_path / "pile.toml"), "--on", "lammps", "--ranks", ranks, "--out",
+                 str(tmp_path / "lmp"), "--quiet"]) == 0
+    Simulation(sc).run(out=tmp_path / "nat")
+    a, b = read_series_csv(tmp_path / "lmp" / "series.csv"), read_series_csv(tmp_path / "nat" / "series.csv")
+    assert list(a) == list(b) and np.array_equal(a["step"], b["step"]) and np.array_equal(a["t"], b["t"])
+    for c in ("E_trans", "E_rot", "E_el", "contacts", "max_overlap"):     # row 0: the same state
+        assert a[c][0] == pytest.approx(b[c][0], rel=1e-12, abs=1e-15), c
+    assert a["contacts"][0] == 18 and a["max_overlap"][0] == pytest.approx(0.01, rel=1e-9)
+    assert a["E_trans"][-1] == pytest.approx(b["E_trans"][-1], rel=0.05)   # the pile springs apart alike
+    assert sorted(p.name for p in (tmp_path / "lmp" / "snapshots").iterdir()) == \
+        sorted(p.name for p in (tmp_path / "nat" / "snapshots").iterdir())
+    opts = dict(kernel="gaussian", width=0.5, grid="z=0:3:13", t_to=0.0)
+    r_l = coarse_grain([str(tmp_path / "lmp")], ["density", "stress"], **opts)
+    r_n = coarse_grain([str(tmp_path / "nat")], ["density", "stress"], **opts)
+    assert r_l.nframes == r_n.nframes == 1
+    for f in ("density", "stress"):
+        scale = np.max(np.abs(r_n.fields[f]))
+        assert scale > 0 and np.max(np.abs(r_l.fields[f] - r_n.fields[f])) <= 1e-10 * scale, f
+    assert main(["cg", str(tmp_path / "lmp"), "--width", "0.5", "--grid", "z=0:3:13", "--fields",
+                 "density,stress", "--out", str(tmp_path / "cg.csv")]) == 0
+    assert (tmp_path / "cg.csv").exists()
+
+
+@pytest.mark.lammps
+@needs_lmp
+def test_run_on_lammps_failure_names_the_log_and_keeps_the_folder(tmp_path):
+    """A LAMMPS run that fails (a sphere shot through the open top: 'Lost atoms') raises with the
+    end of log.lammps; scene.toml and LAMMPS' folder stay; the CLI exits with 3."""
+    from coupling.cli import main
+    from dem.lammps import LammpsRunError, run_lammps
+    sc = _pile_scene(tmp_path, v=[[0.0, 0.0, 400.0]] * 18, upper_z=3.0)
+    with pytest.raises(LammpsRunError, match=r"(?s)LAMMPS failed \(exit status \d+.*end of log.lammps:.*Lost atoms"):
+        run_lammps(sc, tmp_path / "out")
+    assert (tmp_path / "out" / "scene.toml").exists() and (tmp_path / "out" / "lammps" / "log.lammps").exists()
+    assert not (tmp_path / "out" / "series.csv").exists()
+    import tomli_w
+    (tmp_path / "shot.toml").write_text(tomli_w.dumps(sc.to_dict(particle_file="pile.csv")))
+    assert main(["run", str(tmp_path / "shot.toml"), "--on", "lammps", "--out", str(tmp_path / "cli"),
+                 "--quiet"]) == 3
+    assert main(["run", str(tmp_path / "shot.toml"), "--ranks", "2", "--out", str(tmp_path / "n")]) == 2
