@@ -729,3 +729,48 @@ def test_run_on_lammps_failure_names_the_log_and_keeps_the_folder(tmp_path):
     assert main(["run", str(tmp_path / "shot.toml"), "--on", "lammps", "--out", str(tmp_path / "cli"),
                  "--quiet"]) == 3
     assert main(["run", str(tmp_path / "shot.toml"), "--ranks", "2", "--out", str(tmp_path / "n")]) == 2
+
+
+@pytest.mark.lammps
+@needs_lmp
+def test_sphere_rolls_down_a_tilted_plane_region_on_both_back_ends(tmp_path):
+    """A tilted plane (not axis-aligned: `region plane` + `fix wall/gran/region granular`) at
+    θ = 0.3 with sliding friction μ = 0.5 > (2/7) tan θ: the sphere rolls without slipping down
+    it at a = (5/7) g sin θ (a solid sphere, I = (2/5) m a²). LAMMPS and the native engine give the
+    same acceleration within 0.5 %, and the native one the analytic one within 0.5 % (measured:
+    0.211086 LAMMPS, 0.211077 native, analytic 0.211086; a frictionless slide, g sin θ = 0.2955,
+    fails both). The settle scene's laws (its compiled engine variant)."""
+    theta, g = 0.3, 1.0
+    n = [math.sin(theta), 0.0, math.cos(theta)]
+    settle = load_scene(SCENES / "settle_n10000.toml").to_dict()
+    from conftest import write_particles
+    k = settle["interactions"][1]["normal"]["stiffness"]
+    d0 = g * math.cos(theta) / k                       # m = 1: the overlap that carries the normal load
+    write_particles(tmp_path / "one.csv", [[(0.5 - d0) * c for c in n]])
+    d = dict(settle, scene=dict(settle["scene"], name="incline"),
+             domain=dict(settle["domain"], lower=[-3.0, -3.0, -5.0], upper=[5.0, 3.0, 3.0],
+                         periodic=[False, True, False]),
+             particles={"file": "one.csv", "species": "grain", "diameter": 1.0},
+             walls=[{"kind": "plane", "point": [0.0, 0.0, 0.0], "normal": n, "species": "floor"}],
+             run=dict(settle["run"], steps=2500), output=dict(settle["output"], series_every=500, snapshots_every=500))
+    sc = scene_from_dict(d, base_dir=tmp_path)
+    out = lmp.export_lammps(sc, tmp_path / "run")
+    text = Path(out["input"]).read_text()
+    assert "region          wall0 plane 0.0 0.0 0.0 0.29552020666133955 0.0 0.955336489125606 side in" in text
+    _run_lmp(tmp_path / "run", out["input"])
+    frames = lmp.read_dump(out["dump"])
+    tang = np.array([math.cos(theta), 0.0, -math.sin(theta)])
+
+    def speed(v):
+        return float(np.asarray(v) @ tang)
+
+    acc_lmp = (speed([frames[5]["columns"][c][0] for c in ("vx", "vy", "vz")])
+               - speed([frames[1]["columns"][c][0] for c in ("vx", "vy", "vz")])) / (2000 * sc.run.dt)
+    sim = Simulation(sc)
+    sim.run(steps=500)
+    v1 = speed(sim.state.v[0])
+    sim.run()
+    acc_nat = (speed(sim.state.v[0]) - v1) / (2000 * sc.run.dt)
+    print(f"incline: LAMMPS {acc_lmp:.6f}, native {acc_nat:.6f}, (5/7) g sin θ = {5 / 7 * g * math.sin(theta):.6f}")
+    assert acc_lmp == pytest.approx(acc_nat, rel=5e-3)
+    assert acc_nat == pytest.approx(5.0 / 7.0 * g * math.sin(theta), rel=5e-3)
