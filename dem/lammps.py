@@ -32,16 +32,19 @@ from __future__ import annotations
 import math
 import os
 import re
+import signal
 import subprocess
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from . import io as dio
+from . import species as sp
 from .io.lammps import (LAMMPS_4PI3, _box3, _num, _pad3, _periodic3, contacts_path, dump_positions,
                         lammps_density, read_data, read_dump, read_local_dump, write_data, write_dump)
-from .run import RunWriter
+from .run import RunInterrupted, RunWriter
 from .simulation import SERIES_COLUMNS, SimulationError
 from .state import INERTIA_FACTOR
 
@@ -653,11 +656,11 @@ def _frame_rows(scene, frame, local, wall_ids):
             if per[a]:
                 d[:, a] -= L[a] * np.round(d[:, a] / L[a])
         delta = radius[i] + radius[j] - dist
-        for k in range(i.size):
-            it = by_pair[(int(spec[i[k]]), int(spec[j[k]]))]
-            meff = mass[i[k]] * mass[j[k]] / (mass[i[k]] + mass[j[k]])
-            rs = radius[i[k]] * radius[j[k]] / (radius[i[k]] + radius[j[k]])
-            eel += _normal_energy(it.normal, delta[k], meff, rs)
+        meff = mass[i] * mass[j] / (mass[i] + mass[j])
+        rs = radius[i] * radius[j] / (radius[i] + radius[j])
+        for a, b in set(zip(spec[i].tolist(), spec[j].tolist())):
+            sel = (spec[i] == a) & (spec[j] == b)
+            eel += _normal_energy(by_pair[(a, b)].normal, delta[sel], meff[sel], rs[sel])
         ij.append(np.stack([i, j], axis=1))
         force.append(f)
         branch.append(d)
@@ -673,8 +676,9 @@ def _frame_rows(scene, frame, local, wall_ids):
         d = x3[hit] - cp
         delta = radius[hit] - np.sqrt(np.sum(d * d, axis=1))
         wspec = names.index(scene.walls[wall].species)
-        for k, p in enumerate(hit):
-            eel += _normal_energy(by_pair[(int(spec[p]), wspec)].normal, delta[k], mass[p], radius[p])
+        for a in set(spec[hit].tolist()):
+            sel = spec[hit] == a
+            eel += _normal_energy(by_pair[(a, wspec)].normal, delta[sel], mass[hit][sel], radius[hit][sel])
         ij.append(np.stack([hit, hit], axis=1))
         force.append(f)
         branch.append(d)
@@ -692,15 +696,18 @@ def _frame_rows(scene, frame, local, wall_ids):
     return row, (xw, point, ij, dict(force=force, branch=branch, contact_kind=kind))
 
 
-def _normal_energy(law, delta: float, meff: float, rs: float) -> float:
-    """The normal spring's elastic energy of one contact (linear ½ k δ², Hertz (2/5) K δ^{5/2})."""
-    if delta <= 0.0:
-        return 0.0
+def _normal_energy(law, delta, meff, rs) -> float:
+    """Σ of the normal springs' elastic energy of contacts (arrays δ, m_eff, R*): linear ½ k δ²
+    (k = k_per m_eff for a law given as (r, t_c)), Hertz (2/5) K δ^{5/2}."""
+    delta = np.maximum(np.asarray(delta, dtype=np.float64), 0.0)
     if law.law == "linear":
-        k = law.stiffness_damping(meff)[0]
-        return 0.5 * k * delta * delta
+        if law.stiffness is not None:
+            k = law.stiffness
+        else:
+            k = sp.stiffness_damping_per_meff(law.restitution, law.contact_time)[0] * np.asarray(meff)
+        return float(np.sum(0.5 * k * delta * delta))
     kk = law.stiffness if law.stiffness is not None else 4.0 / 3.0 * law.effective_modulus * np.sqrt(rs)
-    return 0.4 * kk * delta * delta * np.sqrt(delta)
+    return float(np.sum(0.4 * kk * delta * delta * np.sqrt(delta)))
 
 
 def run_lammps(scene, out, ranks: int = 1, lmp: str = "lmp", mpirun: str = "mpirun",
@@ -753,17 +760,38 @@ def run_lammps(scene, out, ranks: int = 1, lmp: str = "lmp", mpirun: str = "mpir
                                 f"openmpi-bin (mpirun), or give --lmp PATH") from None
     screen = []
     thermo = re.compile(r"^\s*(\d+)\s+[-+0-9.eE]+(\s+[-+0-9.eEnaif]+)*\s*$")
+    stopped: list[int] = []
+    last_step = 0
+
+    def on_signal(signum, frame):             # SIGINT/SIGTERM: stop lmp (and its ranks), then report
+        stopped.append(int(signum))
+        proc.terminate()
+
+    old = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            old[sig] = signal.signal(sig, on_signal)
     try:
         for line in proc.stdout:
             screen.append(line)
             m = thermo.match(line)
-            if m and progress is not None:
-                progress(min(int(m.group(1)), steps), steps)
+            if m:
+                last_step = min(int(m.group(1)), steps)
+                if progress is not None:
+                    progress(last_step, steps)
         rc = proc.wait()
     except BaseException:
         proc.kill()
         proc.wait()
         raise
+    finally:
+        for sig, h in old.items():
+            signal.signal(sig, h)
+    if stopped:
+        dio.atomic_write_text(os.path.join(work, "screen.txt"), "".join(screen))
+        raise RunInterrupted(f"{signal.Signals(stopped[0]).name}: LAMMPS was stopped near step {last_step} of "
+                             f"{steps}; a LAMMPS run folder has no checkpoint, so it cannot be resumed: run it "
+                             f"again (--force). Kept {work}", stopped[0])
     dio.atomic_write_text(os.path.join(work, "screen.txt"), "".join(screen))
     if rc != 0:
         raise LammpsRunError(f"LAMMPS failed (exit status {rc}: {' '.join(cmd)}) in {work}; kept what was "
