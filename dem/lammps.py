@@ -9,6 +9,8 @@ read_data`` (and the other names below) keeps working.
 Public API
 ----------
 ``export_lammps(scene, out_dir) -> {name: path}``  in.<name>.lmp + scene.data with the scene's physics
+``run_lammps(scene, out, ranks=1, lmp="lmp")``      the scene run by lmp (MPI), the run folder in our format
+``LammpsRunError``                                 lmp failed or was killed (a SimulationError)
 ``GranCoefficients``                               one gran pair style's coefficients
 re-exported from :mod:`dem.io.lammps`: ``read_data``, ``write_data``, ``read_dump``,
 ``read_local_dump``, ``dump_positions``, ``write_dump``, ``contacts_path``, ``lammps_density``,
@@ -49,7 +51,7 @@ from .simulation import SERIES_COLUMNS, SimulationError
 from .state import INERTIA_FACTOR
 
 __all__ = ["read_data", "write_data", "read_dump", "read_local_dump", "dump_positions", "write_dump", "contacts_path",
-           "export_lammps", "lammps_density", "LAMMPS_4PI3"]
+           "export_lammps", "run_lammps", "LammpsRunError", "lammps_density", "LAMMPS_4PI3"]
 
 
 # --------------------------------------------------------------------------------------------------
