@@ -245,7 +245,9 @@ def moving(wall, velocity):
     return dataclasses.replace(wall, motion=dataclasses.replace(wall.motion, velocity=velocity))
 
 
-def test_export_refuses_what_lammps_cannot_represent(tmp_path):
+def test_export_gran_or_granular_route_and_wall_regions(tmp_path):
+    """Route 1 (gran/hooke, one global set) when it represents the scene; pair_style granular per
+    type pair, regions for tilted or moving planes otherwise; approximations named and printed."""
     sc = _two_species_scene(tmp_path)
     text = Path(lmp.export_lammps(sc, tmp_path / "ok")["input"]).read_text()
     assert "pair_style      gran/hooke 10000.0 0.0 " in text and "exclude" not in text
