@@ -5,6 +5,7 @@ The peers' LAMMPS inputs and tools are in benchmarks/peers/; every output goes t
 import dataclasses
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -13,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from dem import Simulation
 from dem import lammps as lmp
 from dem.laws.hertz import Hertz
 from dem.data import scene_dir
@@ -243,7 +245,9 @@ def moving(wall, velocity):
     return dataclasses.replace(wall, motion=dataclasses.replace(wall.motion, velocity=velocity))
 
 
-def test_export_refuses_what_lammps_cannot_represent(tmp_path):
+def test_export_gran_or_granular_route_and_wall_regions(tmp_path):
+    """Route 1 (gran/hooke, one global set) when it represents the scene; pair_style granular per
+    type pair, regions for tilted or moving planes otherwise; approximations named and printed."""
     sc = _two_species_scene(tmp_path)
     text = Path(lmp.export_lammps(sc, tmp_path / "ok")["input"]).read_text()
     assert "pair_style      gran/hooke 10000.0 0.0 " in text and "exclude" not in text
@@ -257,29 +261,41 @@ def test_export_refuses_what_lammps_cannot_represent(tmp_path):
     assert "neigh_modify    exclude type 1 2" in text and "neigh_modify    exclude type 2 2" in text
     assert "group           wall0_g0 type 1" in text and "wall0 wall0_g0 wall/gran hooke " in text
 
+    # per-pair coefficients, a Hertz pair and unlike masses: no longer gran/hooke, but pair_style
+    # granular with one pair_coeff per type pair, and the reason named in the header
     stiff = dataclasses.replace(it[("b", "b")], normal=dataclasses.replace(it[("b", "b")].normal, stiffness=2e4))
-    with pytest.raises(ValueError, match=r"\['b', 'b'\].*global set of coefficients"):
-        lmp.export_lammps(dataclasses.replace(sc, interactions=tuple(
-            stiff if k == ("b", "b") else v for k, v in it.items())), tmp_path / "x")
-
+    text = Path(lmp.export_lammps(dataclasses.replace(sc, interactions=tuple(
+        stiff if k == ("b", "b") else v for k, v in it.items())), tmp_path / "stiff")["input"]).read_text()
+    assert "pair_coeff      2 2 hooke 20000.0 1.0 damping velocity tangential linear_nohistory 0.0 0.0" in text
+    assert "pair_coeff      1 1 hooke 10000.0 1.0 damping velocity" in text
+    assert "global set of coefficients" in text and "No approximation" in text
     hertz = dataclasses.replace(it[("a", "a")], normal=Hertz(stiffness=1e5, restitution=0.9))
-    with pytest.raises(ValueError, match="normal law 'hertz'"):
-        lmp.export_lammps(dataclasses.replace(sc, interactions=(hertz,) + sc.interactions[1:]), tmp_path / "x")
-
+    text = Path(lmp.export_lammps(dataclasses.replace(sc, interactions=(hertz,) + sc.interactions[1:]),
+                                  tmp_path / "hertz")["input"]).read_text()
+    assert "pair_coeff      1 1 hertz 200000.0 " in text and "damping tsuji" in text   # K/sqrt(R*), R* = 1/4
     st = sc.particles.copy()
     st.radius[1] = 0.4
     st.mass[1] = 4.0 / 3.0 * math.pi * 0.4 ** 3
     st.inertia[:] = 0.4 * st.mass * st.radius ** 2
-    with pytest.raises(ValueError, match=r"interaction \['a', 'b'\].*reduced masses of the pairs differ"):
-        lmp.export_lammps(dataclasses.replace(sc, particles=st), tmp_path / "x")
+    text = Path(lmp.export_lammps(dataclasses.replace(sc, particles=st), tmp_path / "mass")["input"]).read_text()
+    assert "pair_coeff      1 2 hooke 10000.0 1.0 damping velocity" in text
+    hertz_ab = dataclasses.replace(it[("a", "b")], normal=hertz.normal)
+    with pytest.raises(ValueError, match=r"interactions\[1\] \['a', 'b'\]: normal.stiffness = 100000.0 .*R\* here "
+                                         r"spans 0.2222"):
+        lmp.export_lammps(dataclasses.replace(sc, particles=st, interactions=tuple(
+            hertz_ab if k == ("a", "b") else v for k, v in it.items())), tmp_path / "x")
 
     w = sc.walls[0]
-    for wall, msg in [(dataclasses.replace(w, normal=(0.6, 0.0, 0.8)), "not along x, y or z"),
-                      (moving(w, (0.0, 0.0, 0.1)), "along its normal"),
-                      (moving(w, (0.1, 0.2, 0.0)), "two tangential components"),
-                      (dataclasses.replace(w, normal=(1.0, 0.0, 0.0)), "periodic axis x")]:
-        with pytest.raises(ValueError, match=msg):
-            lmp.export_lammps(dataclasses.replace(sc, walls=(wall,)), tmp_path / "x")
+    text = Path(lmp.export_lammps(dataclasses.replace(sc, walls=(dataclasses.replace(w, normal=(0.6, 0.0, 0.8)),)),
+                                  tmp_path / "tilted")["input"]).read_text()
+    assert "region          wall0 plane 0.0 0.0 0.0 0.6 0.0 0.8 side in units box" in text
+    assert "wall/gran/region granular hooke 10000.0 2.0 damping velocity" in text
+    text = Path(lmp.export_lammps(dataclasses.replace(sc, walls=(moving(w, (0.1, 0.2, 0.3)),)),
+                                  tmp_path / "lift")["input"]).read_text()
+    assert "variable        wall0_dz equal 0.3*step*dt" in text
+    assert "side in units box move v_wall0_dx v_wall0_dy v_wall0_dz" in text
+    assert "APPROXIMATION: walls[0] (species 'floor'): LAMMPS gives a moving region the velocity" in text
+    assert 'print           "grainbridge APPROXIMATION: walls[0]' in text
     out = lmp.export_lammps(dataclasses.replace(sc, walls=(moving(w, (0.0, -0.5, 0.0)),)),
                             tmp_path / "shear")
     assert "zplane 0.0 NULL shear y -0.5" in Path(out["input"]).read_text()
@@ -452,7 +468,7 @@ def test_2d_export_masses_inertia_and_plane(tmp_path):
          "run": {"dt": 1e-4, "steps": 3000, "skin": 0.1},
          "output": {"series_every": 1000, "snapshots_every": 3000}}
     (tmp_path / "g.csv").write_text("x,y\n1,1\n3,1\n")
-    with pytest.raises(ValueError, match="reduced masses differ"):
+    with pytest.raises(ValueError, match=r"interactions\[0\] \['g', 'g'\]: normal = \{restitution = 0.8, .*m_eff here spans"):
         lmp.export_lammps(scene_from_dict(d, base_dir=tmp_path), tmp_path / "x")
     d["interactions"] = [dict(it, normal={"law": "linear", "stiffness": 1e4, "damping": 0.0})
                          for it in d["interactions"]]
@@ -493,3 +509,270 @@ def test_shearing_floor_drags_a_sphere_to_rolling(tmp_path):
     c = lmp.read_dump(out["dump"])[-1]["columns"]
     assert c["vx"][0] == pytest.approx(0.2, rel=2e-3)
     assert c["omegay"][0] * 0.5 == pytest.approx(-0.5, rel=2e-3)   # v - ω a = v_w at the contact
+
+
+# ------------------------------------------------------------------ pair_style granular: both back ends
+MPIRUN = shutil.which("mpirun")
+#: the native engine's result of a scene run on several rank counts (computed once)
+_NATIVE = {}
+RANKS = [1, pytest.param(2, marks=[pytest.mark.mpi,
+                                   pytest.mark.skipif(MPIRUN is None, reason="mpirun is not installed")])]
+
+
+def _run_ranks(cwd, infile, ranks):
+    """lmp on `ranks` MPI ranks (``mpirun -np N lmp``; ``--allow-run-as-root`` when root)."""
+    if ranks == 1:
+        return _run_lmp(cwd, infile)
+    args = [MPIRUN] + (["--allow-run-as-root"] if os.geteuid() == 0 else []) + ["-np", str(ranks), LMP, "-in",
+                                                                                 str(infile), "-screen", "none"]
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    r = subprocess.run(args, cwd=cwd, capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 0, f"mpirun lmp failed ({r.returncode}):\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}"
+    return r
+
+
+def _scene_with_particles(tmp_path, d, x, v, omega=None, diameter=1.0):
+    from conftest import write_particles
+    write_particles(tmp_path / "p.csv", x, v, omega)
+    d = dict(d, particles={"file": "p.csv", "species": "grain", "diameter": diameter})
+    return scene_from_dict(d, base_dir=tmp_path)
+
+
+@pytest.mark.lammps
+@needs_lmp
+@pytest.mark.parametrize("ranks", RANKS)
+def test_hertz_collision_same_restitution_on_both_back_ends(tmp_path, ranks):
+    """Validation cases 5/6: glass spheres (E = 63 GPa, ν = 0.23, a = 1 mm) meeting head-on at 1 m/s
+    with Hertz's law and the Tsuji-type damping D = √5 |β(r)| (Tsuji, Tanaka & Ishida, Powder
+    Technol. 71 (1992) 239, in the form of Antypov & Elliott, EPL 94 (2011) 50004), r = 0.5, dt =
+    t_c/200. The exported input (pair_style granular hertz, damping tsuji with the argument whose
+    Tsuji polynomial is D) gives the native engine's restitution within 0.5 % (measured: 0.49980
+    LAMMPS, 0.50044 native, 0.13 %; the same bits on 1 and 2 ranks); the null model — r passed as
+    LAMMPS' tsuji argument, as its docs suggest — is refused by the same check (r = 0.616)."""
+    from test_hertz import A, closed_form, hertz_scene
+    v = 1.0
+    dt = closed_form(v)[1] / 200
+    d, x, vv, gap = hertz_scene(v, 0.5, dt)
+    d["output"].update(snapshots_every=d["run"]["steps"], series_every=d["run"]["steps"])
+    sc = _scene_with_particles(tmp_path, d, x, vv, diameter=2 * A)
+    out = lmp.export_lammps(sc, tmp_path / "run")
+    text = Path(out["input"]).read_text()
+    assert "hertz 44345898004.434586 0.36665" in text and "damping tsuji" in text   # (4/3) E*
+    assert "No approximation" in text
+
+    def lammps_r(infile):
+        _run_ranks(tmp_path / "run", infile, ranks)
+        first, last = lmp.read_dump(out["dump"])
+        c0, c1 = first["columns"], last["columns"]
+        return -(c1["vx"][1] - c1["vx"][0]) / (c0["vx"][1] - c0["vx"][0])
+
+    r_lmp = lammps_r(out["input"])
+    if "hertz" not in _NATIVE:                     # the same scene for 1 and 2 ranks: run it once
+        sim = Simulation(sc)
+        sim.run()
+        _NATIVE["hertz"] = (sim.state.v[1, 0] - sim.state.v[0, 0]) / v
+    r_nat = _NATIVE["hertz"]
+    print(f"hertz r = 0.5 at t_c/200: LAMMPS {r_lmp:.6f} ({ranks} ranks), native {r_nat:.6f}")
+    assert r_lmp == pytest.approx(r_nat, rel=5e-3)
+    assert r_nat == pytest.approx(0.5, rel=5e-3)
+    if ranks > 1:
+        return                                     # the null model once, on 1 rank
+    null = re.sub(r"(hertz \S+) \S+ damping tsuji", r"\1 0.5 damping tsuji", text)
+    (tmp_path / "run" / "in.null.lmp").write_text(null)
+    r_null = lammps_r("in.null.lmp")
+    print(f"null model (tsuji argument = r): {r_null:.6f}")
+    assert r_null != pytest.approx(r_nat, rel=5e-3)
+
+
+@pytest.mark.lammps
+@needs_lmp
+@pytest.mark.parametrize("ranks", RANKS)
+def test_rolling_resistance_same_deceleration_on_both_back_ends(tmp_path, ranks):
+    """Validation case 10.4: a sphere rolling on a floor with rolling friction μ_r = 0.02 decelerates
+    at v̇ = −(5/7) μ_r g a'/a = −(10/7) μ_r g (a' = 2a at a wall; Luding, EJECE 12 (2008) 785). The
+    export (fix wall/gran granular ... rolling sds 4k_r 4γ_r 2μ_r, twisting sds) gives the native
+    engine's deceleration within 0.5 % (measured: −0.028575 LAMMPS, −0.028610 native, analytic
+    −0.028571), and the null model — our coefficients passed unchanged to rolling sds, LAMMPS'
+    lever being R* = a'/2 — fails the same check (half the deceleration). The grain–grain law (one
+    grain: never used, not exported) keeps test_rolling's static friction, so the native run uses
+    the engine variant that file compiles."""
+    from test_rolling import KN, floor_scene
+    mu_r, v0, g = 0.02, 1.0, 1.0
+    d = floor_scene([0.0, 0.0, -g], 5000, rolling={"stiffness": 0.5 * KN, "damping": 0.0, "friction": mu_r})
+    wall_it = d["interactions"][1]
+    wall_it["tangential"] = {k: v for k, v in wall_it["tangential"].items() if k != "static_friction"}
+    d["output"]["snapshots_every"] = 1000
+    sc = _scene_with_particles(tmp_path, d, [[0.0, 0.0, 0.5 - g / KN]], [[v0, 0.0, 0.0]], [[0.0, v0 / 0.5, 0.0]])
+    out = lmp.export_lammps(sc, tmp_path / "run")
+    text = Path(out["input"]).read_text()
+    assert f"rolling sds {lmp._num(2.0 * KN)} 0.0 0.04 twisting sds" in text
+
+    def lammps_acc(infile):
+        _run_ranks(tmp_path / "run", infile, ranks)
+        frames = lmp.read_dump(out["dump"])
+        return (frames[5]["columns"]["vx"][0] - frames[1]["columns"]["vx"][0]) / (4000 * sc.run.dt)
+
+    acc_lmp = lammps_acc(out["input"])
+    if "rolling" not in _NATIVE:
+        sim = Simulation(sc)
+        sim.run(steps=1000)
+        v1, t1 = sim.state.v[0, 0], sim.time
+        sim.run()
+        _NATIVE["rolling"] = (sim.state.v[0, 0] - v1) / (sim.time - t1)
+    acc_nat = _NATIVE["rolling"]
+    print(f"rolling mu_r = 0.02: LAMMPS {acc_lmp:.7f} ({ranks} ranks), native {acc_nat:.7f}")
+    assert acc_lmp == pytest.approx(acc_nat, rel=5e-3)
+    assert acc_nat == pytest.approx(-10.0 / 7.0 * mu_r * g, rel=5e-3)
+    if ranks > 1:
+        return                                     # the null model once, on 1 rank
+    null = text.replace(f"rolling sds {lmp._num(2.0 * KN)} 0.0 0.04", f"rolling sds {lmp._num(0.5 * KN)} 0.0 0.02")
+    (tmp_path / "run" / "in.null.lmp").write_text(null)
+    acc_null = lammps_acc("in.null.lmp")
+    print(f"null model (coefficients unchanged): {acc_null:.7f}")
+    assert acc_null != pytest.approx(acc_nat, rel=5e-3)
+
+
+def test_unsupported_scenes_raise_naming_the_key(tmp_path):
+    """What LAMMPS cannot represent is refused before anything is written, naming the key and why."""
+    from conftest import scene_dict
+    hertz = {"law": "hertz", "youngs_modulus": 1e7, "poisson_ratio": 0.3, "restitution": 0.7}
+    floor = {"kind": "plane", "point": [0.0, 0.0, -4.0], "normal": [0.0, 0.0, 1.0], "species": "floor"}
+    cases = [
+        (dict(normal={"law": "luding", "k1": 1e4, "k2_max": 5e4, "kc": 1e4, "phi_f": 0.05, "damping": 5.0}),
+         r"interactions\[0\] \['grain', 'grain'\]: normal.law = 'luding' cannot be exported: no LAMMPS pair style"),
+        (dict(normal=hertz, tangential={"stiffness": 1e3, "damping": 1.0, "friction": 0.5}),
+         r"interactions\[0\] .*tangential.damping = 1.0 cannot be exported: .*depends on the overlap"),
+        (dict(tangential={"stiffness": 1e3, "damping": 0.0, "friction": 0.5, "static_friction": 0.6}),
+         r"interactions\[0\] .*tangential.static_friction = 0.6 differs from tangential.friction = 0.5"),
+        (dict(walls=[dict(floor, servo={"force": 1.0, "gain": 1e-3})]),
+         r"walls\[0\] \(species 'floor'\): a servo-controlled wall cannot be exported"),
+        (dict(walls=[{"kind": "cylinder", "point": [0.0, 0.0, 0.0], "axis": [0.0, 0.6, 0.8], "radius": 4.0,
+                      "side": "inside", "species": "floor"}]),
+         r"walls\[0\] \(species 'floor'\): axis .* is not along x, y or z"),
+    ]
+    for i, (kw, msg) in enumerate(cases):
+        d = scene_dict(dt=1e-5, steps=10, **kw)
+        sc = _scene_with_particles(tmp_path, d, [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0]], None)
+        with pytest.raises(ValueError, match=msg):
+            lmp.export_lammps(sc, tmp_path / f"x{i}")
+        assert not (tmp_path / f"x{i}").exists()
+    with pytest.raises(ValueError, match=r"scene.engine = 'event'"):
+        lmp.export_lammps(dataclasses.replace(sc, engine="event"), tmp_path / "x")
+
+
+# ------------------------------------------------------------------ grainbridge run SCENE --on lammps
+def _pile_scene(tmp_path, steps=1000, v=None, upper_z=10.0):
+    """18 spheres in two layers on a floor, each pressed 0.005 into what is below it (the settle
+    scene's laws and time step: the native engine variant the settle scene compiles)."""
+    from conftest import write_particles
+    x = [[0.65 + 1.3 * i, 0.65 + 1.3 * j, z] for z in (0.495, 1.49) for i in range(3) for j in range(3)]
+    write_particles(tmp_path / "pile.csv", x, v)
+    settle = load_scene(SCENES / "settle_n10000.toml").to_dict()
+    d = dict(settle, scene=dict(settle["scene"], name="pile"),
+             domain=dict(settle["domain"], upper=[3.9, 3.9, upper_z]),
+             particles={"file": "pile.csv", "species": "grain", "diameter": 1.0},
+             run=dict(settle["run"], steps=steps),
+             output=dict(settle["output"], series_every=100, snapshots_every=250))
+    return scene_from_dict(d, base_dir=tmp_path)
+
+
+@pytest.mark.lammps
+@needs_lmp
+def test_run_on_lammps_writes_a_run_folder_that_cg_reads_as_native(tmp_path):
+    """`grainbridge run SCENE --on lammps --ranks 2` writes series.csv (the native columns),
+    scene.toml and VTU snapshots with their contacts; `grainbridge cg` reads the folder, and at
+    t = 0 (the same positions, at rest) its density and stress profiles equal the native run's to
+    1e-10 (stress: contact forces kδ from LAMMPS' pair/local and wall contact dumps, through the
+    same VTU writer)."""
+    from coupling.cg import coarse_grain
+    from coupling.cli import main
+    from dem.io import read_series_csv
+    import tomli_w
+    sc = _pile_scene(tmp_path, steps=500)
+    (tmp_path / "pile.toml").write_text(tomli_w.dumps(sc.to_dict(particle_file="pile.csv")))
+    ranks = "2" if MPIRUN else "1"
+    assert main(["run", str(tmp_path / "pile.toml"), "--on", "lammps", "--ranks", ranks, "--out",
+                 str(tmp_path / "lmp"), "--quiet"]) == 0
+    Simulation(sc).run(out=tmp_path / "nat")
+    a, b = read_series_csv(tmp_path / "lmp" / "series.csv"), read_series_csv(tmp_path / "nat" / "series.csv")
+    assert list(a) == list(b) and np.array_equal(a["step"], b["step"]) and np.array_equal(a["t"], b["t"])
+    for c in ("E_trans", "E_rot", "E_el", "contacts", "max_overlap"):     # row 0: the same state
+        assert a[c][0] == pytest.approx(b[c][0], rel=1e-12, abs=1e-15), c
+    assert a["contacts"][0] == 18 and a["max_overlap"][0] == pytest.approx(0.01, rel=1e-9)
+    assert a["E_trans"][-1] == pytest.approx(b["E_trans"][-1], rel=0.05)   # the pile springs apart alike
+    assert sorted(p.name for p in (tmp_path / "lmp" / "snapshots").iterdir()) == \
+        sorted(p.name for p in (tmp_path / "nat" / "snapshots").iterdir())
+    opts = dict(kernel="gaussian", width=0.5, grid="z=0:3:13", t_to=0.0)
+    r_l = coarse_grain([str(tmp_path / "lmp")], ["density", "stress"], **opts)
+    r_n = coarse_grain([str(tmp_path / "nat")], ["density", "stress"], **opts)
+    assert r_l.nframes == r_n.nframes == 1
+    for f in ("density", "stress"):
+        scale = np.max(np.abs(r_n.fields[f]))
+        assert scale > 0 and np.max(np.abs(r_l.fields[f] - r_n.fields[f])) <= 1e-10 * scale, f
+    assert main(["cg", str(tmp_path / "lmp"), "--width", "0.5", "--grid", "z=0:3:13", "--fields",
+                 "density,stress", "--out", str(tmp_path / "cg.csv")]) == 0
+    assert (tmp_path / "cg.csv").exists()
+
+
+@pytest.mark.lammps
+@needs_lmp
+def test_run_on_lammps_failure_names_the_log_and_keeps_the_folder(tmp_path):
+    """A LAMMPS run that fails (a sphere shot through the open top: 'Lost atoms') raises with the
+    end of log.lammps; scene.toml and LAMMPS' folder stay; the CLI exits with 3."""
+    from coupling.cli import main
+    from dem.lammps import LammpsRunError, run_lammps
+    sc = _pile_scene(tmp_path, v=[[0.0, 0.0, 400.0]] * 18, upper_z=3.0)
+    with pytest.raises(LammpsRunError, match=r"(?s)LAMMPS failed \(exit status \d+.*end of log.lammps:.*Lost atoms"):
+        run_lammps(sc, tmp_path / "out")
+    assert (tmp_path / "out" / "scene.toml").exists() and (tmp_path / "out" / "lammps" / "log.lammps").exists()
+    assert not (tmp_path / "out" / "series.csv").exists()
+    import tomli_w
+    (tmp_path / "shot.toml").write_text(tomli_w.dumps(sc.to_dict(particle_file="pile.csv")))
+    assert main(["run", str(tmp_path / "shot.toml"), "--on", "lammps", "--out", str(tmp_path / "cli"),
+                 "--quiet"]) == 3
+    assert main(["run", str(tmp_path / "shot.toml"), "--ranks", "2", "--out", str(tmp_path / "n")]) == 2
+
+
+@pytest.mark.lammps
+@needs_lmp
+def test_sphere_rolls_down_a_tilted_plane_region_on_both_back_ends(tmp_path):
+    """A tilted plane (not axis-aligned: `region plane` + `fix wall/gran/region granular`) at
+    θ = 0.3 with sliding friction μ = 0.5 > (2/7) tan θ: the sphere rolls without slipping down
+    it at a = (5/7) g sin θ (a solid sphere, I = (2/5) m a²). LAMMPS and the native engine give the
+    same acceleration within 0.5 %, and the native one the analytic one within 0.5 % (measured:
+    0.211086 LAMMPS, 0.211077 native, analytic 0.211086; a frictionless slide, g sin θ = 0.2955,
+    fails both). The settle scene's laws (its compiled engine variant)."""
+    theta, g = 0.3, 1.0
+    n = [math.sin(theta), 0.0, math.cos(theta)]
+    settle = load_scene(SCENES / "settle_n10000.toml").to_dict()
+    from conftest import write_particles
+    k = settle["interactions"][1]["normal"]["stiffness"]
+    d0 = g * math.cos(theta) / k                       # m = 1: the overlap that carries the normal load
+    write_particles(tmp_path / "one.csv", [[(0.5 - d0) * c for c in n]])
+    d = dict(settle, scene=dict(settle["scene"], name="incline"),
+             domain=dict(settle["domain"], lower=[-3.0, -3.0, -5.0], upper=[5.0, 3.0, 3.0],
+                         periodic=[False, True, False]),
+             particles={"file": "one.csv", "species": "grain", "diameter": 1.0},
+             walls=[{"kind": "plane", "point": [0.0, 0.0, 0.0], "normal": n, "species": "floor"}],
+             run=dict(settle["run"], steps=2500), output=dict(settle["output"], series_every=500, snapshots_every=500))
+    sc = scene_from_dict(d, base_dir=tmp_path)
+    out = lmp.export_lammps(sc, tmp_path / "run")
+    text = Path(out["input"]).read_text()
+    assert "region          wall0 plane 0.0 0.0 0.0 0.29552020666133955 0.0 0.955336489125606 side in" in text
+    _run_lmp(tmp_path / "run", out["input"])
+    frames = lmp.read_dump(out["dump"])
+    tang = np.array([math.cos(theta), 0.0, -math.sin(theta)])
+
+    def speed(v):
+        return float(np.asarray(v) @ tang)
+
+    acc_lmp = (speed([frames[5]["columns"][c][0] for c in ("vx", "vy", "vz")])
+               - speed([frames[1]["columns"][c][0] for c in ("vx", "vy", "vz")])) / (2000 * sc.run.dt)
+    sim = Simulation(sc)
+    sim.run(steps=500)
+    v1 = speed(sim.state.v[0])
+    sim.run()
+    acc_nat = (speed(sim.state.v[0]) - v1) / (2000 * sc.run.dt)
+    print(f"incline: LAMMPS {acc_lmp:.6f}, native {acc_nat:.6f}, (5/7) g sin θ = {5 / 7 * g * math.sin(theta):.6f}")
+    assert acc_lmp == pytest.approx(acc_nat, rel=5e-3)
+    assert acc_nat == pytest.approx(5.0 / 7.0 * g * math.sin(theta), rel=5e-3)
