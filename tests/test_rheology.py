@@ -88,3 +88,61 @@ def test_inclined_plane_bagnold_profile_and_lambda_convergence():
     null = problems.newtonian_fit(res["z"], ex, H_INCL, 0.6 * math.sin(THETA))
     err_null = float(np.max(np.abs(null - ex)) / ex.max())
     assert err_null > 0.05, err_null
+
+
+# --- non-local fluidity -------------------------------------------------------------------------------
+# Henann & Kamrin, PNAS 110 (2013) 6730, glass beads: μ_s = 0.3819, b = 0.9377, A = 0.48
+FL = NonlocalFluidity(0.3819, 0.9377, 0.48)
+
+
+def test_uniform_stress_ratio_gives_local_fluidity():
+    """Uniform μ > μ_s, zero flux: g = g_loc = √(P/(ρ_s d²))(μ − μ_s)/(b μ), so γ̇ = g μ is the
+    local law μ = μ_s + b I (Kamrin & Koval 2012); 1e-12."""
+    y, g = problems.fluidity_1d(0.5, 2.0, FL, L=5.0, n=10)
+    gl = math.sqrt(2.0) * (0.5 - 0.3819) / (0.9377 * 0.5)
+    assert np.max(np.abs(g - gl)) < 1e-12 * gl
+    I = g * 0.5 / math.sqrt(2.0)                     # γ̇ d/√(P/ρ_s), γ̇ = g μ
+    assert np.allclose(0.3819 + 0.9377 * I, 0.5, atol=1e-12)
+    assert float(laws.g_local(0.3, 2.0, 0.3819, 0.9377, 1.0, 1.0)) == 0.0
+
+
+def test_creep_decays_over_the_cooperativity_length():
+    """μ < μ_s on a half-space, g = g_0 at its edge: g = g_0 exp(−y/ξ), ξ = A d/√|μ − μ_s|
+    (Kamrin & Koval 2012). Domain 20 ξ with zero flux at the far end (its effect e^{-40});
+    P1 max nodal error 3.9e-3, 9.6e-4, 2.4e-4 on 40, 80, 160 cells: check 1.2e-3 on 80."""
+    xi = float(laws.cooperativity_length(0.3, FL.mu_s, FL.A, 1.0))
+    y, g = problems.fluidity_1d(0.3, 2.0, FL, L=20 * xi, n=80, g_left=1.0)
+    assert np.max(np.abs(g - np.exp(-y / xi))) < 1.2e-3
+    # null: the decay over 2 ξ (a factor 2 in the length) misses by far more
+    assert np.max(np.abs(g - np.exp(-y / (2 * xi)))) > 0.1
+
+
+def test_two_layer_closed_form_second_order():
+    """Two layers, μ_1 = 0.5 > μ_s on [0, 2], μ_2 = 0.3 < μ_s on [2, 5], zero flux at both ends:
+    the closed form g_loc1 + C cosh(y/ξ_1) | D cosh((L − y)/ξ_2), g and g′ matched at y = 2.
+    Measured max nodal error / g_loc1 with P1: 1.76e-3, 4.37e-4, 1.09e-4, 2.72e-5 on 10, 20, 40,
+    80 cells: orders 2.01, 2.00, 2.00; the check: each order in [1.9, 2.1]."""
+    mu1, mu2, L1, L2 = 0.5, 0.3, 2.0, 3.0
+    xi1, xi2 = laws.cooperativity_length([mu1, mu2], FL.mu_s, FL.A, 1.0)
+    g1 = float(laws.g_local(mu1, 2.0, FL.mu_s, FL.b, 1.0, 1.0))
+    errs = []
+    for n in (10, 20, 40, 80):
+        y, g = problems.fluidity_1d([(L1, mu1), (L1 + L2, mu2)], 2.0, FL, L=L1 + L2, n=n)
+        errs.append(np.max(np.abs(g - laws.two_layer_fluidity(y, L1, L2, xi1, xi2, g1))) / g1)
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all((orders > 1.9) & (orders < 2.1)), (errs, orders)
+    assert errs[-1] < 5e-5
+
+
+def test_band_away_from_walls_does_not_depend_on_the_wall_condition():
+    """The wall condition used is zero flux (∂g/∂n = 0, Henann & Kamrin 2013). A band (μ = 0.5 on
+    [8, 12]) in creeping material (μ = 0.3) between walls at 0 and 20: with g = 0 at the walls in
+    place of zero flux, g changes by 100 % at the walls and by less than 1 % of g_loc at the band
+    centre — the difference solves ξ² δ'' = δ and decays as exp(−y/ξ), e^{-8/1.68} ≈ 0.9 %."""
+    layers = [(8.0, 0.3), (12.0, 0.5), (20.0, 0.3)]
+    y, g_flux = problems.fluidity_1d(layers, 2.0, FL, L=20.0, n=80)
+    _, g_zero = problems.fluidity_1d(layers, 2.0, FL, L=20.0, n=80, g_left=0.0, g_right=0.0)
+    gl = float(laws.g_local(0.5, 2.0, FL.mu_s, FL.b, 1.0, 1.0))
+    mid = np.argmin(np.abs(y - 10.0))
+    assert abs(g_flux[mid] - g_zero[mid]) < 0.01 * gl
+    assert abs(g_flux[0] - g_zero[0]) > 0.99 * g_flux[0] > 0.0

@@ -109,12 +109,20 @@ def newtonian_fit(z, u_exact, h, force):
 
 # --- 1D fluidity ------------------------------------------------------------------------------------
 def fluidity_1d(mu, P, fluidity: NonlocalFluidity, *, L=1.0, n=64, g_left=None, g_right=None, degree=1, comm=None):
-    """The fluidity equation on [0, L] (n cells) for given μ(y), P(y) (numbers or callables of
-    numpy coordinates x (3, n)); ``g_left`` / ``g_right``: Dirichlet values, None for zero flux.
-    Returns (y, g) at the nodes."""
+    """The fluidity equation on [0, L] (n cells) for given μ(y), P(y): numbers, callables of numpy
+    coordinates x (3, n) (interpolated into P1), or for μ layers [(y_end, μ), ...] (piecewise
+    constant, exact at the quadrature points when the y_end are nodes); ``g_left`` / ``g_right``:
+    Dirichlet values, None for zero flux. Returns (y, g) at the nodes."""
     L = _pos("L", L)
     n = _int("n", n, 1)
     dom = Domain.box([0.0], [L], [n], comm=comm)
+    if isinstance(mu, (list, tuple)):
+        layers = [(float(a), float(m)) for a, m in mu]
+        y = ufl.SpatialCoordinate(dom.mesh)[0]
+        expr = layers[-1][1]
+        for y_end, m in reversed(layers[:-1]):
+            expr = ufl.conditional(ufl.lt(y, y_end), m, expr)
+        mu = expr
     bcs = [Dirichlet("g", f, v) for f, v in (("x-", g_left), ("x+", g_right)) if v is not None]
     ph = FluidityEquation(fluidity, mu, P, dirichlet=bcs, degree=degree)
     pb = Problem(dom, ph)
