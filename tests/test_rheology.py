@@ -138,7 +138,8 @@ def test_band_away_from_walls_does_not_depend_on_the_wall_condition():
     """The wall condition used is zero flux (∂g/∂n = 0, Henann & Kamrin 2013). A band (μ = 0.5 on
     [8, 12]) in creeping material (μ = 0.3) between walls at 0 and 20: with g = 0 at the walls in
     place of zero flux, g changes by 100 % at the walls and by less than 1 % of g_loc at the band
-    centre — the difference solves ξ² δ'' = δ and decays as exp(−y/ξ), e^{-8/1.68} ≈ 0.9 %."""
+    centre (measured 3.2e-5 g_loc; the difference solves ξ² δ'' = δ, so it decays at least as
+    exp(−y/ξ_max), e^{-8/1.68} ≈ 0.9 %)."""
     layers = [(8.0, 0.3), (12.0, 0.5), (20.0, 0.3)]
     y, g_flux = problems.fluidity_1d(layers, 2.0, FL, L=20.0, n=80)
     _, g_zero = problems.fluidity_1d(layers, 2.0, FL, L=20.0, n=80, g_left=0.0, g_right=0.0)

@@ -18,7 +18,7 @@ integration by parts of the r-balance leaves).
 * :class:`FluidityEquation` — ∇²g = (g − g_loc(μ, P))/ξ(μ)² for given μ, P fields (Kamrin &
   Koval, PRL 108 (2012) 178301; Henann & Kamrin, PNAS 110 (2013) 6730);
 * :class:`NonlocalShear` — u and g together: η = P/g_ε (γ̇ = g μ), μ = |γ̇|/g_ε,
-  g_ε = √(g² + g_min²) (g_min [1/time] the regularisation of the rigid zones).
+  g_ε = √(g² + g_min²) (g_min [1/time] the regularisation of rigid zones).
 
 Strong conditions are :class:`continuum.solver.Dirichlet` on the faces of the box mesh; a face
 without one is stress-free for u (a free surface) and zero-flux (∂g/∂n = 0) for g.
@@ -36,7 +36,8 @@ from continuum import _fem
 from continuum.rheology import laws as _laws
 from continuum.solver import Dirichlet, Field, Physics
 
-__all__ = ["MuI", "NonlocalFluidity", "LocalShear", "FluidityEquation", "NonlocalShear", "GEOMETRIES"]
+__all__ = ["MuI", "NonlocalFluidity", "LocalShear", "FluidityEquation", "NonlocalShear",
+           "GEOMETRIES"]
 
 GEOMETRIES = ("planar", "axisymmetric")
 
@@ -74,7 +75,7 @@ class MuI:
 class NonlocalFluidity:
     """Non-local fluidity: μ_s, b (local law μ = μ_s + b I), A [-] (ξ = A d/√|μ − μ_s|), d, ρ_s,
     and g_min [1/time] > 0, the fluidity below which a zone counts as rigid (regularisation of
-    η = P/g in :class:`NonlocalShear`)."""
+    η = P/g in the flow solve)."""
 
     mu_s: float
     b: float
@@ -225,14 +226,21 @@ class FluidityEquation(_Base):
 
 
 class NonlocalShear(_Base):
-    """Steady shear flow u with the non-local fluidity g (see the module docstring): unknowns
-    (u, g); ``dirichlet`` conditions on "u" and "g"; ``pressure``, ``body_force``, ``p_floor`` as
-    in :class:`LocalShear`. ``A`` can be changed by :meth:`set_A` (continuation from small A)."""
+    """Steady shear flow u with the non-local fluidity g, solved together (unknowns (u, g)):
+
+        momentum   ∫ (P/g_ε) s(u)·s(v) w dx = ∫ f v w dx                 (τ = P γ̇/g: γ̇ = g μ)
+        fluidity   ∫ [c_t ∂g/∂t q + ∇g·∇q + (|μ − μ_s|/(A d)²)(g − g_loc) q] w dx = 0
+
+    with μ = |γ̇|/g_ε, g_ε = √(g² + g_min²); the kinks of |μ − μ_s| and of g_loc's switch at μ_s
+    are rounded over ``mu_round`` (|x| → √(x² + δ²)); c_t = 1/(d² Ω_ref) makes the time a
+    pseudo-time for :meth:`continuum.solver.Problem.steady` (the steady state does not depend on
+    it). ``pressure``, ``body_force``, ``p_floor``, ``dirichlet`` as in :class:`LocalShear`."""
 
     name = "nonlocal"
 
     def __init__(self, fluidity: NonlocalFluidity, pressure, *, geometry="planar", body_force=0.0,
-                 dirichlet: Sequence[Dirichlet] = (), degree=1, p_floor=0.0):
+                 dirichlet: Sequence[Dirichlet] = (), degree=1, p_floor=0.0, mu_round=1e-3, rate_ref=1.0,
+                 rate_round=1e-6):
         super().__init__(geometry, dirichlet, degree)
         if not isinstance(fluidity, NonlocalFluidity):
             raise ValueError(f"fluidity = {fluidity!r}: allowed a continuum.rheology.NonlocalFluidity")
@@ -240,31 +248,38 @@ class NonlocalShear(_Base):
         self._pressure = pressure
         self._force = body_force
         self.p_floor = _pos("p_floor", p_floor, allow_zero=True)
+        self.mu_round = _pos("mu_round", mu_round)
+        self.rate_ref = _pos("rate_ref", rate_ref)
+        self.rate_round = _pos("rate_round", rate_round)
         self.fields = (Field("u", self.degree), Field("g", self.degree))
 
     def setup(self, problem):
-        self.P = _scalar_field(problem, self._pressure) + self.p_floor
+        self.P = ufl.max_value(_scalar_field(problem, self._pressure) + self.p_floor, 0.0)
         self.f = _scalar_field(problem, self._force)
-        self.A = problem.constant(self.fluidity.A)
-        self.gmin = problem.constant(self.fluidity.g_min)
-
-    def set_A(self, A):
-        self.A.value = _pos("A", A)
 
     def stress_ratio(self, u, g, x):
+        """(μ, g_ε) as UFL."""
+        fl = self.fluidity
         s = _rate_vector(u, x, self.geometry)
-        ge = ufl.sqrt(g * g + self.gmin ** 2)
-        rate = ufl.sqrt(ufl.dot(s, s) + (1e-9 * self.gmin) ** 2)
-        return rate / ge, ge, s
+        ge = ufl.sqrt(g * g + fl.g_min ** 2)
+        rate = ufl.sqrt(ufl.dot(s, s) + (self.rate_round * fl.g_min) ** 2)
+        return rate / ge, ge
 
     def residual(self, problem):
         (u, g), (v, q) = problem.unknowns(), problem.tests()
+        _, dgdt = problem.time_derivatives()
         x = problem.x
         fl = self.fluidity
-        mu, ge, s = self.stress_ratio(u, g, x)
-        P = ufl.max_value(self.P, 0.0)
+        mu, ge = self.stress_ratio(u, g, x)
+        P = self.P
         w = _weight(x, self.geometry)
-        k = abs(mu - fl.mu_s) / (self.A * fl.d) ** 2
-        Fu = ((P / ge) * ufl.dot(s, _rate_vector(v, x, self.geometry)) - self.f * v) * w * problem.dx
-        Fg = (ufl.inner(ufl.grad(g), ufl.grad(q)) + k * (g - _g_local_ufl(mu, P, fl)) * q) * w * problem.dx
+        dm = mu - fl.mu_s
+        adm = ufl.sqrt(dm * dm + self.mu_round ** 2)
+        pos = 0.5 * (dm + adm)                  # (μ − μ_s)₊, rounded; μ_s + pos = μ where μ > μ_s
+        gloc = ufl.sqrt(P / (fl.rho_s * fl.d ** 2)) * pos / (fl.b * (fl.mu_s + pos))
+        ct = 1.0 / (fl.d ** 2 * self.rate_ref)
+        Fu = ((P / ge) * ufl.dot(_rate_vector(u, x, self.geometry), _rate_vector(v, x, self.geometry))
+              - self.f * v) * w * problem.dx
+        Fg = (ct * dgdt * q + ufl.inner(ufl.grad(g), ufl.grad(q))
+              + adm / (fl.A * fl.d) ** 2 * (g - gloc) * q) * w * problem.dx
         return Fu + Fg

@@ -9,12 +9,12 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 import ufl
-from mpi4py import MPI
 
 from continuum import _fem
 from continuum.rheology import laws as _laws
 from continuum.rheology.flow import FluidityEquation, LocalShear, MuI, NonlocalFluidity, NonlocalShear
 from continuum.solver import Dirichlet, Domain, Problem
+
 
 __all__ = ["plane_shear", "inclined_plane", "fluidity_1d", "SplitBottom", "split_bottom"]
 
@@ -137,49 +137,43 @@ def fluidity_1d(mu, P, fluidity: NonlocalFluidity, *, L=1.0, n=64, g_left=None, 
 @dataclass
 class SplitBottom:
     """Result of :func:`split_bottom`: nodes ``r``, ``z`` [length] and ``u`` (u_φ [length/time]),
-    ``omega`` = u/(r Ω) [-], ``g`` (non-local; None for local) at the nodes of the (r, z) mesh;
-    the surface profile ``r_surface``, ``omega_surface``; the fit ``R_c``, ``W`` [length],
-    ``fit_rms`` [-]; ``model`` ("local" or "nonlocal"), ``params`` (the inputs), ``seconds``."""
+    ``omega`` = u/(r Ω) [-] at the nodes of the (r, z) mesh; the surface profile ``r_surface``,
+    ``omega_surface``; the fit ``R_c``, ``W`` [length], ``fit_rms`` [-] (rms residual of the
+    erf fit); ``params`` (the inputs and the mesh), ``seconds`` (wall time)."""
 
     r: np.ndarray
     z: np.ndarray
     u: np.ndarray
     omega: np.ndarray
-    g: Optional[np.ndarray]
     r_surface: np.ndarray
     omega_surface: np.ndarray
     R_c: float
     W: float
     fit_rms: float
-    model: str
     params: dict = field(default_factory=dict)
     seconds: float = 0.0
 
     def columns(self):
         """The nodal fields as CSV-ready columns {name: array}."""
-        out = {"r": self.r, "z": self.z, "u_phi": self.u, "omega_over_Omega": self.omega}
-        if self.g is not None:
-            out["g"] = self.g
-        return out
+        return {"r": self.r, "z": self.z, "u_phi": self.u, "omega_over_Omega": self.omega}
 
     def write_csv(self, path):
-        """The nodal fields, one row per node (header r,z,u_phi,omega_over_Omega[,g])."""
+        """The nodal fields, one row per node (header r,z,u_phi,omega_over_Omega)."""
         cols = self.columns()
         np.savetxt(path, np.column_stack(list(cols.values())), delimiter=",", header=",".join(cols),
                    comments="")
         return path
 
 
-def split_bottom(H, R_s, R_i, R_o, *, d=1.0, mu_s=0.38, mu_2=0.64, I_0=0.28, b=None, A=None,
-                 Omega=0.01, rho_s=1.0, phi=0.6, gravity=1.0, pressure=None, cells_per_d=1.0,
-                 lam=None, g_min=None, comm=None):
-    """Steady azimuthal velocity u_φ(r, z) in the split-bottom ring cell: inner cylinder r = R_i at
-    rest, outer cylinder r = R_o and the bottom r > R_s rotating at Ω, free surface z = H; local
-    μ(I) (``A=None``; μ_s, μ_2, I_0, λ) or non-local fluidity (``A`` given; μ_s, b, A, g_min; b
-    defaults to (μ_2 − μ_s)/I_0, the slope of μ(I) at I = 0). Pressure lithostatic ρ_s φ g (H − z)
-    unless ``pressure`` (a callable of numpy coordinates x (3, n), x[0] = r, x[1] = z) is given.
-    Mesh: triangles of about d/cells_per_d. λ defaults to 1e-3 Ω, g_min to 1e-3 Ω. The surface
-    ω(r)/Ω is fitted with ½ + ½ erf((r − R_c)/W). Returns :class:`SplitBottom`."""
+def split_bottom(H, R_s, R_i, R_o, *, d=1.0, mu_s=0.38, mu_2=0.64, I_0=0.28, Omega=0.01, rho_s=1.0,
+                 phi=0.6, gravity=1.0, pressure=None, cells_per_d=1.0, lam=None, comm=None):
+    """Steady azimuthal velocity u_φ(r, z) of the local μ(I) rheology in the split-bottom ring
+    cell: inner cylinder r = R_i at rest, outer cylinder r = R_o and the bottom r > R_s rotating
+    at Ω, stress-free surface z = H. Pressure lithostatic ρ_s φ g (H − z) unless ``pressure`` (a
+    callable of numpy coordinates x (3, n), x[0] = r, x[1] = z, e.g. an interpolant of DEM
+    fields) is given. Mesh: right triangles of legs ≈ d/cells_per_d. λ (default 1e-3 Ω) is reached
+    by continuation from 1000 λ in factors of √10. The surface ω(r)/Ω is fitted with ½ + ½ erf((r − R_c)/W).
+    Returns :class:`SplitBottom`."""
     t0 = time.perf_counter()
     H, R_s, R_i, R_o, d, Omega = (_pos(k, v) for k, v in
                                   (("H", H), ("R_s", R_s), ("R_i", R_i), ("R_o", R_o), ("d", d), ("Omega", Omega)))
@@ -189,49 +183,29 @@ def split_bottom(H, R_s, R_i, R_o, *, d=1.0, mu_s=0.38, mu_2=0.64, I_0=0.28, b=N
     nr = max(4, int(round((R_o - R_i) / d * cells_per_d)))
     nz = max(2, int(round(H / d * cells_per_d)))
     dom = Domain.box([R_i, 0.0], [R_o, H], [nr, nz], comm=comm)
-    lam = 1e-3 * Omega if lam is None else float(lam)
-    g_min = 1e-3 * Omega if g_min is None else float(g_min)
+    lam = 1e-3 * Omega if lam is None else _pos("lam", lam)
     if pressure is None:
-        P = lambda x: rho_s * phi * gravity * (H - x[1])
-        pressure = P
-    force_floor = 0.0
+        pressure = lambda x: rho_s * phi * gravity * (H - x[1])      # noqa: E731
 
     def bottom(x, t):
         return ufl.conditional(ufl.gt(x[0], R_s), Omega * x[0], 0.0)
 
     bcs = [Dirichlet("u", "x-", 0.0), Dirichlet("u", "x+", Omega * R_o), Dirichlet("u", "y-", bottom)]
     rh = MuI(mu_s, mu_2, I_0, d=d, rho_s=rho_s, lam=lam)
-    local = Problem(dom, LocalShear(rh, pressure, geometry="axisymmetric", dirichlet=bcs, p_floor=force_floor))
-    # start: the rigid rotation of the outer part, a linear ramp across the split
-    local.set_state({"u": lambda x: Omega * x[0] * np.clip((x[0] - R_i) / (R_o - R_i), 0.0, 1.0)})
-    for lm in (1e3 * lam, 1e2 * lam, 10 * lam, lam):
-        local.physics.set_lambda(lm)
-        local.newton_steady()
-    (u,) = local.fields()
-    model = "local"
-    gv = None
-    if A is not None:
-        b = (mu_2 - mu_s) / I_0 if b is None else float(b)
-        fl = NonlocalFluidity(mu_s, b, float(A), d=d, rho_s=rho_s, g_min=g_min)
-        ph = NonlocalShear(fl, pressure, geometry="axisymmetric", dirichlet=bcs, p_floor=force_floor)
-        nl = Problem(dom, ph)
-        # start: the local solution and its fluidity γ̇/μ
-        eta, mu, s = local.physics.viscosity(u, local.x)
-        gexpr = ufl.sqrt(ufl.dot(s, s) + lam ** 2) / mu
-        nl.set_state({"u": u, "g": gexpr})
-        for a in (0.05 * float(A), 0.2 * float(A), 0.5 * float(A), float(A)):
-            ph.set_A(a)
-            nl.newton_steady()
-        u, g = nl.fields()
-        model = "nonlocal"
-        _, gv = _nodal(g, nl.comm)
+    pb = Problem(dom, LocalShear(rh, pressure, geometry="axisymmetric", dirichlet=bcs),
+                 solver_options={"snes_max_it": 60, "snes_rtol": 1e-7})
+    # start: a linear ramp of ω across the cell
+    pb.set_state({"u": lambda x: Omega * x[0] * np.clip((x[0] - R_i) / (R_o - R_i), 0.0, 1.0)})
+    for lm in lam * 10.0 ** np.arange(3.0, -0.25, -0.5):
+        pb.physics.set_lambda(lm)
+        pb.newton_steady()
+    (u,) = pb.fields()
     X, uv = _nodal(u, dom.comm)
     r, z = X[:, 0], X[:, 1]
     omega = uv / (r * Omega)
     top = np.abs(z - H) < 1e-9 * max(1.0, H)
     rs, os_ = r[top], omega[top]
     Rc, W, rms = _laws.fit_erf(rs, os_)
-    params = dict(H=H, R_s=R_s, R_i=R_i, R_o=R_o, d=d, mu_s=mu_s, mu_2=mu_2, I_0=I_0, b=b, A=A, Omega=Omega,
-                  rho_s=rho_s, phi=phi, gravity=gravity, cells_per_d=cells_per_d, lam=lam, g_min=g_min,
-                  nr=nr, nz=nz)
-    return SplitBottom(r, z, uv, omega, gv, rs, os_, Rc, W, rms, model, params, time.perf_counter() - t0)
+    params = dict(H=H, R_s=R_s, R_i=R_i, R_o=R_o, d=d, mu_s=mu_s, mu_2=mu_2, I_0=I_0, Omega=Omega, rho_s=rho_s,
+                  phi=phi, gravity=gravity, cells_per_d=cells_per_d, lam=lam, nr=nr, nz=nz)
+    return SplitBottom(r, z, uv, omega, rs, os_, Rc, W, rms, params, time.perf_counter() - t0)
