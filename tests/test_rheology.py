@@ -147,3 +147,52 @@ def test_band_away_from_walls_does_not_depend_on_the_wall_condition():
     mid = np.argmin(np.abs(y - 10.0))
     assert abs(g_flux[mid] - g_zero[mid]) < 0.01 * gl
     assert abs(g_flux[0] - g_zero[0]) > 0.99 * g_flux[0] > 0.0
+
+
+def test_coupled_nonlocal_plane_shear_is_the_local_law():
+    """The coupled (u, g) solve (NonlocalShear) in plane shear at constant P with zero flux of g:
+    the state is uniform, g = g_loc, so τ/P = μ = μ_s + b I at the imposed I (Kamrin & Koval 2012:
+    no gradients, the local law). The kink of g_loc at μ_s is rounded over mu_round = 1e-6, which
+    shifts g by ≈ mu_round²/(4(μ − μ_s)) relative: check 1e-9."""
+    from continuum.rheology.flow import NonlocalShear
+    from continuum.solver import Dirichlet, Domain, Problem
+    rate, P, L = 0.3, 2.0, 4.0
+    fl = NonlocalFluidity(FL.mu_s, FL.b, FL.A, g_min=1e-9)
+    ph = NonlocalShear(fl, P, dirichlet=[Dirichlet("u", "x-", 0.0), Dirichlet("u", "x+", rate * L)],
+                       mu_round=1e-6)
+    pb = Problem(Domain.box([0.0], [L], [8]), ph)
+    pb.set_state({"u": lambda x: 0.5 * rate * x[0] ** 2 / L, "g": 0.2})
+    pb.newton_steady()
+    u, g = pb.fields()
+    from continuum.fields import gather
+    X, uv = gather(u)
+    _, gv = gather(g)
+    I = rate * 1.0 / math.sqrt(P)
+    mu = FL.mu_s + FL.b * I
+    assert np.max(np.abs(uv - rate * X[:, 0])) < 1e-10
+    assert np.max(np.abs(gv * mu / rate - 1.0)) < 1e-9           # γ̇ = g μ with μ = τ/P
+
+
+# --- split-bottom ring cell --------------------------------------------------------------------------
+def test_split_bottom_local_and_nonlocal_bands():
+    """Split-bottom cell, H/R_s = 0.4 (R_i, R_s, R_o = 5, 20, 30 d), two cells per d. The
+    non-local band is wider than the local one (Henann & Kamrin 2013; measured W = 3.84 d against
+    1.70 d here, 3.86 against 1.69 on 8 cells per d: check ratio > 1.8); both centres lie inside
+    the split, R_s − 4 d < R_c < R_s (Fenistein et al. 2004: R_c = 17.98 d for this H; measured
+    18.62 local, 18.27 non-local). Both surface ω(r)/Ω are erf-shaped (Fenistein & van Hecke
+    2003): rms of the fit 0.0061 and 0.0080, check < 0.012. Null: the straight line of the same
+    centre and central slope (ω from 0 to 1 over √π W) fits the erf with rms 0.018: it fails the
+    same check."""
+    loc = problems.split_bottom(8.0, 20.0, 5.0, 30.0, cells_per_d=2.0)
+    nl = problems.split_bottom(8.0, 20.0, 5.0, 30.0, A=0.48, cells_per_d=2.0)
+    assert loc.model == "local" and nl.model == "nonlocal" and nl.g is not None
+    assert nl.W > 1.8 * loc.W, (nl.W, loc.W)
+    assert 16.0 < loc.R_c < 20.0 and 16.0 < nl.R_c < 20.0, (loc.R_c, nl.R_c)
+    assert loc.fit_rms < 0.012 and nl.fit_rms < 0.012, (loc.fit_rms, nl.fit_rms)
+    r = nl.r_surface
+    half = 0.5 * math.sqrt(math.pi) * nl.W
+    line = np.clip((r - (nl.R_c - half)) / (2 * half), 0.0, 1.0)
+    _, _, rms_line = laws.fit_erf(r, line)
+    assert rms_line > 0.012, rms_line
+    cols = nl.columns()
+    assert set(cols) == {"r", "z", "u_phi", "omega_over_Omega", "g"} and len(cols["r"]) == 51 * 17

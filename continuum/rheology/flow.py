@@ -240,7 +240,7 @@ class NonlocalShear(_Base):
 
     def __init__(self, fluidity: NonlocalFluidity, pressure, *, geometry="planar", body_force=0.0,
                  dirichlet: Sequence[Dirichlet] = (), degree=1, p_floor=0.0, mu_round=1e-3, rate_ref=1.0,
-                 rate_round=1e-6):
+                 rate_round=1e-6, density=0.0):
         super().__init__(geometry, dirichlet, degree)
         if not isinstance(fluidity, NonlocalFluidity):
             raise ValueError(f"fluidity = {fluidity!r}: allowed a continuum.rheology.NonlocalFluidity")
@@ -251,6 +251,7 @@ class NonlocalShear(_Base):
         self.mu_round = _pos("mu_round", mu_round)
         self.rate_ref = _pos("rate_ref", rate_ref)
         self.rate_round = _pos("rate_round", rate_round)
+        self.density = _pos("density", density, allow_zero=True)
         self.fields = (Field("u", self.degree), Field("g", self.degree))
 
     def setup(self, problem):
@@ -267,7 +268,7 @@ class NonlocalShear(_Base):
 
     def residual(self, problem):
         (u, g), (v, q) = problem.unknowns(), problem.tests()
-        _, dgdt = problem.time_derivatives()
+        dudt, dgdt = problem.time_derivatives()
         x = problem.x
         fl = self.fluidity
         mu, ge = self.stress_ratio(u, g, x)
@@ -278,7 +279,8 @@ class NonlocalShear(_Base):
         pos = 0.5 * (dm + adm)                  # (μ − μ_s)₊, rounded; μ_s + pos = μ where μ > μ_s
         gloc = ufl.sqrt(P / (fl.rho_s * fl.d ** 2)) * pos / (fl.b * (fl.mu_s + pos))
         ct = 1.0 / (fl.d ** 2 * self.rate_ref)
-        Fu = ((P / ge) * ufl.dot(_rate_vector(u, x, self.geometry), _rate_vector(v, x, self.geometry))
+        Fu = (self.density * dudt * v + (P / ge) * ufl.dot(_rate_vector(u, x, self.geometry),
+                                                           _rate_vector(v, x, self.geometry))
               - self.f * v) * w * problem.dx
         Fg = (ct * dgdt * q + ufl.inner(ufl.grad(g), ufl.grad(q))
               + adm / (fl.A * fl.d) ** 2 * (g - gloc) * q) * w * problem.dx

@@ -137,44 +137,58 @@ def fluidity_1d(mu, P, fluidity: NonlocalFluidity, *, L=1.0, n=64, g_left=None, 
 @dataclass
 class SplitBottom:
     """Result of :func:`split_bottom`: nodes ``r``, ``z`` [length] and ``u`` (u_φ [length/time]),
-    ``omega`` = u/(r Ω) [-] at the nodes of the (r, z) mesh; the surface profile ``r_surface``,
-    ``omega_surface``; the fit ``R_c``, ``W`` [length], ``fit_rms`` [-] (rms residual of the
-    erf fit); ``params`` (the inputs and the mesh), ``seconds`` (wall time)."""
+    ``omega`` = u/(r Ω) [-], ``g`` (fluidity [1/time]; None for the local model) at the nodes of
+    the (r, z) mesh; the surface profile ``r_surface``, ``omega_surface``; the fit ``R_c``, ``W``
+    [length], ``fit_rms`` [-] (rms residual of the erf fit); ``model`` ("local" or "nonlocal"),
+    ``params`` (the inputs and the mesh), ``seconds`` (wall time)."""
 
     r: np.ndarray
     z: np.ndarray
     u: np.ndarray
     omega: np.ndarray
+    g: Optional[np.ndarray]
     r_surface: np.ndarray
     omega_surface: np.ndarray
     R_c: float
     W: float
     fit_rms: float
+    model: str
     params: dict = field(default_factory=dict)
     seconds: float = 0.0
 
     def columns(self):
         """The nodal fields as CSV-ready columns {name: array}."""
-        return {"r": self.r, "z": self.z, "u_phi": self.u, "omega_over_Omega": self.omega}
+        out = {"r": self.r, "z": self.z, "u_phi": self.u, "omega_over_Omega": self.omega}
+        if self.g is not None:
+            out["g"] = self.g
+        return out
 
     def write_csv(self, path):
-        """The nodal fields, one row per node (header r,z,u_phi,omega_over_Omega)."""
+        """The nodal fields, one row per node (header r,z,u_phi,omega_over_Omega[,g])."""
         cols = self.columns()
         np.savetxt(path, np.column_stack(list(cols.values())), delimiter=",", header=",".join(cols),
                    comments="")
         return path
 
 
-def split_bottom(H, R_s, R_i, R_o, *, d=1.0, mu_s=0.38, mu_2=0.64, I_0=0.28, Omega=0.01, rho_s=1.0,
-                 phi=0.6, gravity=1.0, pressure=None, cells_per_d=1.0, lam=None, comm=None):
-    """Steady azimuthal velocity u_φ(r, z) of the local μ(I) rheology in the split-bottom ring
-    cell: inner cylinder r = R_i at rest, outer cylinder r = R_o and the bottom r > R_s rotating
-    at Ω, stress-free surface z = H. Pressure lithostatic ρ_s φ g (H − z) unless ``pressure`` (a
+def split_bottom(H, R_s, R_i, R_o, *, d=1.0, mu_s=0.38, mu_2=0.64, I_0=0.28, b=None, A=None, Omega=0.01,
+                 rho_s=1.0, phi=0.6, gravity=1.0, pressure=None, cells_per_d=1.0, lam=None, g_min=None,
+                 g_walls="zero-flux", comm=None):
+    """Steady azimuthal velocity u_φ(r, z) in the split-bottom ring cell: inner cylinder r = R_i
+    at rest, outer cylinder r = R_o and the bottom r > R_s rotating at Ω, stress-free surface
+    z = H; local μ(I) (``A=None``: μ_s, μ_2, I_0, λ) or the non-local fluidity (``A`` given: μ_s,
+    b, A, g_min; b defaults to (μ_2 − μ_s)/I_0, the slope of μ(I) at I = 0; g_min to 0.1 Ω). Pressure lithostatic ρ_s φ g (H − z) unless ``pressure`` (a
     callable of numpy coordinates x (3, n), x[0] = r, x[1] = z, e.g. an interpolant of DEM
     fields) is given. Mesh: right triangles of legs ≈ d/cells_per_d. λ (default 1e-3 Ω) is reached
-    by continuation from 1000 λ in factors of √10. The surface ω(r)/Ω is fitted with ½ + ½ erf((r − R_c)/W).
-    Returns :class:`SplitBottom`."""
+    by continuation from 1000 λ in factors of √10. The non-local solve starts from the local
+    solution (g = |γ̇|/μ of it) and reaches the steady state of (u, g) by pseudo-transient
+    continuation (:meth:`continuum.solver.Problem.steady`, steady residual reduced 1e6-fold).
+    ``g_walls``: "zero-flux" (∂g/∂n = 0 on every face, the condition of Henann & Kamrin 2013)
+    or "zero" (g = 0 on the cylinders and the bottom). The surface ω(r)/Ω is fitted with
+    ½ + ½ erf((r − R_c)/W). Returns :class:`SplitBottom`."""
     t0 = time.perf_counter()
+    if g_walls not in ("zero-flux", "zero"):
+        raise ValueError(f"g_walls = {g_walls!r}: allowed 'zero-flux' or 'zero'")
     H, R_s, R_i, R_o, d, Omega = (_pos(k, v) for k, v in
                                   (("H", H), ("R_s", R_s), ("R_i", R_i), ("R_o", R_o), ("d", d), ("Omega", Omega)))
     if not (R_i < R_s < R_o):
@@ -200,12 +214,33 @@ def split_bottom(H, R_s, R_i, R_o, *, d=1.0, mu_s=0.38, mu_2=0.64, I_0=0.28, Ome
         pb.physics.set_lambda(lm)
         pb.newton_steady()
     (u,) = pb.fields()
+    model, gv = "local", None
+    if A is not None:
+        b = (mu_2 - mu_s) / I_0 if b is None else _pos("b", b)
+        g_min = 0.1 * Omega if g_min is None else _pos("g_min", g_min)
+        fl = NonlocalFluidity(mu_s, b, _pos("A", A), d=d, rho_s=rho_s, g_min=g_min)
+        gbcs = [] if g_walls == "zero-flux" else [Dirichlet("g", f, 0.0) for f in ("x-", "x+", "y-")]
+        nl = Problem(dom, NonlocalShear(fl, pressure, geometry="axisymmetric", dirichlet=bcs + gbcs,
+                                        rate_ref=Omega),
+                     solver_options={"snes_max_it": 50})
+        _, mu_loc, s_loc = pb.physics.viscosity(u, pb.x)
+        nl.set_state({"u": u, "g": ufl.sqrt(ufl.dot(s_loc, s_loc) + lam ** 2) / mu_loc})
+        # Newton's absolute tolerance from the start's steady residual: near the steady state the
+        # residual of a step is at its round-off floor long before 1e-9 of its own start
+        r0 = nl.steady_residual()
+        nl.solver = _fem.SNESSolver(nl.F, nl.w, nl.bcs, {"snes_max_it": 50, "snes_rtol": 1e-7,
+                                                         "snes_atol": 1e-9 * r0})
+        nl.steady(1e-2 / Omega, tol=1e-6, max_steps=300)
+        u, g = nl.fields()
+        model = "nonlocal"
+        _, gv = _nodal(g, dom.comm)
     X, uv = _nodal(u, dom.comm)
     r, z = X[:, 0], X[:, 1]
     omega = uv / (r * Omega)
     top = np.abs(z - H) < 1e-9 * max(1.0, H)
     rs, os_ = r[top], omega[top]
     Rc, W, rms = _laws.fit_erf(rs, os_)
-    params = dict(H=H, R_s=R_s, R_i=R_i, R_o=R_o, d=d, mu_s=mu_s, mu_2=mu_2, I_0=I_0, Omega=Omega, rho_s=rho_s,
-                  phi=phi, gravity=gravity, cells_per_d=cells_per_d, lam=lam, nr=nr, nz=nz)
-    return SplitBottom(r, z, uv, omega, rs, os_, Rc, W, rms, params, time.perf_counter() - t0)
+    params = dict(H=H, R_s=R_s, R_i=R_i, R_o=R_o, d=d, mu_s=mu_s, mu_2=mu_2, I_0=I_0, b=b, A=A, Omega=Omega,
+                  rho_s=rho_s, phi=phi, gravity=gravity, cells_per_d=cells_per_d, lam=lam, g_min=g_min,
+                  g_walls=g_walls, nr=nr, nz=nz)
+    return SplitBottom(r, z, uv, omega, gv, rs, os_, Rc, W, rms, model, params, time.perf_counter() - t0)
