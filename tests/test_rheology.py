@@ -196,3 +196,15 @@ def test_split_bottom_local_and_nonlocal_bands():
     assert rms_line > 0.012, rms_line
     cols = nl.columns()
     assert set(cols) == {"r", "z", "u_phi", "omega_over_Omega", "g"} and len(cols["r"]) == 51 * 17
+
+
+def test_split_bottom_pressure_given_as_a_field():
+    """A pressure field given as a callable of the coordinates (as from coarse-grained DEM data)
+    is used as is: the lithostatic field given explicitly reproduces the default to round-off,
+    and doubling P (at fixed Ω: I falls by √2) narrows the band (measured W = 1.58 → 1.47 d on
+    this mesh; check > 2 %), so the field is not ignored."""
+    ref = problems.split_bottom(8.0, 20.0, 5.0, 30.0, cells_per_d=1.0)
+    same = problems.split_bottom(8.0, 20.0, 5.0, 30.0, cells_per_d=1.0, pressure=lambda x: 0.6 * (8.0 - x[1]))
+    double = problems.split_bottom(8.0, 20.0, 5.0, 30.0, cells_per_d=1.0, pressure=lambda x: 1.2 * (8.0 - x[1]))
+    assert np.max(np.abs(same.u - ref.u)) < 1e-9 * 0.3
+    assert abs(double.W - ref.W) > 0.02 * ref.W, (double.W, ref.W)
