@@ -27,9 +27,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Optional, Sequence, Union
+from typing import Sequence
 
-import numpy as np
 import ufl
 
 from continuum import _fem

@@ -5,10 +5,11 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Optional, Sequence
+from typing import Optional
 
 import numpy as np
 import ufl
+from scipy.integrate import trapezoid
 
 from continuum import _fem
 from continuum.rheology import laws as _laws
@@ -16,7 +17,7 @@ from continuum.rheology.flow import FluidityEquation, LocalShear, MuI, NonlocalF
 from continuum.solver import Dirichlet, Domain, Problem
 
 
-__all__ = ["plane_shear", "inclined_plane", "fluidity_1d", "SplitBottom", "split_bottom"]
+__all__ = ["plane_shear", "inclined_plane", "newtonian_fit", "fluidity_1d", "SplitBottom", "split_bottom"]
 
 
 def _pos(name, value):
@@ -67,7 +68,7 @@ def plane_shear(rate, P, rheology: MuI, *, n=8, L=1.0, comm=None):
 def inclined_plane(theta, h, rheology: MuI, *, phi=0.6, gravity=1.0, n=64, lambdas=None, degree=1, comm=None):
     """Steady flow of a layer of thickness h on a rough plane inclined at θ [rad]: u(0) = 0,
     stress-free surface, P = ρ_s φ g cos θ (h − z), f = ρ_s φ g sin θ. Continuation in λ along
-    ``lambdas`` (decreasing; default (rheology.lam,)) from the Newtonian-like start λ₀ = 10·max.
+    ``lambdas`` (decreasing; default (rheology.lam,)), preceded by 100 and 10 times the largest.
     Returns dict: ``z``, ``u`` (list, one nodal array per λ), ``lambdas``, ``exact`` (Bagnold),
     ``newton`` (iterations per λ)."""
     theta, h = _pos("theta", theta), _pos("h", h)
@@ -81,7 +82,7 @@ def inclined_plane(theta, h, rheology: MuI, *, phi=0.6, gravity=1.0, n=64, lambd
                     dirichlet=[Dirichlet("u", "x-", 0.0)], degree=degree)
     pb = Problem(dom, ph)
     umax = float(exact_fn(np.array([h]))[0])
-    pb.set_state({"u": lambda x: exact_fn(x[0]) * 0.0 + umax * x[0] / h})
+    pb.set_state({"u": lambda x: umax * x[0] / h})       # a linear start with the right surface speed
     # a few λ levels above the first requested one: the Newton start
     lam0 = max(lambdas)
     ladder = [lam0 * 100.0, lam0 * 10.0] + lambdas
@@ -101,7 +102,6 @@ def inclined_plane(theta, h, rheology: MuI, *, phi=0.6, gravity=1.0, n=64, lambd
 def newtonian_fit(z, u_exact, h, force):
     """Null model: the Newtonian profile u = (f/η)(h z − z²/2) with η fitted so that its mean
     (trapezoid rule on the nodes) equals that of ``u_exact``."""
-    from scipy.integrate import trapezoid
     shape = force * (h * z - 0.5 * z * z)
     eta = trapezoid(shape, z) / trapezoid(u_exact, z)
     return shape / eta
