@@ -47,6 +47,10 @@ def test_bad_parameters_are_refused():
         NonlocalFluidity(0.38, 0.9, 0.0)
     with pytest.raises(ValueError, match=r"R_s = 5\.0 outside the allowed range \(R_i, R_o\)"):
         problems.split_bottom(4.0, 5.0, 6.0, 20.0)
+    with pytest.raises(ValueError, match=r"g_walls = 'fixed': allowed 'zero-flux' or 'zero'"):
+        problems.split_bottom(4.0, 10.0, 5.0, 20.0, A=0.48, g_walls="fixed")
+    with pytest.raises(ValueError, match=r"cells_per_d = 0\.0 outside the allowed range \(0, inf\)"):
+        problems.split_bottom(4.0, 10.0, 5.0, 20.0, cells_per_d=0.0)
 
 
 def test_plane_shear_reproduces_mu_of_I():

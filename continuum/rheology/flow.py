@@ -227,13 +227,14 @@ class FluidityEquation(_Base):
 class NonlocalShear(_Base):
     """Steady shear flow u with the non-local fluidity g, solved together (unknowns (u, g)):
 
-        momentum   ∫ (P/g_ε) s(u)·s(v) w dx = ∫ f v w dx                 (τ = P γ̇/g: γ̇ = g μ)
+        momentum   ∫ [ρ ∂u/∂t v + (P/g_ε) s(u)·s(v) − f v] w dx = 0      (τ = P γ̇/g: γ̇ = g μ)
         fluidity   ∫ [c_t ∂g/∂t q + ∇g·∇q + (|μ − μ_s|/(A d)²)(g − g_loc) q] w dx = 0
 
-    with μ = |γ̇|/g_ε, g_ε = √(g² + g_min²); the kinks of |μ − μ_s| and of g_loc's switch at μ_s
-    are rounded over ``mu_round`` (|x| → √(x² + δ²)); c_t = 1/(d² Ω_ref) makes the time a
-    pseudo-time for :meth:`continuum.solver.Problem.steady` (the steady state does not depend on
-    it). ``pressure``, ``body_force``, ``p_floor``, ``dirichlet`` as in :class:`LocalShear`."""
+    with μ = |γ̇|/g_ε, g_ε = √(g² + g_min²), |γ̇| floored at ``rate_round``·g_min; the kinks of
+    |μ − μ_s| and of g_loc's switch at μ_s are rounded over δ = ``mu_round`` (|x| → √(x² + δ²),
+    (μ − μ_s)/μ → (μ − μ_s)₊/(μ_s + (μ − μ_s)₊)). c_t = 1/(d² ``rate_ref``) and ρ = ``density``
+    (≥ 0) only drive :meth:`continuum.solver.Problem.steady` (the steady state does not depend
+    on them). ``pressure``, ``body_force``, ``p_floor``, ``dirichlet`` as in :class:`LocalShear`."""
 
     name = "nonlocal"
 
