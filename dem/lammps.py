@@ -509,7 +509,8 @@ def export_lammps(scene, out_dir, *, frames_every: int = 0) -> dict:
     L.append("comm_modify     vel yes")
     L.append("read_data       ${data}")
     for a in approx:
-        L.append(f'print           "grainbridge APPROXIMATION: {_comment(a)}"')
+        # no single quotes inside the printed string: newer LAMMPS (Debian 13's) parses them as quotes
+        L.append(f'print           "grainbridge APPROXIMATION: {_comment(a).replace(chr(39), "")}"')
     L.append("")
     L.extend(parts["pair"])
     L.append(f"neighbor        {_num(scene.run.skin)} bin")
