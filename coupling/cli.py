@@ -1,4 +1,4 @@
-"""The ``grainbridge`` command: ``run``, ``export``, ``demo``, ``cg``. The commands' synopsis and
+"""The ``grainbridge`` command: ``run``, ``export``, ``demo``, ``cg``, ``calibrate``. The commands' synopsis and
 the exit codes are :data:`EPILOG` (what ``grainbridge --help`` prints after the options).
 """
 from __future__ import annotations
@@ -39,10 +39,65 @@ class Progress:
             self.bar.close()
 
 
+def _cmd_run_lammps(a) -> int:
+    """``grainbridge run SCENE --on lammps``: the scene on LAMMPS, the run folder in our format."""
+    a.ranks = 1 if a.ranks is None else a.ranks
+    a.lmp = a.lmp or "lmp"
+    if a.ranks < 1:
+        raise ValueError(f"--ranks = {a.ranks} must be >= 1")
+    from dem import load_scene
+    from dem.data import scene_path
+    from dem.lammps import run_lammps
+    from dem.run import RUN_FILES
+    if a.resume:
+        raise ValueError("--resume continues a native run from its checkpoint; a run folder written "
+                         "--on lammps has none (run it again, with --force)")
+    if a.threads != 1:
+        raise ValueError(f"--threads = {a.threads} sets the native engine's threads; with --on lammps give "
+                         f"--ranks N (MPI ranks of lmp)")
+    if not a.scene or not a.out:
+        raise ValueError("`grainbridge run --on lammps` needs SCENE and --out DIR")
+    _check_out_dir(a.out)
+    held = [f for f in RUN_FILES if (Path(a.out) / f).exists()]
+    if held and not a.force:
+        raise ValueError(f"--out = {a.out!r} holds a run already ({', '.join(held)}): give --force to replace it")
+    scene = load_scene(scene_path(a.scene))
+    if a.steps is not None:
+        scene = scene.with_steps(a.steps)
+    if a.snapshots_every is not None:
+        scene = scene.with_snapshots(a.snapshots_every)
+    t0 = time.perf_counter()
+    bar = Progress(enabled=not a.quiet, desc="lammps steps")
+    try:
+        res = run_lammps(scene, a.out, ranks=a.ranks, lmp=a.lmp, progress=bar)
+    finally:
+        bar.close()
+    el = time.perf_counter() - t0
+    from dem.io import read_series_csv
+    s = read_series_csv(res["series"])
+    n = scene.particles.n
+    print(f"{scene.name} on LAMMPS ({a.ranks} rank{'s' if a.ranks > 1 else ''}): {int(s['step'][-1])} steps, "
+          f"t = {s['t'][-1]:g}, N = {n}, {el:.1f} s wall ({n * max(int(s['step'][-1]), 1) / max(el, 1e-9):.3g} "
+          f"particle-steps/s incl. output); E_trans = {s['E_trans'][-1]:.6g}, contacts = {int(s['contacts'][-1])}")
+    for note in res["approximations"]:
+        print(f"approximation: {note}")
+    for note in res["notes"]:
+        print(f"note: {note}")
+    out = Path(a.out)
+    print(f"wrote {out / 'series.csv'}, {out / 'scene.toml'}"
+          + (f", {out / 'particles.pvd'} ({res['snapshots']} snapshots)" if res["snapshots"] else "")
+          + f"; LAMMPS' files in {out / 'lammps'}")
+    return 0
+
+
 def _cmd_run(a) -> int:
     from dem import load_scene, resume_run, simulation_for
     from dem.data import scene_path
     from dem.run import RUN_FILES
+    if a.on == "lammps":
+        return _cmd_run_lammps(a)
+    if a.ranks is not None or a.lmp is not None:
+        raise ValueError("--ranks and --lmp are for --on lammps (the native engine takes --threads)")
     t0 = time.perf_counter()             # the wall time includes building the engine (compilation)
     if a.resume:
         if a.scene:
@@ -186,6 +241,26 @@ def _cmd_cg(a) -> int:
     return 0
 
 
+def _cmd_calibrate(a) -> int:
+    from .calibrate import calibrate_data
+    t0 = time.perf_counter()
+    res = calibrate_data(a.data, a.out, dim=a.dim, leave_out=a.leave_out, force=a.force, log=log.info,
+                         substeps=a.substeps)
+    f = res["fit"]
+    print(f"calibrate: {len(f.used)} curve(s) fitted ({a.dim}D), s² = {f.s2:.3g}; "
+          + ", ".join(f"{k} = {f.value(k):.4g} ± {f.std[k]:.2g}" for k in f.std))
+    for label, why in f.left_out:
+        print(f"calibrate: {label} left out: {why}")
+    if res["loo_fit"] is not None:
+        for pr, _, errs in res["predictions"]:
+            print(f"calibrate: {pr.curve.label} predicted by the fit without mode {res['loo_mode']}: RMS error "
+                  + ", ".join(f"{t} {e:.3g} ({rel:.1%} of its range)" for t, (e, rel) in zip(pr.targets, errs)))
+    for p in res["paths"]:
+        print(f"wrote {p}")
+    print(f"calibrate: {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
 def _version() -> str:
     """grainbridge's version (the installed distribution's) and the stack it runs on."""
     import importlib
@@ -230,9 +305,11 @@ EPILOG = """\
 commands:
   grainbridge run SCENE.toml|NAME --out DIR [--steps N] [--snapshots-every N] [--threads T] [--force] [--quiet]
   grainbridge run --resume DIR [--steps N] [--threads T] [--quiet]
+  grainbridge run SCENE.toml|NAME --on lammps [--ranks N] [--lmp PATH] --out DIR [--steps N] [--snapshots-every N] [--force]
   grainbridge export lammps SCENE.toml|NAME --out DIR
   grainbridge demo cooling [--quick] --out DIR [--threads T] [--quiet]
   grainbridge cg INPUT... --width W [--grid AXES] [--fields LIST] --out FILE [--force]
+  grainbridge calibrate --data CURVES.csv --out DIR [--dim 2|3] [--leave-out MODE|none] [--substeps N] [--force]
 
 NAME is a bundled reference scene (grainbridge run --help lists them). Exit codes: 0 done;
 2 bad input (the message names the key, the value and the allowed range); 3 the run could not
@@ -262,6 +339,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--force", action="store_true",
                    help="replace the run already in --out (its checkpoint, series and snapshots go)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--on", choices=["native", "lammps"], default="native",
+                   help="the engine: native (default) or lammps (the scene exported and run by LAMMPS' lmp, "
+                        "the run folder in grainbridge's format; docs/lammps.md)")
+    r.add_argument("--ranks", type=int, help="--on lammps: MPI ranks (mpirun -np N lmp; default 1)")
+    r.add_argument("--lmp", help="--on lammps: the lmp executable (default: lmp on PATH)")
     r.set_defaults(func=_cmd_run)
 
     e = sub.add_parser("export", help="write the scene for another code")
@@ -306,6 +388,27 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--dimension", type=int, default=3, choices=[2, 3], help="dimension of LAMMPS dumps (default 3)")
     c.add_argument("--dt", type=float, default=1.0, help="LAMMPS time step: time = timestep × dt (default 1)")
     c.set_defaults(func=_cmd_cg)
+
+    k = sub.add_parser("calibrate", help="fit the anisotropic law (Magnanimo & Luding 2011) to element-test curves "
+                                         "from any source (CSV), with uncertainties",
+                       description="Fit B, G, A0, A_max, beta_A, s_max of the anisotropic law to element-test "
+                                   "curves from any source (our tests, MercuryDPM, YADE, LAMMPS, the laboratory): "
+                                   "no DEM is run. Writes params.toml (each key with <key>_std), report.md and "
+                                   "PNGs. docs/constitutive.md")
+    k.add_argument("--data", required=True, metavar="CURVES.csv",
+                   help="curves with the columns mode, step, eps_v, gamma, p, tau (modes 0-4, compression "
+                        "positive, the box's eigen-system; from any DEM code or experiment; docs/constitutive.md)")
+    k.add_argument("--out", required=True, metavar="DIR",
+                   help="output folder (made if missing): params.toml, report.md, PNGs; refused if not empty, unless --force")
+    k.add_argument("--dim", type=int, default=2, choices=[2, 3], help="2 (default: p = (σ1+σ2)/2) or 3 (axisymmetric)")
+    k.add_argument("--leave-out", metavar="MODE",
+                   help="the mode left out of a second fit and predicted by it (default: the highest mode "
+                        "in the data; none: no second fit)")
+    k.add_argument("--substeps", type=int, default=1, metavar="N",
+                   help="model increments per CSV row (default 1; more for coarse curves: report.md estimates "
+                        "the increments' error)")
+    k.add_argument("--force", action="store_true", help="write into a non-empty --out folder")
+    k.set_defaults(func=_cmd_calibrate)
     return ap
 
 
