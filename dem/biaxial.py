@@ -23,7 +23,7 @@ Output per row (every ``row_every`` steps): the stresses from the walls' loads, 
 loading, e_z = (H_0 − H)/H_0, e_x = (W_0 − W)/W_0; in the box's eigen-system (1 = z, 2 = x) the
 curves' columns ``mode, step, eps_v, gamma, p, tau`` with ε_v = e_z + e_x, γ = e_z − e_x,
 p = (σ_zz + σ_xx)/2, τ = (σ_zz − σ_xx)/2 (the conventions of :mod:`continuum.constitutive`, mode 3:
-bi-axial with controlled side stress), then ``t, sigma_zz, sigma_xx, H, W, phi, coordination,
+bi-axial with controlled side stress), then ``t`` (since the start of loading), ``sigma_zz, sigma_xx, H, W, phi, coordination,
 E_kin, E_el, inertial``, the inertial number I = |γ̇| d/√(p/ρ) and E_kin/E_el the quasi-static check
 (a warning above I = 1e-3). Units: the scene's (reduced here: d = 1 mean diameter, ρ = 4/π so a
 disk of diameter 1 has mass 1; stresses per unit length in 2D).
@@ -211,6 +211,7 @@ def load(box: BiaxialBox, sim: Simulation, out: Path, progress=None) -> dict:
     H0, W0 = t - b, r - l
     om = 2.0 * math.pi / box.period
     start = sim.step_count
+    t_start = sim.time
     steps = start + int(round(box.cycles * box.period / box.dt))
     sim.set_wall_motion(3, {"cosine": {"displacement": [0.0, -box.strain * H0], "angular_frequency": om}})
     sim.set_wall_motion(2, {"servo": {"stress": box.pressure, "span": [1, 3], "gain": box.servo_gain(box.relax)}})
@@ -226,7 +227,8 @@ def load(box: BiaxialBox, sim: Simulation, out: Path, progress=None) -> dict:
         diag = sim.diagnostics()
         c = sim.contacts()
         npair = int(np.sum(c["kind"] == 0))
-        row = [3, sim.step_count - start, ez + ex, ez - ex, 0.5 * (szz + sxx), 0.5 * (szz - sxx), sim.time, szz, sxx, H, W,
+        row = [3, sim.step_count - start, ez + ex, ez - ex, 0.5 * (szz + sxx), 0.5 * (szz - sxx), sim.time - t_start,
+               szz, sxx, H, W,
                area_disks / (H * W), 2.0 * npair / sim.state.n, diag["E_trans"] + diag["E_rot"], diag["E_el"], 0.0]
         if prev is not None and row[6] > prev[6]:
             rate = abs(row[3] - prev[3]) / (row[6] - prev[6])
@@ -234,7 +236,7 @@ def load(box: BiaxialBox, sim: Simulation, out: Path, progress=None) -> dict:
         rows.append(row)
         prev = row
         if progress:
-            progress("load", sim.time, box.cycles * box.period)
+            progress("load", sim.time - t_start, box.cycles * box.period)
         if sim.step_count >= steps:
             break
         sim.advance(min(box.row_every, steps - sim.step_count))
