@@ -565,9 +565,13 @@ def export_lammps(scene, out_dir, *, frames_every: int = 0) -> dict:
             L.append("dump_modify     gbcontacts format float %.17g")
     L.append("run             ${steps}")
     if frames_every > 0 and steps % frames_every:
-        L.append(f"write_dump      all custom {FRAMES_NAME}.last {atoms} modify sort id format float %.17g")
+        # the last step is not on the frames' schedule: one more frame there, from the dumps themselves
+        # (every 1, a run of 0 steps writes it); write_dump cannot, its pair/local compute is not
+        # current between runs ("Compute used in dump between runs is not current")
+        L.append("dump_modify     gbframes every 1")
         if out["frame_contacts"]:
-            L.append(f"write_dump      all local {FRAME_CONTACTS_NAME}.last {local} modify format float %.17g")
+            L.append("dump_modify     gbcontacts every 1")
+        L.append("run             0 post no")
     dio.atomic_write_text(input_path, "\n".join(L) + "\n")
     return out
 
