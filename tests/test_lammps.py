@@ -688,7 +688,7 @@ def test_run_on_lammps_writes_a_run_folder_that_cg_reads_as_native(tmp_path):
     from coupling.cli import main
     from dem.io import read_series_csv
     import tomli_w
-    sc = _pile_scene(tmp_path, steps=500)
+    sc = _pile_scene(tmp_path, steps=550)      # off the snapshots' schedule (250): the last frame too
     (tmp_path / "pile.toml").write_text(tomli_w.dumps(sc.to_dict(particle_file="pile.csv")))
     ranks = "2" if MPIRUN else "1"
     assert main(["run", str(tmp_path / "pile.toml"), "--on", "lammps", "--ranks", ranks, "--out",
