@@ -312,7 +312,7 @@ def _granular_parts(scene, names, present, radii, pair_meff_range, by_pair, per,
             if curved:
                 for a in wall_approx:
                     add(a)
-            if wall.motion.kind in ("translating", "rotating"):
+            if wall.motion.kind in ("translating", "rotating", "cosine"):
                 add(f"{wl}: LAMMPS gives a moving region the velocity of its last step's displacement, zero "
                     f"on step 0 (grainbridge: the wall's velocity from t = 0)")
         for g, (args, members) in enumerate(laws):
@@ -372,7 +372,8 @@ def export_lammps(scene, out_dir, *, frames_every: int = 0) -> dict:
     Refused with ``ValueError`` (naming the key and why) before anything is written: what neither
     route represents (Luding's law, (r, t_c) laws or Hertz K or torsion with unlike pairs inside
     one species pair, a tangential dashpot with Hertz, static ≠ dynamic friction, servo walls,
-    tilted cylinders), the event engine, and particles outside the box on non-periodic axes.
+    tilted cylinders, fixed particles), the event engine, and particles outside the box on
+    non-periodic axes.
 
     ``frames_every`` > 0 (the run back end, :func:`run_lammps`): also a ``dump custom`` of every
     particle (with mass and each wall fix's ``contacts`` array) and a ``dump local`` of the pair
@@ -387,6 +388,12 @@ def export_lammps(scene, out_dir, *, frames_every: int = 0) -> dict:
                          f"exported to LAMMPS")
     if scene.run.dt is None or not scene.run.dt > 0:
         raise ValueError(f"run.dt = {scene.run.dt!r}: a positive time step is needed for LAMMPS")
+    for k, sp in enumerate(scene.species):
+        if getattr(sp, "fixed", None) is not None:
+            raise ValueError(f"species[{k}].fixed ({sp.name!r}): fixed particles (prescribed motion, infinite mass in "
+                             f"the contact laws) are not exported yet — LAMMPS' fix move would prescribe the motion, but "
+                             f"its contacts would use the particles' own masses in m_eff; not exported rather than "
+                             f"approximated silently")
     dim = int(scene.dimension)
     if dim not in (2, 3):
         raise ValueError(f"scene.dimension = {dim!r}: allowed 2 or 3")

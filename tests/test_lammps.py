@@ -776,3 +776,62 @@ def test_sphere_rolls_down_a_tilted_plane_region_on_both_back_ends(tmp_path):
     print(f"incline: LAMMPS {acc_lmp:.6f}, native {acc_nat:.6f}, (5/7) g sin θ = {5 / 7 * g * math.sin(theta):.6f}")
     assert acc_lmp == pytest.approx(acc_nat, rel=5e-3)
     assert acc_nat == pytest.approx(5.0 / 7.0 * g * math.sin(theta), rel=5e-3)
+
+
+@needs_lmp
+def test_cosine_lid_squeezes_a_sphere_alike_on_both_back_ends(tmp_path):
+    """A lid on the cosine z(t) = z0 + D (1 − cos ωt)/2 (a `region plane` moved by a variable in
+    LAMMPS) comes down slowly onto a sphere on the floor, no gravity: at t = π/ω it stands at
+    z0 + D = 1 − 2δ, and the sphere, squeezed between two walls of the same law, sits at
+    z = 0.5 − δ with overlap δ on each side (quasi-static: ω ≪ the contact's frequency). LAMMPS and
+    the native engine both put it there within 2 % of δ; a lid left in place (the cosine ignored)
+    leaves the sphere at 0.5 and fails."""
+    settle = load_scene(SCENES / "settle_n10000.toml").to_dict()
+    from conftest import write_particles
+    delta, gap = 0.002, 0.01
+    om = 0.5
+    write_particles(tmp_path / "one.csv", [[0.0, 0.0, 0.5]])
+    lid = {"kind": "plane", "point": [0.0, 0.0, 1.0 + gap], "normal": [0.0, 0.0, -1.0], "species": "floor",
+           "cosine": {"displacement": [0.0, 0.0, -(gap + 2 * delta)], "angular_frequency": om}}
+    floor = {"kind": "plane", "point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0], "species": "floor"}
+    steps = int(round(math.pi / om / settle["run"]["dt"]))
+    d = dict(settle, scene=dict(settle["scene"], name="cosine-lid"),
+             domain=dict(settle["domain"], lower=[-3.0, -3.0, -1.0], upper=[3.0, 3.0, 2.0],
+                         periodic=[True, True, False], gravity=[0.0, 0.0, 0.0]),
+             particles={"file": "one.csv", "species": "grain", "diameter": 1.0},
+             walls=[floor, lid], run=dict(settle["run"], steps=steps),
+             output=dict(settle["output"], series_every=steps, snapshots_every=steps))
+    sc = scene_from_dict(d, base_dir=tmp_path)
+    out = lmp.export_lammps(sc, tmp_path / "run")
+    assert "cos(" in Path(out["input"]).read_text()
+    _run_lmp(tmp_path / "run", out["input"])
+    z_lmp = lmp.read_dump(out["dump"])[-1]["columns"]["z"][0]
+    sim = Simulation(sc).run()
+    z_nat = sim.state.x[0, 2]
+    print(f"cosine lid: (0.5 - z)/delta LAMMPS {(0.5 - z_lmp) / delta:.5f}, native {(0.5 - z_nat) / delta:.5f}")
+    assert sim.wall_points()[1, 2] == pytest.approx(1.0 - 2 * delta, abs=1e-12)
+    assert z_nat == pytest.approx(0.5 - delta, abs=0.02 * delta)
+    assert z_lmp == pytest.approx(0.5 - delta, abs=0.02 * delta)
+    assert abs(0.5 - (0.5 - delta)) > 0.02 * delta
+
+
+def test_fixed_particles_are_refused_by_the_export(tmp_path):
+    """Fixed particles have no exact LAMMPS equivalent yet (fix move's contacts would take the
+    particles' own masses): the export refuses them, naming the key, and writes nothing."""
+    from conftest import write_particles
+    write_particles(tmp_path / "p.csv", [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0]])
+    rows = (tmp_path / "p.csv").read_text().splitlines()
+    rows[0] += ",species"
+    rows[1] += ",g"
+    rows[2] += ",w"
+    (tmp_path / "p.csv").write_text("\n".join(rows) + "\n")
+    law = {"normal": {"law": "linear", "stiffness": 1e4, "damping": 0.0}}
+    d = {"scene": {"name": "f", "dimension": 3, "engine": "soft", "seed": 1},
+         "domain": {"lower": [-5.0] * 3, "upper": [5.0] * 3, "periodic": [True] * 3},
+         "species": [{"name": "g", "density": 1.0}, {"name": "w", "density": 1.0, "fixed": True}],
+         "particles": {"file": "p.csv", "diameter": 1.0},
+         "interactions": [dict(species=["g", "w"], **law)], "run": {"dt": 1e-4, "steps": 10}}
+    sc = scene_from_dict(d, base_dir=tmp_path)
+    with pytest.raises(ValueError, match=r"species\[1\]\.fixed \('w'\)"):
+        lmp.export_lammps(sc, tmp_path / "out")
+    assert not (tmp_path / "out").exists()

@@ -268,14 +268,22 @@ class Moving:
         lines, words = [], []
         u = [0.0, 0.0, 0.0]
         u[:len(m.velocity)] = m.velocity
-        if any(c != 0.0 for c in u):
+        D = [0.0, 0.0, 0.0]
+        if m.cosine is not None:
+            D[:len(m.cosine[0])] = m.cosine[0]
+        if any(c != 0.0 for c in u) or any(c != 0.0 for c in D):
             names = []
-            for a, c in enumerate(u):
-                if c == 0.0:
+            for a in range(3):
+                if u[a] == 0.0 and D[a] == 0.0:
                     names.append("NULL")
-                else:
-                    lines.append(f"variable        {rid}_d{_AXES[a]} equal {num(c)}*step*dt")
-                    names.append(f"v_{rid}_d{_AXES[a]}")
+                    continue
+                terms = []
+                if u[a] != 0.0:
+                    terms.append(f"{num(u[a])}*step*dt")
+                if D[a] != 0.0:           # the cosine displacement D (1 − cos ωt)/2
+                    terms.append(f"{num(D[a])}*0.5*(1.0-cos({num(m.cosine[1])}*step*dt))")
+                lines.append(f"variable        {rid}_d{_AXES[a]} equal {'+'.join(terms)}")
+                names.append(f"v_{rid}_d{_AXES[a]}")
             words.append("move " + " ".join(names))
         if m.rotating:
             om = np.asarray(m.angular_velocity, dtype=float)

@@ -87,7 +87,7 @@ class Plane(Moving):
         """The wall arguments of ``fix wall/gran``: ``{x,y,z}plane lo|NULL NULL|hi [shear dim v]``
         for an axis-aligned plane, fixed or moving along one tangential axis; ValueError naming
         why for anything else."""
-        if self.motion.kind in ("rotating", "servo"):
+        if self.motion.kind in ("rotating", "servo", "cosine") or self.motion.cosine is not None:
             raise ValueError(f"{label}: a {self.motion.kind} wall cannot be exported; fix wall/gran moves a "
                              f"plane only by shear or wiggle")
         nrm = np.zeros(3)
