@@ -133,8 +133,10 @@ def _cmd_export(a) -> int:
 
 
 def _cmd_demo(a) -> int:
-    from .cooling import run_cooling
     _check_out_dir(a.out)
+    if a.name == "ring-cell":
+        return _demo_ring_cell(a)
+    from .cooling import run_cooling
     bar = Progress(enabled=not a.quiet, desc="cooling")
     try:
         res = run_cooling(a.out, quick=a.quick, threads=a.threads, progress=bar)
@@ -156,6 +158,21 @@ def _cmd_demo(a) -> int:
     print(f"data:    {res['csv']}  (run folder {res['run']})")
     if res.get("long_csv"):
         print(f"data:    {res['long_csv']}  (the long run)")
+    return 0
+
+
+def _demo_ring_cell(a) -> int:
+    from .ringcell import demo_ring_cell
+    say = (lambda msg: None) if a.quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
+    res = demo_ring_cell(a.out, quick=a.quick, threads=a.threads, progress=say)
+    print(f"ring cell, N = {res['N']} disks, {res['steps']} steps, {res['wall_time']:.0f} s wall; "
+          + (f"steady at t = {res['t_steady']:.0f}" if res["steady"] else "NOT steady by t_max"))
+    print(f"torque balance: r² σ_φr = {res['r2s_mean']:.4g} (spread {res['r2s_spread']:.1%} over the bulk), "
+          f"−M/(2π) from the inner ring's contacts = {res['torque_over_2pi']:.4g}")
+    print(f"angular velocity decay length λ = {res['decay_length']:.2f} mean diameters")
+    for k in ("png", "constitutive_png", "snapshot_png"):
+        print(f"picture: {res[k]}")
+    print(f"data:    {res['csv']}  (run folder {res['run']}: particles.pvd for ParaView)")
     return 0
 
 
@@ -232,6 +249,7 @@ commands:
   grainbridge run --resume DIR [--steps N] [--threads T] [--quiet]
   grainbridge export lammps SCENE.toml|NAME --out DIR
   grainbridge demo cooling [--quick] --out DIR [--threads T] [--quiet]
+  grainbridge demo ring-cell [--quick] --out DIR [--threads T] [--quiet]
   grainbridge cg INPUT... --width W [--grid AXES] [--fields LIST] --out FILE [--force]
 
 NAME is a bundled reference scene (grainbridge run --help lists them). Exit codes: 0 done;
@@ -272,11 +290,12 @@ def build_parser() -> argparse.ArgumentParser:
     e.set_defaults(func=_cmd_export)
 
     d = sub.add_parser("demo", help="run a demo study")
-    d.add_argument("name", choices=["cooling"],
+    d.add_argument("name", choices=["cooling", "ring-cell"],
                    help="cooling: a homogeneous cooling gas, soft-sphere and event-driven DEM, the "
-                        "continuum and Haff's law side by side (PNG, CSV)")
-    d.add_argument("--quick", action="store_true", help="short version: N = 2000 to t = 2τ, and a long event-driven run of N = 20000 to the onset "
-                   "of clustering (default: N = 10⁵ for both)")
+                        "continuum and Haff's law side by side (PNG, CSV); ring-cell: the 2D ring shear "
+                        "cell to steady state, its coarse-grained profiles in r (CSV, PNG; docs/ringcell.md)")
+    d.add_argument("--quick", action="store_true", help="short version. cooling: N = 2000 to t = 2τ, and a long event-driven run of N = 20000 to the onset "
+                   "of clustering (default: N = 10⁵ for both); ring-cell: R_i = 8 d, R_o = 18 d (default 20 d, 40 d)")
     d.add_argument("--out", required=True, help="output folder (made if missing)")
     d.add_argument("--threads", type=int, default=1, help="threads for the force loop (default 1)")
     d.add_argument("--quiet", action="store_true", help="no progress bar")

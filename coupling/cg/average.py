@@ -59,11 +59,11 @@ class CGResult:
 
     def components(self, name: str) -> list[tuple[str, np.ndarray]]:
         """[(column name, array over the grid)] of one field: ``name``, ``name_z``, ``name_zz``.
-        A 2D simulation's Cartesian fields keep only their x, y components."""
+        A 2D simulation's fields keep only their x, y (polar: r, θ) components."""
         kind = FIELDS[name][0]
         a = self.fields[name]
         lab = self.labels
-        nd = 3 if (self.grid.system == "cylindrical" or self.dimension == 3) else 2
+        nd = 3 if self.dimension == 3 else 2
         if kind == "scalar":
             return [(name, a)]
         if kind == "vector":

@@ -182,8 +182,7 @@ def _sym(L: np.ndarray) -> np.ndarray:
 
 def _contact_gradient(src: np.ndarray, f: FieldContext) -> np.ndarray:
     """(Σ ψ Δw ⊗ l)(Σ ψ l ⊗ l)⁻¹ from the 9 + 6 columns of a contact least-squares sum."""
-    return _lstsq_gradient(src[:, :9].reshape(-1, 3, 3), _from6(src[:, 9:15]),
-                           f.dimension if not f.plan.cyl else 3)
+    return _lstsq_gradient(src[:, :9].reshape(-1, 3, 3), _from6(src[:, 9:15]), f.dimension)
 
 
 # ================================================================================================

@@ -54,7 +54,8 @@ class Grid:
 
     ``system`` "cartesian" (axes among x, y, z; the others are averaged over the box) or
     "cylindrical" (axes r and optionally z around the vertical axis through ``origin`` =
-    (x0, y0); the angle — and z if not listed — averaged). No axes: every direction averaged
+    (x0, y0); the angle — and z if not listed — averaged; a 2D simulation: polar, r only, the
+    angle averaged). No axes: every direction averaged
     (box averages, as for a periodic cell).
     """
     system: str
@@ -175,8 +176,8 @@ def _make_plan(grid: Grid, frame: Frame, kernel: str, width: float, points=None)
     d = frame.dimension
     cyl = grid.system == "cylindrical"
     if cyl:
-        if d != 3:
-            raise ValueError("cylindrical coordinates (grid axis r) need a 3D simulation")
+        if d == 2 and "z" in grid.names:
+            raise ValueError("a 2D simulation's polar grid has the axis r only (grid axis z: 3D only)")
         if frame.periodic[0] or frame.periodic[1]:
             raise ValueError("cylindrical coordinates (grid axis r) need x and y not periodic "
                              f"(periodic = {list(map(bool, frame.periodic))})")
@@ -200,7 +201,7 @@ def _make_plan(grid: Grid, frame: Frame, kernel: str, width: float, points=None)
             periodic3[1] = frame.periodic[2]
             box3[1] = L[2]
             lower3[1] = frame.lower[2]
-        else:
+        elif d == 3:
             avg = L[2]
         r_points = pts[:, 0].copy()
         if np.any(r_points < 0):
