@@ -286,10 +286,11 @@ def ring_frame(sim, t: Optional[float] = None):
     bw = p.x[i, :2] - cp
     kind = np.r_[np.zeros(len(ij), np.int64), np.where(spr == INNER, 1, 2)]
     cont = dict(ij=np.r_[idx[ij].reshape(-1, 2), ijw], force=np.r_[f, fr], branch=np.r_[b, bw], kind=kind)
-    L = sim.scene.upper
-    return frame_from_arrays(p.x[g, :2], sim.scene.lower, L, [False, False], radius=p.radius[g], mass=p.mass[g],
-                             v=p.v[g, :2], omega=p.omega[g, 2:3] if p.omega.shape[1] == 3 else p.omega[g],
-                             contacts=cont, dimension=2, time=sim.time, has_walls=True)
+    w = np.zeros((len(g), 3))
+    w[:, 2] = p.omega[g, -1]                       # the spin about z (a 2D state keeps it last)
+    return frame_from_arrays(p.x[g, :2], sim.scene.lower, sim.scene.upper, [False, False], radius=p.radius[g],
+                             mass=p.mass[g], v=p.v[g, :2], omega=w, contacts=cont, dimension=2, time=sim.time,
+                             has_walls=True)
 
 
 def kinetic_energy(sim) -> float:
