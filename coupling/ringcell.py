@@ -143,9 +143,7 @@ def pack_annulus(s: RingSetup, max_iter: int = 20000):
     dia = np.array(diam)
     a = 0.5 * dia
     n = len(dia)
-    rr = np.sqrt(rng.uniform((s.Ri + a) ** 2, (s.Ro - a) ** 2))
-    ph = rng.uniform(0, 2 * math.pi, n)
-    x = np.c_[rr * np.cos(ph), rr * np.sin(ph)]
+    x = _lattice_sites(s, n, rng)
     rings = np.vstack([s.ring(s.Ri), s.ring(s.Ro)])
     nw = len(rings)
     rad = np.r_[a, np.full(nw, 0.5 * d)]
@@ -153,7 +151,7 @@ def pack_annulus(s: RingSetup, max_iter: int = 20000):
     worst = math.inf
     grow = 0.85                                        # radii grown from 0.85 a to a (compaction by growth)
     for it in range(max_iter):
-        g = min(1.0, grow + (1.0 - grow) * it / 200.0)
+        g = min(1.0, grow + (1.0 - grow) * it / 50.0)
         rg = rad * np.r_[np.full(n, g), np.ones(nw)]
         allx = np.vstack([x, rings])
         pr = cKDTree(allx).query_pairs(reach, output_type="ndarray")
@@ -184,7 +182,31 @@ def pack_annulus(s: RingSetup, max_iter: int = 20000):
     return x, dia
 
 
-def ring_scene(s: RingSetup, particles_csv: str, duration: float, snapshots_every: int = 0) -> dict:
+def _lattice_sites(s: RingSetup, n: int, rng) -> np.ndarray:
+    """n sites of a triangular lattice in the gap (centres at least (d + h)/2 from the rings' centre
+    circles), its spacing h the largest that still has n sites, randomly rotated, the sites kept
+    chosen at random: an even start with few overlaps."""
+    ra, rb = s.Ri + 0.5 * s.diameter, s.Ro - 0.5 * s.diameter
+    phi = rng.uniform(0, math.pi / 3)
+    rot = np.array([[math.cos(phi), -math.sin(phi)], [math.sin(phi), math.cos(phi)]])
+
+    def sites(h):
+        m = int(math.ceil(rb / h)) + 2
+        i, j = np.meshgrid(np.arange(-m, m + 1), np.arange(-m, m + 1), indexing="ij")
+        pts = np.c_[(i + 0.5 * j).ravel() * h, (j * math.sqrt(3) / 2).ravel() * h] @ rot.T
+        r = np.hypot(pts[:, 0], pts[:, 1])
+        return pts[(r >= ra + 0.5 * h) & (r <= rb - 0.5 * h)]
+
+    lo, hi = 0.3 * s.diameter, 2.0 * s.diameter          # sites(lo) has more than n, sites(hi) fewer
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if len(sites(mid)) >= n else (lo, mid)
+    pts = sites(lo)
+    return pts[rng.permutation(len(pts))[:n]].copy()
+
+
+def ring_scene(s: RingSetup, particles_csv: str, duration: float, snapshots_every: int = 0,
+               series_every: Optional[int] = None) -> dict:
     """The scene dict of a ring cell (docs/scenes.md keys only); the particles (free disks and
     ring disks, with their species) are in ``particles_csv``."""
     d = s.diameter
@@ -208,7 +230,8 @@ def ring_scene(s: RingSetup, particles_csv: str, duration: float, snapshots_ever
         "interactions": [dict(species=["grain", "grain"], **law), dict(species=["grain", "inner"], **law),
                          dict(species=["grain", "outer"], **law)],
         "run": {"dt": s.dt, "steps": int(math.ceil(duration / s.dt)), "skin": 0.2 * d},
-        "output": {"series_every": max(1, int(round(1.0 / s.dt))), "snapshots_every": int(snapshots_every),
+        "output": {"series_every": int(series_every or max(1, int(round(1.0 / s.dt)))),
+                   "snapshots_every": int(snapshots_every),
                    "checkpoint_every": 0},
     }
 
@@ -379,6 +402,28 @@ def steady_state(t, q, window: float, tolerance: float) -> bool:
     return bool(abs(b.mean() - a.mean()) <= tolerance * scale)
 
 
+def cg_profiles(s: RingSetup, frames, width: float, points: Optional[int] = None) -> dict:
+    """The time-averaged polar profiles of ``frames`` (:func:`ring_frame`): Gaussian of std
+    ``width`` [L] on ``points`` radii over the gap (default: spacing width/2); the fields of
+    :class:`RingProfiles` from r to half_vorticity."""
+    ra, rb = s.gap_bounds
+    n = points if points is not None else int(math.floor((rb - ra) / (0.5 * width))) + 1
+    res = coarse_grain(frames, ["volume_fraction", "density", "velocity", "stress", "velocity_gradient",
+                                "eigen_rotation"], kernel="gaussian", width=width, grid=f"r={ra!r}:{rb!r}:{n}")
+    r = res.coords["r"]
+    F = res.fields
+    sig = F["stress"]
+    L = F["velocity_gradient"]
+    p = 0.5 * (sig[:, 0, 0] + sig[:, 1, 1])
+    sym = 0.5 * (sig[:, 0, 1] + sig[:, 1, 0])
+    tau = np.sqrt((0.5 * (sig[:, 0, 0] - sig[:, 1, 1])) ** 2 + sym ** 2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        gd = L[:, 1, 0] + L[:, 0, 1]                     # ∂v_φ/∂r − v_φ/r = r ∂(v_φ/r)/∂r
+        return dict(r=r, omega=F["velocity"][:, 1] / r, nu=F["volume_fraction"], p=p, sigma_rphi=sig[:, 1, 0],
+                    tau=tau, mu=tau / p, shear_rate=gd, inertial=np.abs(gd) * s.diameter / np.sqrt(p / s.density),
+                    spin=F["eigen_rotation"][:, 2], half_vorticity=0.5 * (L[:, 1, 0] - L[:, 0, 1]), width=width)
+
+
 def run_ring(s: RingSetup, workdir, t_max: float = 2000.0, window: float = 50.0, tolerance: float = 0.05,
              t_sample: float = 100.0, sample_interval: float = 1.0, width: float = 1.0, points: Optional[int] = None,
              out=None, snapshots_every: int = 0, threads: int = 1, keep_frames: bool = False,
@@ -389,6 +434,7 @@ def run_ring(s: RingSetup, workdir, t_max: float = 2000.0, window: float = 50.0,
     snapshots every ``snapshots_every`` steps, checkpoint.h5); ``workdir`` holds the particle
     file. ``progress(msg)`` gets a line per window."""
     from dem import Simulation, scene_from_dict
+    from dem.run import RunWriter
     for name, v, lo in (("t_max", t_max, 0.0), ("window", window, 0.0), ("t_sample", t_sample, 0.0),
                         ("sample_interval", sample_interval, 0.0), ("width", width, 0.0), ("tolerance", tolerance, 0.0)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > lo):
@@ -402,16 +448,30 @@ def run_ring(s: RingSetup, workdir, t_max: float = 2000.0, window: float = 50.0,
     pfile = workdir / "ring_particles.csv"
     t0 = time.perf_counter()
     nfree = write_ring_particles(s, pfile)
-    sc = scene_from_dict(ring_scene(s, pfile.name, t_max + t_sample, snapshots_every), base_dir=workdir)
-    sim = Simulation(sc, threads=threads)
     every = max(1, int(round(sample_interval / s.dt)))
+    snap = int(math.ceil(snapshots_every / every)) * every if snapshots_every else 0
+    sc = scene_from_dict(ring_scene(s, pfile.name, t_max + t_sample, snap, series_every=every), base_dir=workdir)
+    sim = Simulation(sc, threads=threads)
     ts, Ms, Es = [], [], []
+    writer = None
+    if out is not None:                 # the run folder, written as dem.run writes it
+        writer = RunWriter(Path(out), sim)
+        writer.start()
+    sim.record()
+    if writer is not None and snap:
+        writer.snapshot()
+    last_flush = time.monotonic()
 
     def advance_to(step):
-        if out is not None:
-            sim.run(steps=step, out=out, handle_signals=False)
-        else:
-            sim.advance(step - sim.step_count)
+        nonlocal last_flush
+        sim.advance(step - sim.step_count)
+        sim.record()                                   # a series row every sample
+        if writer is not None:
+            if snap and sim.step_count % snap == 0:
+                writer.snapshot()
+            if time.monotonic() - last_flush > 2.0:
+                writer.write_series()
+                last_flush = time.monotonic()
 
     steady, t_steady = False, math.nan
     next_report = window
@@ -440,26 +500,10 @@ def run_ring(s: RingSetup, workdir, t_max: float = 2000.0, window: float = 50.0,
         Ms.append(Msamp[-1])
         Es.append(kinetic_energy(sim))
         frames.append(ring_frame(sim))
-    n = points if points is not None else int(math.floor((rb - ra) / (0.5 * width))) + 1
-    res = coarse_grain(frames, ["volume_fraction", "density", "velocity", "stress", "velocity_gradient",
-                                "eigen_rotation"], kernel="gaussian", width=width, grid=f"r={ra!r}:{rb!r}:{n}")
-    r = res.coords["r"]
-    F = res.fields
-    sig = F["stress"]
-    vphi = F["velocity"][:, 1]
-    L = F["velocity_gradient"]
-    p = 0.5 * (sig[:, 0, 0] + sig[:, 1, 1])
-    srp = sig[:, 1, 0]
-    sym = 0.5 * (sig[:, 0, 1] + sig[:, 1, 0])
-    tau = np.sqrt((0.5 * (sig[:, 0, 0] - sig[:, 1, 1])) ** 2 + sym ** 2)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        mu = tau / p
-        gd = L[:, 1, 0] + L[:, 0, 1]                     # ∂v_φ/∂r − v_φ/r = r ∂(v_φ/r)/∂r
-        inert = np.abs(gd) * s.diameter / np.sqrt(p / s.density)
-    return RingProfiles(r=r, omega=vphi / r, nu=F["volume_fraction"], p=p, sigma_rphi=srp, tau=tau, mu=mu,
-                        shear_rate=gd, inertial=inert, spin=F["eigen_rotation"][:, 2],
-                        half_vorticity=0.5 * (L[:, 1, 0] - L[:, 0, 1]), torque=float(np.mean(Msamp)),
-                        torque_series=np.array(Msamp), torque_centre=float(np.mean(Mc)), setup=s, width=width,
+    if writer is not None:
+        writer.checkpoint()
+    return RingProfiles(**cg_profiles(s, frames, width, points), torque=float(np.mean(Msamp)),
+                        torque_series=np.array(Msamp), torque_centre=float(np.mean(Mc)), setup=s,
                         samples=nsamp, t_steady=t_steady, steady=steady,
                         series={"t": np.array(ts), "torque": np.array(Ms), "E": np.array(Es)},
                         wall_time=time.perf_counter() - t0, steps=sim.step_count, count=nfree,

@@ -39,9 +39,9 @@ def test_torque_balance_r2_sigma_constant_and_equal_to_the_ring_torque(cell):
     disks with the lever to each contact point, is −2π r² σ_φr (compression-positive stress).
     Two independent measurements: the CG of all contacts in the gap, and the contacts on the
     ring alone. In the bulk (2 d from the rings' surfaces, where the Gaussian of width d is
-    whole) r² σ_φr varies by 3.6 % (measured; asserted < 8 %) and its mean is −M/(2π) to 0.8 %
-    (asserted 10 %: the torque's standard error over the samples is about 4 %). Null: σ_φr
-    itself (no r²) varies by 48 % over the same radii and fails the same check."""
+    whole) r² σ_φr varies by 3.1 % (measured; asserted < 8 %) and its mean is −M/(2π) to 1.6 %
+    (asserted 10 %: the torque's standard error over the 160 samples is 5 %). Null: σ_φr
+    itself (no r²) varies by 49 % over the same radii and fails the same check."""
     _, res = cell
     prof = res["profiles"]
     r, q, want = prof.torque_balance(margin=2.0)
@@ -56,7 +56,7 @@ def test_torque_balance_r2_sigma_constant_and_equal_to_the_ring_torque(cell):
 
 def test_angular_velocity_decays_exponentially_from_the_inner_ring(cell):
     """Shear localises at the inner ring: ω(r)/Ω = A exp(−(r − r_a)/λ) fits the CG profile with an
-    rms residual below 0.01 (measured 0.002) and λ = 1.5 d (measured), between 1 and 10 mean
+    rms residual below 0.01 (measured 0.0013) and λ = 1.8 d (measured), between 1 and 10 mean
     diameters (Lätzel et al. 2000: a band a few diameters wide). Null: a linear (Couette) profile
     ω/Ω = (r_b − r)/(r_b − r_a) over the same radii fits with an rms of 0.039 and fails."""
     _, res = cell
