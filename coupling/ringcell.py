@@ -53,7 +53,7 @@ class RingSetup:
     """Geometry [mean diameters d], driving, packing and contact law of a 2D ring cell."""
     r_inner: float = 8.0            # R_i: circle of the inner ring's disk centres [d]
     r_outer: float = 18.0           # R_o: circle of the outer ring's disk centres [d]
-    omega: float = 0.02             # Ω of the inner ring [1/T] (counter-clockwise > 0)
+    omega: float = 0.0375           # Ω of the inner ring [1/T] (counter-clockwise > 0; Ω R_i = 0.3 d/T)
     nu: float = 0.82                # area fraction of the free disks in R_i + d/2 < r < R_o − d/2
     polydispersity: float = 0.2     # w: diameters uniform in [d(1 − w), d(1 + w)]
     restitution: float = 0.5        # r of the linear normal law
@@ -614,12 +614,14 @@ def plot_snapshot(frame, setup: RingSetup, path) -> Path:
             a.add_patch(Circle((0, 0), R, fill=False, ls=":", color="0.5"))
         a.set_aspect("equal"), a.set_xlim(-setup.Ro - 1, setup.Ro + 1), a.set_ylim(-setup.Ro - 1, setup.Ro + 1)
     pair = c["kind"] == 0
-    ij = c["ij"][pair]
-    fmag = np.linalg.norm(c["force"][pair, :2], axis=1)
-    seg = np.stack([x[ij[:, 0]], x[ij[:, 1]]], axis=1)
+    ij = c["ij"]
+    fmag = np.linalg.norm(c["force"][:, :2], axis=1)
+    # pairs: centre to centre; ring contacts: centre to the contact point (branch x_i − c)
+    end = np.where(pair[:, None], x[ij[:, 1]], x[ij[:, 0]] - c["branch"][:, :2])
+    seg = np.stack([x[ij[:, 0]], end], axis=1)
     lw = 4.0 * fmag / max(float(np.percentile(fmag, 99)) if len(fmag) else 1.0, 1e-300)
     ax[0].add_collection(LineCollection(seg, linewidths=np.clip(lw, 0.1, 5), colors="k"))
-    ax[0].set_title("force chains (width ∝ |f|)")
+    ax[0].set_title("force chains (width ∝ |f|; ring contacts to the contact point)")
     ke = 0.5 * frame.mass * (frame.v[:, :2] ** 2).sum(1)
     for a, val, title, cmap in ((ax[1], np.log10(np.maximum(ke, 1e-12)), "log10 kinetic energy", "inferno"),
                                 (ax[2], frame.omega[:, 2], "spin ω_z [1/T]", "coolwarm")):
