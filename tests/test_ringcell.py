@@ -150,3 +150,26 @@ def test_cli_demo_ring_cell_refuses_a_file_as_out(tmp_path, capsys):
     f.write_text("x")
     assert main(["demo", "ring-cell", "--quick", "--out", str(f)]) == 2
     assert "is an existing file" in capsys.readouterr().err
+
+
+def test_scene_with_rolling_resistance_and_glued_rings(tmp_path):
+    """The scene the pipeline builds (no run): rolling resistance only when μ_r > 0; the rings'
+    disks touch their neighbours (spacing 2πR/n ≤ d, so no free disk passes) and are fixed
+    particles, the inner ones turning at Ω about the origin; the loader's own dt checks apply."""
+    from dem import SceneError, scene_from_dict
+    from coupling.ringcell import ring_scene, write_ring_particles
+    s = RingSetup(r_inner=4.0, r_outer=9.0, nu=0.75, rolling_friction=0.1)
+    write_ring_particles(s, tmp_path / "p.csv")
+    d = ring_scene(s, "p.csv", 1.0)
+    assert all("rolling" in it and it["rolling"]["friction"] == 0.1 for it in d["interactions"])
+    assert "rolling" not in ring_scene(RingSetup(), "p.csv", 1.0)["interactions"][0]
+    sc = scene_from_dict(d, base_dir=tmp_path)
+    assert d["species"][1]["fixed"] == {"angular_velocity": s.omega, "rotation_center": [0.0, 0.0]}
+    for R in (s.Ri, s.Ro):
+        ring = s.ring(R)
+        gap = np.linalg.norm(ring - np.roll(ring, 1, axis=0), axis=1)
+        assert np.all(gap <= s.diameter + 1e-12) and np.allclose(np.hypot(*ring.T), R)
+    assert sc.dimension == 2
+    with pytest.raises(SceneError, match="run.dt = 0.01 is too large"):
+        scene_from_dict(ring_scene(RingSetup(r_inner=4.0, r_outer=9.0, nu=0.75, dt_per_tc=10), "p.csv", 1.0),
+                        base_dir=tmp_path)
