@@ -38,6 +38,8 @@ from typing import Callable, Optional
 import numpy as np
 
 from coupling.cg import coarse_grain, frame_from_arrays
+from dem import Simulation, scene_from_dict
+from dem.run import RunWriter
 
 #: density of the disks' material: a disk of diameter 1 has mass 1 (2D: mass per unit thickness)
 RHO_UNIT_MASS_2D = 4.0 / math.pi
@@ -122,10 +124,11 @@ def pack_annulus(s: RingSetup, max_iter: int = 20000):
     """(x (N, 2), diameters (N,)) of free disks filling the gap at area fraction ``s.nu``, no
     overlap above PACK_OVERLAP of the smaller diameter with each other or with the ring disks.
 
-    Diameters are drawn until their area reaches ν π (r_b² − r_a²); positions uniform in the
-    annulus; then every overlapping pair is pushed apart along its normal (half each, all of it
-    against a ring disk) and every centre kept in R_i + a ≤ r ≤ R_o − a, until the overlaps are
-    gone (a relaxation, no dynamics). Dense packings near jamming (2D: ν ≈ 0.84) converge slowly
+    Diameters are drawn until their area reaches ν π (r_b² − r_a²); the disks start on the sites
+    of a triangular lattice (:func:`_lattice_sites`); then, while their radii grow from 0.85 a to
+    a over 50 sweeps, every overlapping pair is pushed apart along its normal (0.8 of the overlap,
+    half each, all of it against a ring disk) and every centre kept in R_i + a ≤ r ≤ R_o − a,
+    until no overlap exceeds PACK_OVERLAP (a relaxation, no dynamics). Dense packings near jamming (2D: ν ≈ 0.84) converge slowly
     or not: ValueError then."""
     from scipy.spatial import cKDTree
     rng = np.random.default_rng(s.seed)
@@ -433,8 +436,6 @@ def run_ring(s: RingSetup, workdir, t_max: float = 2000.0, window: float = 50.0,
     ``points`` radii over the gap). ``out``: the run folder (series.csv, scene.toml, VTU/PVD
     snapshots every ``snapshots_every`` steps, checkpoint.h5); ``workdir`` holds the particle
     file. ``progress(msg)`` gets a line per window."""
-    from dem import Simulation, scene_from_dict
-    from dem.run import RunWriter
     for name, v, lo in (("t_max", t_max, 0.0), ("window", window, 0.0), ("t_sample", t_sample, 0.0),
                         ("sample_interval", sample_interval, 0.0), ("width", width, 0.0), ("tolerance", tolerance, 0.0)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > lo):
@@ -442,7 +443,6 @@ def run_ring(s: RingSetup, workdir, t_max: float = 2000.0, window: float = 50.0,
     if sample_interval > min(window, t_sample):
         raise ValueError(f"sample_interval = {sample_interval!r}: allowed ≤ window = {window!r} and ≤ t_sample = "
                          f"{t_sample!r}")
-    ra, rb = s.gap_bounds
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     pfile = workdir / "ring_particles.csv"

@@ -12,7 +12,7 @@ import pytest
 
 from coupling.cg import coarse_grain, frame_from_arrays
 from coupling.cli import main
-from coupling.ringcell import RingSetup, demo_ring_cell, fit_decay, pack_annulus
+from coupling.ringcell import RingSetup, demo_ring_cell, fit_decay, pack_annulus, run_ring
 
 SMALL = dict(setup=dict(r_inner=5.0, r_outer=12.0, omega=0.06, nu=0.78), t_max=300.0, window=40.0,
              t_sample=80.0, sample_interval=0.5)
@@ -136,6 +136,17 @@ def test_bad_setup_is_refused_with_key_value_and_range(kw, msg):
     with pytest.raises(ValueError) as e:
         RingSetup(**kw)
     assert msg in str(e.value)
+
+
+@pytest.mark.parametrize("kw, msg", [
+    (dict(window=0.0), "window = 0.0: allowed window > 0"),
+    (dict(t_sample=-1.0), "t_sample = -1.0: allowed t_sample > 0"),
+    (dict(sample_interval=50.0, window=10.0), "sample_interval = 50.0: allowed ≤ window = 10.0"),
+])
+def test_bad_run_parameters_are_refused_before_anything_runs(tmp_path, kw, msg):
+    with pytest.raises(ValueError) as e:
+        run_ring(RingSetup(), tmp_path, **kw)
+    assert msg in str(e.value) and not any(tmp_path.iterdir())
 
 
 def test_too_dense_a_packing_is_refused():
