@@ -655,7 +655,8 @@ def demo_ring_cell(out, quick: bool = True, threads: int = 1, progress: Optional
     rr, q, want = prof.torque_balance()
     lam, A, rms = prof.decay_length()
     res = dict(N=prof.count, steps=prof.steps, wall_time=prof.wall_time, steady=prof.steady, t_steady=prof.t_steady,
-               torque=prof.torque, r2s_mean=float(np.mean(q)), r2s_spread=float((q.max() - q.min()) / abs(np.mean(q))),
+               torque=prof.torque, r2s_mean=float(np.mean(q)) if q.size else math.nan,
+               r2s_spread=float((q.max() - q.min()) / abs(np.mean(q))) if q.size else math.nan,
                torque_over_2pi=want, decay_length=lam, run=out / "run",
                csv=write_profiles_csv(prof, out / "profiles.csv"), png=plot_profiles(prof, out / "profiles.png"),
                constitutive_png=plot_constitutive(prof, out / "constitutive.png"),
