@@ -260,12 +260,15 @@ def _cmd_cg(a) -> int:
 
 def _cmd_calibrate(a) -> int:
     from .calibrate import calibrate_data
+    from .calibrate.fit import warnings as fit_warnings
     t0 = time.perf_counter()
     res = calibrate_data(a.data, a.out, dim=a.dim, leave_out=a.leave_out, force=a.force, log=log.info,
                          substeps=a.substeps)
     f = res["fit"]
     print(f"calibrate: {len(f.used)} curve(s) fitted ({a.dim}D), s² = {f.s2:.3g}; "
           + ", ".join(f"{k} = {f.value(k):.4g} ± {f.std[k]:.2g}" for k in f.std))
+    for w in fit_warnings(f, a.dim):
+        print(f"calibrate: warning: {w}")
     for label, why in f.left_out:
         print(f"calibrate: {label} left out: {why}")
     if res["loo_fit"] is not None:

@@ -263,6 +263,9 @@ def run_folder_scene(run_dir) -> Path:
     if len(missing) == 2:
         raise FileNotFoundError(f"{run_dir} is not a run folder (it holds no scene.toml and no "
                                 f"{CHECKPOINT_NAME}); give the --out folder of an earlier run")
+    if missing == [CHECKPOINT_NAME] and (run_dir / "lammps").is_dir():
+        raise FileNotFoundError(f"{run_dir} is a run on LAMMPS (grainbridge run --on lammps), which writes no "
+                                f"checkpoint: it cannot be resumed; run it again with --force")
     if missing:
         raise FileNotFoundError(f"{run_dir / missing[0]} not found: nothing to resume in {run_dir}")
     return run_dir / "scene.toml"

@@ -172,3 +172,19 @@ def test_cyclic_curves_are_replayed_through_their_reversals(tmp_path):
     mono = fit_curves(read_curves(_csv(tmp_path, synthetic_rows(seed=9), "mono.csv")).curves, 2)
     for k in ("A_max", "beta_A"):
         assert f.std[k] < 0.25 * mono.std[k], (k, f.std[k], mono.std[k])
+
+
+def test_warnings_name_an_unusable_or_underdetermined_fit(tmp_path):
+    """The fit's warnings (printed by the command, in report.md): none for the three modes the law
+    generated; a single curve is said to be one (its noise comes from its own residuals), and a law
+    outside its stability limit |A| < √(dB·2G) is called unusable (a null: the truth itself passes)."""
+    from coupling.calibrate.fit import warnings
+    cs = read_curves(_csv(tmp_path, synthetic_rows(TRUTH, 2, noise=0.005, seed=7)))
+    f = fit_curves(cs.curves, 2)
+    assert warnings(f, 2) == []
+    one = fit_curves(read_curves(_csv(tmp_path, synthetic_rows(seed=6, tests=((4, 0.1, 40, 1.0),)),
+                                      name="one.csv")).curves, 2)
+    assert any("one curve only" in w for w in warnings(one, 2))
+    import dataclasses
+    bad = dataclasses.replace(f, params=TRUTH.replace(A_max=10.0 * math.sqrt(2 * TRUTH.B * 2 * TRUTH.G)))
+    assert any("unstable" in w for w in warnings(bad, 2))

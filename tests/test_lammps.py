@@ -835,3 +835,13 @@ def test_fixed_particles_are_refused_by_the_export(tmp_path):
     with pytest.raises(ValueError, match=r"species\[1\]\.fixed \('w'\)"):
         lmp.export_lammps(sc, tmp_path / "out")
     assert not (tmp_path / "out").exists()
+
+
+def test_resume_of_a_lammps_run_folder_says_it_cannot_be(tmp_path):
+    """A run folder of `run --on lammps` (scene.toml, lammps/, no checkpoint): --resume says why it
+    cannot continue, not merely that a file is missing."""
+    from dem.run import run_folder_scene
+    (tmp_path / "lammps").mkdir()
+    (tmp_path / "scene.toml").write_text("")
+    with pytest.raises(FileNotFoundError, match="is a run on LAMMPS .* cannot be resumed; run it again with --force"):
+        run_folder_scene(tmp_path)

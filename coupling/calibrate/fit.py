@@ -337,3 +337,32 @@ def prediction_error(fit: Fit, curve: CurveData, dim: int):
         rms = float(np.sqrt(np.mean((y - d) ** 2))) if np.all(np.isfinite(y)) else math.inf
         errs.append((rms, rms / max(float(np.ptp(d)), 1e-300)))
     return pr, cv, errs
+
+
+#: |correlation| above which two parameters are reported as not determined separately
+CORRELATED = 0.98
+
+
+def warnings(fit: Fit, dim: int) -> list:
+    """What makes a fit unusable or its uncertainties unreliable, in words: a law outside its
+    stability limit (|A| ≥ √(dB · 2G), which the driver refuses), pairs of parameters the curves
+    do not tell apart (|correlation| > CORRELATED: their ± are then not their uncertainties), and a
+    single curve (its noise is estimated from the fit's own residuals, so s² ≈ 1 says nothing)."""
+    out = []
+    try:
+        fit.params.check_stable(dim)
+    except ValueError as e:
+        out.append(f"the fitted law is unstable and cannot be used as it is: {e}")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sd = np.sqrt(np.clip(np.diag(fit.cov[:6, :6]), 1e-300, None))
+        corr = fit.cov[:6, :6] / np.outer(sd, sd)
+    for i in range(6):
+        for j in range(i + 1, 6):
+            if np.isfinite(corr[i, j]) and abs(corr[i, j]) > CORRELATED:
+                out.append(f"{PARAM_KEYS[i]} and {PARAM_KEYS[j]} are not determined separately by these curves "
+                           f"(correlation {corr[i, j]:+.2f}): their ± understate the uncertainty; add curves of "
+                           f"other modes or pressures")
+    if len(fit.used) == 1:
+        out.append("one curve only: its noise is estimated from the fit's own residuals, so s² ≈ 1 by "
+                   "construction and the ± rest on that estimate")
+    return out

@@ -21,6 +21,7 @@ from continuum.constitutive.law import PARAM_KEYS, Params
 from dem.io import atomic_write, atomic_write_text
 
 from .fit import predict, step_error
+from .fit import warnings as fit_warnings
 
 UNITS = {"B": "stress", "G": "stress", "A0": "stress", "A_max": "stress", "beta_A": "-", "s_max": "-"}
 
@@ -142,10 +143,8 @@ def write_report(out, curves, fit, loo, dim, source):
     for i, k in enumerate(PARAM_KEYS):
         L.append(f"| {k} | " + " | ".join(f"{corr[i, j]:+.2f}" if np.isfinite(corr[i, j]) else "—"
                                           for j in range(len(PARAM_KEYS))) + " |")
-    try:
-        fit.params.check_stable(dim)
-    except ValueError as e:
-        L += ["", f"Warning: {e}."]
+    for w in fit_warnings(fit, dim):
+        L += ["", f"**Warning:** {w}."]
     err = step_error(fit, dim)
     L += ["", f"Model increments: {fit.substeps} per row. For curves of a continuous material (DEM, "
               f"experiment) their error is about 0.5 β dγ = {err:.2%} of a curve's range (docs/constitutive.md)"
