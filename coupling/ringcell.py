@@ -248,7 +248,9 @@ def write_ring_particles(s: RingSetup, path) -> int:
     k = 1
     for pts, dd, sp in ((x, dia, "grain"), (ri, None, "inner"), (ro, None, "outer")):
         for q in range(len(pts)):
-            rows.append(f"{k},{pts[q, 0]!r},{pts[q, 1]!r},{(dd[q] if dd is not None else s.diameter)!r},{sp}")
+            d = float(dd[q]) if dd is not None else float(s.diameter)
+            # repr of Python floats: NumPy 2 writes a NumPy scalar as np.float64(...)
+            rows.append(f"{k},{float(pts[q, 0])!r},{float(pts[q, 1])!r},{d!r},{sp}")
             k += 1
     Path(path).write_text("\n".join(rows) + "\n")
     return len(x)
@@ -412,7 +414,7 @@ def cg_profiles(s: RingSetup, frames, width: float, points: Optional[int] = None
     ra, rb = s.gap_bounds
     n = points if points is not None else int(math.floor((rb - ra) / (0.5 * width))) + 1
     res = coarse_grain(frames, ["volume_fraction", "density", "velocity", "stress", "velocity_gradient",
-                                "eigen_rotation"], kernel="gaussian", width=width, grid=f"r={ra!r}:{rb!r}:{n}")
+                                "eigen_rotation"], kernel="gaussian", width=width, grid=f"r={float(ra)!r}:{float(rb)!r}:{n}")
     r = res.coords["r"]
     F = res.fields
     sig = F["stress"]
