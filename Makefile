@@ -33,10 +33,10 @@ demo: venv
 
 # PYTEST_ARGS: a subset, e.g. make test PYTEST_ARGS="tests/test_hertz.py -k tsuji"
 test: venv
-	$(PY) -m pytest -q $(PYTEST_ARGS)
+	$(PY) -m pytest -q --durations=25 $(PYTEST_ARGS)
 
 test-slow: venv
-	$(PY) -m pytest -q -m slow
+	$(PY) -m pytest -q -m slow --durations=15
 
 # The committed tree (git archive HEAD, not the working tree) in the Debian 13 root: its `make test`.
 test-debian13:

@@ -45,6 +45,7 @@ def by_id(sim, i):
     return int(np.flatnonzero(sim.state.ids == i)[0])
 
 
+@pytest.mark.slow      # the fixed-particle step loop's own compile, about a minute cold (make test-slow, CI)
 def test_ball_bounces_off_a_fixed_sphere_as_off_a_wall(tmp_path):
     """A fixed sphere has infinite mass: a head-on collision with it is a wall collision, so the
     free sphere leaves at −r v0 (the (r, t_c) law with m_eff = m of the free sphere, as for a wall;
@@ -65,6 +66,7 @@ def test_ball_bounces_off_a_fixed_sphere_as_off_a_wall(tmp_path):
     assert abs(null.state.v[by_id(null, 1), 0] + R) > 0.5
 
 
+@pytest.mark.slow      # the fixed-particle step loop's own compile, about a minute cold (make test-slow, CI)
 def test_moving_fixed_sphere_kicks_a_ball_at_rest_to_one_plus_r_times_its_speed(tmp_path):
     """A fixed sphere translating at u hits a free one at rest: in the fixed sphere's frame this is
     a wall collision, so the ball leaves at (1 + r) u (the dashpot sees the prescribed velocity;
@@ -86,6 +88,7 @@ def ring(n=16, radius=3.0):
     return np.c_[radius * np.cos(phi), radius * np.sin(phi), np.zeros(n)]
 
 
+@pytest.mark.slow      # the fixed-particle step loop's own compile, about a minute cold (make test-slow, CI)
 def test_rotating_fixed_ring_follows_the_rigid_motion_exactly(tmp_path):
     """A ring of 16 fixed spheres (overlapping their neighbours: glued) turning about the z axis at
     Ω: after 3000 steps every one is at c + R(Ωt)(x0 − c) to rounding, moves at Ω × (x − c) and
@@ -110,6 +113,7 @@ def test_rotating_fixed_ring_follows_the_rigid_motion_exactly(tmp_path):
     assert max(sim.series["contacts"]) == 0 and max(sim.series["E_trans"]) == 0.0
 
 
+@pytest.mark.slow      # the fixed-particle step loop's own compile, about a minute cold (make test-slow, CI)
 def test_turning_fixed_ring_stirs_and_resumes_bit_for_bit(tmp_path):
     """Free spheres in a turning ring of fixed spheres under gravity onto a fixed bed: the run,
     stopped and resumed from its checkpoint (the fixed spheres' positions at t = 0 are in it), and

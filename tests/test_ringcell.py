@@ -24,6 +24,7 @@ def cell(tmp_path_factory):
     return out, demo_ring_cell(out, size=SMALL)
 
 
+@pytest.mark.slow      # the cell's DEM run: a 2D kernel of its own, about 80 s cold (make test-slow, CI)
 def test_steady_state_is_reached(cell):
     """The criterion (torque on the inner ring and kinetic energy: the means of the last two
     windows of 40 T within 5 %) holds before t_max."""
@@ -31,6 +32,7 @@ def test_steady_state_is_reached(cell):
     assert res["steady"] and res["t_steady"] < SMALL["t_max"]
 
 
+@pytest.mark.slow      # the cell's DEM run: a 2D kernel of its own, about 80 s cold (make test-slow, CI)
 def test_torque_balance_r2_sigma_constant_and_equal_to_the_ring_torque(cell):
     """Steady azimuthal momentum balance of the coarse-grained stress, (1/r²) ∂(r² σ_φr)/∂r = 0
     (Luding, "From particle systems to continuum theory", the 2D ring cell's stress-equilibrium
@@ -54,6 +56,7 @@ def test_torque_balance_r2_sigma_constant_and_equal_to_the_ring_torque(cell):
     assert want > 0 and prof.torque < 0                          # the disks brake the ring
 
 
+@pytest.mark.slow      # the cell's DEM run: a 2D kernel of its own, about 80 s cold (make test-slow, CI)
 def test_angular_velocity_decays_exponentially_from_the_inner_ring(cell):
     """Shear localises at the inner ring: ω(r)/Ω = A exp(−(r − r_a)/λ) fits the CG profile with an
     rms residual below 0.01 (measured 0.0013) and λ = 1.8 d (measured), between 1 and 10 mean
@@ -68,6 +71,7 @@ def test_angular_velocity_decays_exponentially_from_the_inner_ring(cell):
     assert not (1.0 <= lam0 <= 10.0 and rms0 < 0.01), (lam0, rms0)
 
 
+@pytest.mark.slow      # the cell's DEM run: a 2D kernel of its own, about 80 s cold (make test-slow, CI)
 def test_outputs_profiles_csv_pngs_and_run_folder(cell):
     """profiles.csv has the columns with units in its header, finite values in the bulk, and
     μ = τ/p and I = |γ̇| d/√(p/ρ_p) consistent with its own columns; the PNGs and the run folder
@@ -163,6 +167,7 @@ def test_cli_demo_ring_cell_refuses_a_file_as_out(tmp_path, capsys):
     assert "is an existing file" in capsys.readouterr().err
 
 
+@pytest.mark.slow      # the cell's DEM run: a 2D kernel of its own, about 80 s cold (make test-slow, CI)
 def test_scene_with_rolling_resistance_and_glued_rings(tmp_path):
     """The scene the pipeline builds (no run): rolling resistance only when μ_r > 0; the rings'
     disks touch their neighbours (spacing 2πR/n ≤ d, so no free disk passes) and are fixed
