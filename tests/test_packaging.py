@@ -22,6 +22,8 @@ import sys
 import zipfile
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 BASE_PYTHON = Path(sys.base_prefix) / "bin" / "python3"     # /usr/bin/python3 on Debian
 
@@ -42,6 +44,7 @@ def _run(cmd, cwd, timeout=900):
     return r.stdout
 
 
+@pytest.mark.slow      # builds and installs a wheel in a fresh venv: 96 s in CI (make test-slow, CI)
 def test_wheel_installs_and_runs_outside_the_checkout(tmp_path):
     src = tmp_path / "src"
     shutil.copytree(ROOT, src, ignore=_artefacts)

@@ -419,7 +419,9 @@ def test_two_dimensional_cylinder_is_a_circle(tmp_path):
 
 def test_lammps_export_of_a_cylinder(tmp_path):
     """A fixed cylinder along z through the origin with the particles inside is LAMMPS' zcylinder;
-    any other cylinder is refused with the reason, before anything is written."""
+    one outside, off the axis or spinning becomes a `region cylinder` (side out, its centre,
+    `rotate`) under `fix wall/gran/region` (docs/lammps.md); a tilted one is refused with the
+    reason, before anything is written."""
     from pathlib import Path
 
     from dem.lammps import export_lammps
@@ -427,11 +429,15 @@ def test_lammps_export_of_a_cylinder(tmp_path):
     sc = one_particle(tmp_path, d, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
     text = Path(export_lammps(sc, tmp_path / "ok")["input"]).read_text()
     assert "wall/gran hooke 10000.0 0.0 0.0 0.0 0.0 0 zcylinder 4.0" in text
-    for edit, msg in [({"side": "outside", "radius": 0.4}, 'side = "outside" cannot be exported'),
-                      ({"point": [1.0, 0.0, 0.0]}, "centred on x = y = 0"),
-                      ({"angular_velocity": [0.0, 0.0, 1.0]}, "a rotating cylinder cannot be exported")]:
+    for k, (edit, region) in enumerate([({"side": "outside", "radius": 0.4}, "cylinder z 0.0 0.0 0.4 INF INF side out"),
+                                        ({"point": [1.0, 0.0, 0.0]}, "cylinder z 1.0 0.0 4.0 INF INF side in"),
+                                        ({"angular_velocity": [0.0, 0.0, 1.0]}, "side in units box rotate v_wall0_th")]):
         d = cylinder_scene([{**BASE_WALL, **edit}], 1e-4, 10, {"law": "linear", "stiffness": 1e4, "damping": 0.0})
         sc = one_particle(tmp_path, d, [3.0, 0.0, 0.0] if "side" in edit else [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
-        with pytest.raises(ValueError, match=msg):
-            export_lammps(sc, tmp_path / "x")
+        text = Path(export_lammps(sc, tmp_path / f"r{k}")["input"]).read_text()
+        assert region in text and "wall/gran/region granular" in text, (edit, text[-600:])
+    d = cylinder_scene([{**BASE_WALL, "axis": [1.0, 1.0, 0.0]}], 1e-4, 10, {"law": "linear", "stiffness": 1e4, "damping": 0.0})
+    sc = one_particle(tmp_path, d, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="is not along x, y or z"):
+        export_lammps(sc, tmp_path / "x")
     assert not (tmp_path / "x").exists()
