@@ -115,7 +115,7 @@ def _pair_label(a: str, b: str) -> str:
     return f"interaction [{a!r}, {b!r}]"
 
 
-def _gran_parts(scene, names, present, pair_meff_range, by_pair, per, notes) -> dict:
+def _gran_parts(scene, names, present, pair_meff_range, by_pair, per, notes, fixed_sp) -> dict:
     """The scene through ``pair_style gran/hooke[/history]`` and ``fix wall/gran hooke[/history]``
     (one global coefficient set), or ValueError saying why not."""
     nspec = len(names)
@@ -152,6 +152,8 @@ def _gran_parts(scene, names, present, pair_meff_range, by_pair, per, notes) -> 
         wspec = names.index(wall.species)
         laws: list[tuple[GranCoefficients, list[int]]] = []
         for s in sorted(present):
+            if fixed_sp[s]:                    # fixed particles do not touch walls in LAMMPS (_fixed_lines)
+                continue
             it = by_it.get((s, wspec))
             if it is None:
                 continue
@@ -229,7 +231,8 @@ _LEVER_NOTE = ("tangential: LAMMPS' relative tangential velocity takes the radii
                "tangent plane but not about n by the pair's mean spin, as grainbridge does")
 
 
-def _granular_parts(scene, names, present, radii, pair_meff_range, by_pair, per, notes, why_not_gran) -> dict:
+def _granular_parts(scene, names, present, radii, pair_meff_range, by_pair, per, notes, why_not_gran,
+                    fixed_sp) -> dict:
     """The scene through ``pair_style granular`` (per type pair) and granular walls, or ValueError
     naming the key and why not."""
     nspec = len(names)
@@ -284,6 +287,8 @@ def _granular_parts(scene, names, present, radii, pair_meff_range, by_pair, per,
         laws: list[tuple[str, list[int]]] = []
         curved = []
         for sidx in sorted(present):
+            if fixed_sp[sidx]:                 # fixed particles do not touch walls in LAMMPS (_fixed_lines)
+                continue
             entry = by_pair.get((sidx, wspec))
             if entry is None:
                 continue
@@ -331,6 +336,82 @@ def _granular_parts(scene, names, present, radii, pair_meff_range, by_pair, per,
             "wall_ids": wall_ids, "regions": regions, "approximations": approx, "why_not_gran": why_not_gran}
 
 
+def _fixed_lines(scene, names, present, fixed_sp, by_pair) -> dict:
+    """Fixed particles (species with ``fixed``) in LAMMPS: not integrated (``nve/sphere`` on the free
+    group only), ``fix freeze`` on them — which makes the GRANULAR pair styles take m_eff = the free
+    particle's mass in a contact with one, grainbridge's infinite mass — and ``fix move linear``
+    (translation u) or ``fix move rotate`` (about the axis through c0 along Ω, period 2π/|Ω|) per
+    moving species. Pairs of two fixed species are excluded (glued particles never touch). Returns
+    ``{"groups", "fixes", "excludes", "integrate" (group name), "approximations"}``."""
+    nspec = len(names)
+    out = {"groups": [], "fixes": [], "excludes": [], "integrate": "all", "approximations": []}
+    if not any(fixed_sp[k] for k in present):
+        return out
+    free = [k for k in range(nspec) if not fixed_sp[k] and k in present]
+    fixed = [k for k in range(nspec) if fixed_sp[k] and k in present]
+    dim = int(scene.dimension)
+    for i, a in enumerate(fixed):
+        for b in fixed[i:]:
+            out["excludes"].append((a + 1, b + 1))
+    if free:
+        out["groups"].append(f"group           gbfree type {' '.join(str(k + 1) for k in free)}")
+        out["integrate"] = "gbfree"
+    else:
+        out["integrate"] = None
+    out["groups"].append(f"group           gbfixed type {' '.join(str(k + 1) for k in fixed)}")
+    out["fixes"].append("fix             gbfreeze gbfixed freeze   # fixed particles: forces not applied, "
+                        "m_eff = the free particle's mass")
+    for k in fixed:
+        m = scene.species[k].fixed
+        if m.kind == "fixed":
+            continue
+        out["groups"].append(f"group           gbfixed{k} type {k + 1}")
+        if m.rotating:
+            om = np.asarray(m.angular_velocity, dtype=np.float64)
+            w = float(np.linalg.norm(om))
+            c = _pad3(m.rotation_center)
+            ax = om / w
+            out["fixes"].append(f"fix             gbmove{k} gbfixed{k} move rotate {_num(c[0])} {_num(c[1])} "
+                                f"{_num(c[2])} {_num(ax[0])} {_num(ax[1])} {_num(ax[2])} {_num(2.0 * math.pi / w)}"
+                                f"   # species {_comment(names[k])}: Omega = {_num(w)} about c0")
+        else:
+            u = _pad3(m.velocity)
+            out["fixes"].append(f"fix             gbmove{k} gbfixed{k} move linear {_num(u[0])} {_num(u[1])} "
+                                f"{_num(u[2] if dim == 3 else 0.0)}   # species {_comment(names[k])}")
+    for w, wall in enumerate(scene.walls):
+        wspec = names.index(wall.species)
+        touching = [names[k] for k in fixed if (k, wspec) in by_pair]
+        if touching:
+            out["approximations"].append(
+                f"walls[{w}] (species {wall.species!r}): the fixed particles ({', '.join(touching)}) do not touch it "
+                f"in LAMMPS (their motion is prescribed either way; grainbridge counts such contacts in contacts "
+                f"and E_el)")
+    return out
+
+
+def _fixed_motion_state(scene, st, fixed_sp):
+    """A copy of the particles with the fixed ones' prescribed v = u + Ω × (x − c0) and ω = Ω at t = 0
+    (what LAMMPS' first force computation sees; fix move sets them from step 1 on)."""
+    if not any(fixed_sp):
+        return st
+    st = st.copy()
+    dim = int(scene.dimension)
+    for k, s in enumerate(scene.species):
+        if not fixed_sp[k]:
+            continue
+        sel = np.asarray(st.species) == k
+        m = s.fixed
+        v = np.tile(_pad3(m.velocity), (int(sel.sum()), 1))
+        om = _pad3(m.angular_velocity)
+        if m.rotating:
+            r = np.zeros((v.shape[0], 3))
+            r[:, :dim] = st.x[sel] - np.asarray(_pad3(m.rotation_center))[:dim]
+            v = v + np.cross(np.broadcast_to(om, r.shape), r)
+        st.v[sel] = v[:, :dim]
+        st.omega[sel] = om
+    return st
+
+
 #: the run back end's per-frame files (:func:`run_lammps`), written in the input's folder
 FRAMES_NAME = "frames.lammpstrj"
 FRAME_CONTACTS_NAME = "frames.contacts.lammpstrj"
@@ -372,8 +453,13 @@ def export_lammps(scene, out_dir, *, frames_every: int = 0) -> dict:
     Refused with ``ValueError`` (naming the key and why) before anything is written: what neither
     route represents (Luding's law, (r, t_c) laws or Hertz K or torsion with unlike pairs inside
     one species pair, a tangential dashpot with Hertz, static ≠ dynamic friction, servo walls,
-    tilted cylinders, fixed particles), the event engine, and particles outside the box on
-    non-periodic axes.
+    tilted cylinders, a fixed species that translates and turns at once), the event engine, and
+    particles outside the box on non-periodic axes.
+
+    Fixed particles (species with ``fixed``): ``fix freeze`` on them (the GRANULAR pair styles then
+    take m_eff = the free particle's mass, grainbridge's infinite mass), no integrator, ``fix move
+    linear`` / ``rotate`` for a prescribed motion, fixed–fixed type pairs excluded, and the
+    energies of the free group (:func:`_fixed_lines`).
 
     ``frames_every`` > 0 (the run back end, :func:`run_lammps`): also a ``dump custom`` of every
     particle (with mass and each wall fix's ``contacts`` array) and a ``dump local`` of the pair
@@ -388,12 +474,14 @@ def export_lammps(scene, out_dir, *, frames_every: int = 0) -> dict:
                          f"exported to LAMMPS")
     if scene.run.dt is None or not scene.run.dt > 0:
         raise ValueError(f"run.dt = {scene.run.dt!r}: a positive time step is needed for LAMMPS")
-    for k, sp in enumerate(scene.species):
-        if getattr(sp, "fixed", None) is not None:
-            raise ValueError(f"species[{k}].fixed ({sp.name!r}): fixed particles (prescribed motion, infinite mass in "
-                             f"the contact laws) are not exported yet — LAMMPS' fix move would prescribe the motion, but "
-                             f"its contacts would use the particles' own masses in m_eff; not exported rather than "
-                             f"approximated silently")
+    fixed_sp = [getattr(s, "fixed", None) is not None for s in scene.species]
+    for k, s in enumerate(scene.species):
+        m = s.fixed
+        if m is not None and m.rotating and any(u != 0.0 for u in m.velocity):
+            raise ValueError(f"species[{k}].fixed ({s.name!r}): velocity {list(m.velocity)} and angular_velocity "
+                             f"{list(m.angular_velocity)} at once: LAMMPS' fix move prescribes a translation "
+                             f"(move linear) or a rotation about a fixed axis (move rotate), not both; allowed "
+                             f"for the export: one of the two zero")
     dim = int(scene.dimension)
     if dim not in (2, 3):
         raise ValueError(f"scene.dimension = {dim!r}: allowed 2 or 3")
@@ -435,6 +523,11 @@ def export_lammps(scene, out_dir, *, frames_every: int = 0) -> dict:
         """(min, max) of m_eff over particle pairs of species a and b, or None if no pair exists."""
         if a not in present or b not in present:
             return None
+        if fixed_sp[a] or fixed_sp[b]:      # a fixed particle's mass is infinite: m_eff = the free one's
+            if fixed_sp[a] and fixed_sp[b]:
+                return None                 # glued: never in contact (excluded below)
+            mf = present[b] if fixed_sp[a] else present[a]
+            return float(mf[0]), float(mf[-1])
         ma, mb = present[a], present[b]
         if a == b:
             if ma.size < 2:
@@ -449,11 +542,16 @@ def export_lammps(scene, out_dir, *, frames_every: int = 0) -> dict:
         a, b = names.index(it.species[0]), names.index(it.species[1])
         by_pair[(a, b)] = by_pair[(b, a)] = (idx, it)
     try:
-        parts = _gran_parts(scene, names, present, pair_meff_range, by_pair, per, notes)
+        parts = _gran_parts(scene, names, present, pair_meff_range, by_pair, per, notes, fixed_sp)
     except ValueError as e:
         why_not_gran = str(e)
         notes = []
-        parts = _granular_parts(scene, names, present, radii, pair_meff_range, by_pair, per, notes, why_not_gran)
+        parts = _granular_parts(scene, names, present, radii, pair_meff_range, by_pair, per, notes, why_not_gran,
+                                fixed_sp)
+
+    fx = _fixed_lines(scene, names, present, fixed_sp, by_pair)
+    parts["excludes"] = parts["excludes"] + fx["excludes"]
+    parts["approximations"] = parts["approximations"] + fx["approximations"]
 
     every = int(scene.output.series_every)
     steps = int(scene.run.steps)
@@ -468,7 +566,7 @@ def export_lammps(scene, out_dir, *, frames_every: int = 0) -> dict:
     input_path = os.path.join(out_dir, f"in.{name}.lmp")
     data_path = os.path.join(out_dir, "scene.data")
     series_name = "lammps_series.txt"
-    write_data(data_path, st, scene.lower, scene.upper, species_types=list(range(1, nspec + 1)),
+    write_data(data_path, _fixed_motion_state(scene, st, fixed_sp), scene.lower, scene.upper, species_types=list(range(1, nspec + 1)),
                title=f"grainbridge scene {_comment(scene.name)}", periodic=scene.periodic)
 
     boundary = " ".join("p" if p else "f" for p in per)
@@ -525,23 +623,28 @@ def export_lammps(scene, out_dir, *, frames_every: int = 0) -> dict:
     for a, b in parts["excludes"]:
         L.append(f"neigh_modify    exclude type {a} {b}   # {_comment(names[a - 1])}-{_comment(names[b - 1])}: no interaction")
     L.extend(parts["groups"])
+    L.extend(fx["groups"])
+    L.extend(fx["fixes"])
     L.extend(parts["regions"])
     L.extend(line + " contacts" if frames_every > 0 else line for line in parts["walls"])
     if np.any(grav != 0.0):
         g = float(np.linalg.norm(grav))
         L.append(f"fix             grav all gravity {_num(g)} vector {_num(grav[0])} {_num(grav[1])} {_num(grav[2])}")
-    L.append("fix             integ all nve/sphere" + (" disc" if dim == 2 else ""))
+    integ = fx["integrate"]
+    if integ is not None:
+        L.append(f"fix             integ {integ} nve/sphere" + (" disc" if dim == 2 else ""))
     if dim == 2:
         L.append("fix             twod all enforce2d")
     L.append(f"timestep        {_num(scene.run.dt)}")
     L.append("")
-    L.append("compute         ke all ke")
+    eg = integ or "all"                   # the energies of the free particles (fixed ones: prescribed motion)
+    L.append(f"compute         ke {eg} ke")
     if dim == 3:
-        L.append("compute         rot all erotate/sphere")
+        L.append(f"compute         rot {eg} erotate/sphere")
     else:
         L.append("compute         rprop all property/atom radius omegaz")
         L.append("variable        erot_atom atom 0.25*mass*c_rprop[1]^2*c_rprop[2]^2   # (1/2)(m a^2/2) w^2")
-        L.append("compute         rot all reduce sum v_erot_atom")
+        L.append(f"compute         rot {eg} reduce sum v_erot_atom")
     L.append("variable        t equal step*dt")
     L.append(f'fix             series all ave/time 1 1 {every} v_t c_ke c_rot file ${{series}} format " %.17g"')
     out = {"input": input_path, "data": data_path, "series": os.path.join(out_dir, series_name)}
@@ -642,9 +745,12 @@ def _frame_rows(scene, frame, local, wall_ids):
     radius = np.asarray(cols["radius"], dtype=np.float64)[inv]
     mass = np.asarray(st.mass, dtype=np.float64)              # ours (LAMMPS' equals it: scene.data)
     q = INERTIA_FACTOR[dim]
-    et = 0.5 * float(np.sum(mass * np.sum(v * v, axis=1)))
+    spec = np.asarray(st.species, dtype=np.int64)
+    fixed = np.array([getattr(s, "fixed", None) is not None for s in scene.species], dtype=bool)[spec]
+    free = ~fixed                                              # the energies count the free particles only
+    et = 0.5 * float(np.sum((mass * np.sum(v * v, axis=1))[free]))
     wsq = w[:, 2] ** 2 if dim == 2 else np.sum(w * w, axis=1)
-    er = 0.5 * float(np.sum(q * mass * radius ** 2 * wsq))
+    er = 0.5 * float(np.sum((q * mass * radius ** 2 * wsq)[free]))
 
     lo, hi = _box3(scene.lower, scene.upper)
     per = _periodic3(scene.periodic)
@@ -655,7 +761,6 @@ def _frame_rows(scene, frame, local, wall_ids):
     for it in scene.interactions:
         a, b = names.index(it.species[0]), names.index(it.species[1])
         by_pair[(a, b)] = by_pair[(b, a)] = it
-    spec = np.asarray(st.species, dtype=np.int64)
     x3 = np.zeros((n, 3))
     x3[:, :dim] = x
     if local is not None and local["n"]:
@@ -670,7 +775,7 @@ def _frame_rows(scene, frame, local, wall_ids):
             if per[a]:
                 d[:, a] -= L[a] * np.round(d[:, a] / L[a])
         delta = radius[i] + radius[j] - dist
-        meff = mass[i] * mass[j] / (mass[i] + mass[j])
+        meff = np.where(fixed[i], mass[j], np.where(fixed[j], mass[i], mass[i] * mass[j] / (mass[i] + mass[j])))
         rs = radius[i] * radius[j] / (radius[i] + radius[j])
         for a, b in set(zip(spec[i].tolist(), spec[j].tolist())):
             sel = (spec[i] == a) & (spec[j] == b)

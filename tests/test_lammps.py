@@ -815,26 +815,99 @@ def test_cosine_lid_squeezes_a_sphere_alike_on_both_back_ends(tmp_path):
     assert abs(0.5 - (0.5 - delta)) > 0.02 * delta
 
 
-def test_fixed_particles_are_refused_by_the_export(tmp_path):
-    """Fixed particles have no exact LAMMPS equivalent yet (fix move's contacts would take the
-    particles' own masses): the export refuses them, naming the key, and writes nothing."""
-    from conftest import write_particles
-    write_particles(tmp_path / "p.csv", [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0]])
-    rows = (tmp_path / "p.csv").read_text().splitlines()
-    rows[0] += ",species"
-    rows[1] += ",g"
-    rows[2] += ",w"
-    (tmp_path / "p.csv").write_text("\n".join(rows) + "\n")
-    law = {"normal": {"law": "linear", "stiffness": 1e4, "damping": 0.0}}
-    d = {"scene": {"name": "f", "dimension": 3, "engine": "soft", "seed": 1},
-         "domain": {"lower": [-5.0] * 3, "upper": [5.0] * 3, "periodic": [True] * 3},
-         "species": [{"name": "g", "density": 1.0}, {"name": "w", "density": 1.0, "fixed": True}],
-         "particles": {"file": "p.csv", "diameter": 1.0},
-         "interactions": [dict(species=["g", "w"], **law)], "run": {"dt": 1e-4, "steps": 10}}
-    sc = scene_from_dict(d, base_dir=tmp_path)
-    with pytest.raises(ValueError, match=r"species\[1\]\.fixed \('w'\)"):
-        lmp.export_lammps(sc, tmp_path / "out")
-    assert not (tmp_path / "out").exists()
+def _fixed_run(tmp_path, x, v, species, fixed, steps, ranks=2, name="f", every=None, drop=None):
+    """tests/test_fixed.py's scene (free 'grain' and fixed 'glued' spheres, m = 1, (r, t_c) law and
+    a sliding spring) run by ``run_lammps``: (scene, series, last frame of the particle dump).
+    ``drop``: a line of the exported input left out (the null checks)."""
+    from test_fixed import fixed_scene
+    from dem.io import read_series_csv
+    sc = fixed_scene(tmp_path, x, v, species, fixed, steps=steps, name=f"{name}.csv")
+    if every is not None:
+        sc = _with_output(sc, series_every=every)
+    ranks = ranks if MPIRUN else 1
+    if drop is None:
+        lmp.run_lammps(sc, tmp_path / name, ranks=ranks)
+    else:
+        work = tmp_path / name
+        paths = lmp.export_lammps(sc, work, frames_every=steps)
+        text = Path(paths["input"]).read_text()
+        assert drop in text
+        Path(paths["input"]).write_text("\n".join(ln for ln in text.splitlines() if drop not in ln) + "\n")
+        _run_ranks(work, Path(paths["input"]).name, ranks)
+        return sc, None, lmp.read_dump(paths["frames"])[-1]
+    frames = lmp.read_dump(tmp_path / name / "lammps" / lmp.FRAMES_NAME)
+    return sc, read_series_csv(tmp_path / name / "series.csv"), frames[-1]
+
+
+def _dump_rows(frame, ids):
+    c = frame["columns"]
+    order = {int(i): k for k, i in enumerate(c["id"])}
+    rows = [order[int(i)] for i in ids]
+    pick = lambda *names: np.stack([np.asarray(c[n], dtype=float)[rows] for n in names], axis=1)   # noqa: E731
+    return pick("x", "y", "z"), pick("vx", "vy", "vz"), pick("omegax", "omegay", "omegaz")
+
+
+@pytest.mark.lammps
+@needs_lmp
+def test_ball_rebounds_off_a_fixed_sphere_on_lammps_as_natively(tmp_path):
+    """A fixed sphere has infinite mass (tests/test_fixed.py): head-on, a ball rebounds off it at
+    −r v0 (r = 0.9, the (r, t_c) law's m_eff being the ball's own mass). The export gives the fixed
+    species `fix freeze` (LAMMPS' GRANULAR pair styles then take m_eff = the free particle's mass)
+    and no integrator: on 2 ranks the rebound is −r v0 within 0.5 % (the native engine's measured
+    −0.9036 at t_c/50, one step of damping: tests/test_fixed.py) and the fixed sphere has not moved
+    by a bit. Null: the same input without `fix freeze` (m_eff = m/2, what LAMMPS does for plain
+    particles; the sphere held by leaving it out of the integrator) rebounds at −0.93."""
+    from test_fixed import R
+    x, v0 = [[-0.6, 0.0, 0.0], [0.5, 0.0, 0.0]], 1.0
+    sc, ser, fr = _fixed_run(tmp_path, x, [[v0, 0.0, 0.0], [0.0] * 3], ["grain", "glued"], True, steps=1200)
+    text = (tmp_path / "f" / "lammps" / "in.fixed.lmp").read_text()
+    assert "fix             gbfreeze gbfixed freeze" in text and "integ gbfree nve/sphere" in text
+    xs, vs, _ = _dump_rows(fr, [1, 2])
+    print(f"rebound off a fixed sphere, LAMMPS: {vs[0, 0] / v0:.5f} (-r = {-R})")
+    assert vs[0, 0] / v0 == pytest.approx(-R, rel=0.005)
+    assert np.array_equal(xs[1], [0.5, 0.0, 0.0]) and np.array_equal(vs[1], [0.0] * 3)
+    assert ser["E_trans"][-1] == pytest.approx(0.5 * vs[0, 0] ** 2, rel=1e-12)    # the free ball's only
+    _, _, fr0 = _fixed_run(tmp_path, x, [[v0, 0.0, 0.0], [0.0] * 3], ["grain", "glued"], True, steps=1200,
+                           name="null", drop="gbfreeze")
+    vnull = _dump_rows(fr0, [1])[1][0, 0] / v0
+    print(f"null (no fix freeze, m_eff = m/2): {vnull:.5f}")
+    assert abs(vnull + R) > 0.005 * R
+
+
+@pytest.mark.lammps
+@needs_lmp
+def test_turning_and_translating_fixed_particles_follow_their_motion_on_lammps(tmp_path):
+    """`fix move rotate` / `fix move linear`: a ring of 16 glued spheres turning at Ω about the z
+    axis is on c + R(Ωt)(x0 − c) after 3000 steps, at v = Ω × (x − c) and ω = Ω, to 1e-12 (LAMMPS
+    rotates x0 exactly, never accumulating); the glued overlaps are no contacts (fixed–fixed types
+    excluded) and the free sphere far away keeps E_trans = 0 (energies of the free particles only,
+    as natively). A translating fixed sphere is at x0 + u t. A fixed species that translates and
+    turns at once is refused, naming the key."""
+    from test_fixed import ring
+    om = 0.7
+    xr = ring(16, 2.0)
+    x = np.vstack([xr, [[8.0, 8.0, 8.0]]])
+    motion = {"angular_velocity": [0.0, 0.0, om], "rotation_center": [0.0, 0.0, 0.0]}
+    sc, ser, fr = _fixed_run(tmp_path, x, np.zeros_like(x), ["glued"] * 16 + ["grain"], motion, steps=3000,
+                             every=500)
+    xs, vs, ws = _dump_rows(fr, range(1, 17))
+    phi = om * 3000 * sc.run.dt
+    rot = np.array([[math.cos(phi), -math.sin(phi), 0], [math.sin(phi), math.cos(phi), 0], [0, 0, 1]])
+    assert np.max(np.abs(xs - xr @ rot.T)) < 1e-12
+    assert np.max(np.abs(vs - np.cross([0.0, 0.0, om], xs))) < 1e-12
+    assert np.max(np.abs(ws - [0.0, 0.0, om])) < 1e-15
+    assert max(ser["contacts"]) == 0 and max(ser["E_trans"]) == 0.0 and max(ser["E_rot"]) == 0.0
+    u = [0.3, -0.2, 0.1]
+    sc, ser, fr = _fixed_run(tmp_path, [[0.0, 0.0, 0.0], [5.0, 5.0, 5.0]], [[0.0] * 3] * 2, ["glued", "grain"],
+                             {"velocity": u}, steps=1000, name="lin")
+    xs, vs, _ = _dump_rows(fr, [1])
+    assert np.max(np.abs(xs[0] - np.multiply(u, 1000 * sc.run.dt))) < 1e-12 and np.allclose(vs[0], u, rtol=1e-15)
+    from test_fixed import fixed_scene
+    both = fixed_scene(tmp_path, [[0.0] * 3, [5.0] * 3], [[0.0] * 3] * 2, ["glued", "grain"],
+                       dict(motion, velocity=[0.1, 0.0, 0.0]), steps=10, name="both.csv")
+    with pytest.raises(ValueError, match=r"species\[1\]\.fixed \('glued'\): velocity .* and angular_velocity"):
+        lmp.export_lammps(both, tmp_path / "both")
+    assert not (tmp_path / "both").exists()
 
 
 def test_resume_of_a_lammps_run_folder_says_it_cannot_be(tmp_path):
