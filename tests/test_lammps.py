@@ -918,3 +918,121 @@ def test_resume_of_a_lammps_run_folder_says_it_cannot_be(tmp_path):
     (tmp_path / "scene.toml").write_text("")
     with pytest.raises(FileNotFoundError, match="is a run on LAMMPS .* cannot be resumed; run it again with --force"):
         run_folder_scene(tmp_path)
+
+
+# ------------------------------------------------------ reference scenes: native against --on lammps, 2 ranks
+def _cooling_scene(steps, perm=None):
+    """cooling_n2000 for `steps` steps, series every 500; ``perm``: the same positions with the
+    velocities permuted among the particles (Σ v = 0 and Σ |v|² = N kept exactly): another
+    realisation of the same gas, for the run's statistical error."""
+    sc = _with_output(load_scene(SCENES / "cooling_n2000.toml"), steps=steps, series_every=500, snapshots_every=0)
+    if perm is not None:
+        st = sc.particles.copy()
+        st.v[:] = st.v[np.random.default_rng(perm).permutation(st.n)]
+        sc = dataclasses.replace(sc, particles=st)
+    return sc
+
+
+@pytest.mark.slow     # four native runs of 20000 steps and two LAMMPS runs, 12 s warm (make test-slow, CI)
+@pytest.mark.lammps
+@pytest.mark.mpi
+@needs_lmp
+def test_cooling_scene_native_against_lammps_on_2_ranks(tmp_path):
+    """The cooling reference scene (N = 2000, r = 0.9; Haff's law), 20000 steps (E falls to 0.63 E0),
+    `run --on lammps --ranks 2` against the native engine: the energy curves agree within 3σ at
+    every row, σ(t) the statistical error of the run measured as the spread of E(t) over four
+    native realisations of the same gas (the velocities permuted among the particles). The first
+    rows agree to 1e-5 (not to round-off: LAMMPS damps with the half-step velocity, the native engine
+    with the predicted one, docs/lammps.md "Time discretisation"). Null: the input with the classic
+    export mistake, γ passed to gran/hooke unconverted (γ_n = γ, not γ/m_eff), misses by many σ."""
+    from dem.io import read_series_csv
+    steps = 20000
+    sc = _cooling_scene(steps)
+    lmp.run_lammps(sc, tmp_path / "lmp", ranks=2 if MPIRUN else 1)
+    e_l = read_series_csv(tmp_path / "lmp" / "series.csv")["E_trans"]
+    runs = [np.asarray(Simulation(_cooling_scene(steps, p)).run().series["E_trans"]) for p in (None, 1, 2, 3)]
+    e_n = runs[0]
+    sigma = np.std(np.stack(runs), axis=0, ddof=1)
+    rows = np.arange(1, e_n.size)
+    z = np.abs(e_l[rows] - e_n[rows]) / sigma[rows]
+    print(f"cooling: E_trans(t_end) LAMMPS {e_l[-1]:.6g}, native {e_n[-1]:.6g} (E0 {e_n[0]:.6g}); "
+          f"statistical sigma {sigma[-1]:.3g}; max |diff|/sigma {z.max():.2f}; row 1 rel diff "
+          f"{abs(e_l[1] / e_n[1] - 1):.2e}")
+    assert e_n[-1] < 0.7 * e_n[0]                       # it cooled
+    assert abs(e_l[1] / e_n[1] - 1) < 1e-5
+    assert np.all(z < 3.0), z
+    # null: gamma_n = gamma (not gamma / m_eff = 2 gamma)
+    paths = lmp.export_lammps(sc, tmp_path / "null")
+    text = Path(paths["input"]).read_text()
+    style = re.search(r"^pair_style\s+gran/hooke\s+(\S+) (\S+) (\S+) (\S+) (\S+) (\S+)$", text, re.M)
+    kn, kt, gn, gt, mu, damp = style.groups()
+    gamma = sc.interactions[0].normal.damping
+    assert float(gn) == pytest.approx(gamma / 0.5, rel=1e-12)             # m_eff = m/2 = 0.5
+    Path(paths["input"]).write_text(text.replace(style.group(0), f"pair_style      gran/hooke {kn} {kt} {gamma!r} "
+                                                                 f"{gt} {mu} {damp}"))
+    _run_ranks(tmp_path / "null", Path(paths["input"]).name, 2 if MPIRUN else 1)
+    e_null = _series(Path(paths["series"]))[:, 2]
+    z_null = np.abs(e_null[rows] - e_n[rows]) / sigma[rows]
+    print(f"null (gamma unconverted): E_trans(t_end) {e_null[-1]:.6g}, max |diff|/sigma {z_null.max():.1f}")
+    assert z_null.max() > 3.0
+
+
+def _small_settle(tmp_path):
+    """The settle reference scene cut to its lower half: the spheres released below z = 24 (about 4300 of
+    10000, the same laws, floor, gravity, time step), in a box 24.5 high, 40000 steps (settled:
+    E_kin per sphere below 1e-4 m g d)."""
+    from conftest import write_particles
+    sc = load_scene(SCENES / "settle_n10000.toml")
+    x = sc.particles.x
+    keep = x[:, 2] < 24.0
+    write_particles(tmp_path / "half.csv", x[keep])
+    d = sc.to_dict()
+    d["domain"]["upper"] = [20.0, 20.0, 24.5]
+    d["particles"] = {"file": "half.csv", "species": "grain", "diameter": 1.0}
+    d["run"]["steps"] = 40000
+    d["output"] = dict(d["output"], series_every=1000, snapshots_every=40000)
+    return scene_from_dict(d, base_dir=tmp_path)
+
+
+def _pile_numbers(folder, side=20.0, columns=10):
+    """(bulk volume fraction, surface height) of a run folder's last snapshot: the surface height
+    is the mean over columns × columns columns of the highest sphere top (as the peers' analyze.py
+    cmd_settle), the volume fraction the spheres' exact volume inside the slab 2 < z < H − 2
+    (2 diameters clear of the floor's layering and of the surface) over the slab's volume."""
+    from dem.io.vtk import read_pvd, read_vtu
+    snap = read_vtu(Path(folder) / read_pvd(Path(folder) / "particles.pvd")[-1][1])
+    x, a = np.asarray(snap.points, dtype=float), np.asarray(snap.point_data["radius"], dtype=float)
+    top = x[:, 2] + a
+    cell = np.clip(np.floor(x[:, :2] / (side / columns)).astype(int), 0, columns - 1)
+    h = float(np.mean([top[(cell[:, 0] == i) & (cell[:, 1] == j)].max()
+                       for i in range(columns) for j in range(columns)]))
+    z0, z1 = 2.0, h - 2.0
+    lo, hi = np.clip(z0 - x[:, 2], -a, a), np.clip(z1 - x[:, 2], -a, a)
+    vol = np.pi * (a * a * (hi - lo) - (hi ** 3 - lo ** 3) / 3.0)          # sphere ∩ slab
+    return float(vol.sum() / (side * side * (z1 - z0))), h
+
+
+@pytest.mark.slow     # about 2 min: 4300 spheres, 40000 steps on each back end (make test-slow, CI)
+@pytest.mark.lammps
+@pytest.mark.mpi
+@needs_lmp
+def test_settle_scene_native_against_lammps_on_2_ranks(tmp_path):
+    """The settle reference scene's lower half (4300 frictional spheres falling onto the floor),
+    `run --on lammps --ranks 2` against the native engine on 2 threads: the settled bulk volume
+    fraction and the surface height agree within 1 % (issue #21; the whole scene with the peers'
+    own LAMMPS input agrees within 0.4 %, docs/performance-history.md "Settled pile"). Null: a
+    model without the friction (the frictionless limit, random close packing φ ≈ 0.64; Silbert et
+    al., PRE 65 (2002) 031304) misses by far more than 1 %."""
+    sc = _small_settle(tmp_path)
+    assert sc.particles.n > 4000, sc.particles.n
+    lmp.run_lammps(sc, tmp_path / "lmp", ranks=2 if MPIRUN else 1)
+    sim = Simulation(sc, threads=2)
+    sim.run(out=tmp_path / "nat")
+    assert sim.series["E_trans"][-1] < 1e-4 * sc.particles.n         # settled: per sphere < 1e-4 m g d (m = g = d = 1)
+    phi_l, h_l = _pile_numbers(tmp_path / "lmp")
+    phi_n, h_n = _pile_numbers(tmp_path / "nat")
+    print(f"settle (half): phi LAMMPS {phi_l:.4f}, native {phi_n:.4f} ({phi_n / phi_l - 1:+.2%}); surface "
+          f"height LAMMPS {h_l:.4f}, native {h_n:.4f} ({h_n / h_l - 1:+.2%})")
+    assert phi_n == pytest.approx(phi_l, rel=0.01)
+    assert h_n == pytest.approx(h_l, rel=0.01)
+    assert abs(0.64 / phi_l - 1) > 0.01
