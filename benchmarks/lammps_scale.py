@@ -212,6 +212,9 @@ def main(argv=None):
     ap.add_argument("--work", default=str(REPO / "benchmarks" / "work"), help="work/output folder")
     ap.add_argument("--quick", action="store_true",
                     help=f"smoke test: N = {QUICK['sizes'][0]}, {QUICK['short']} and {QUICK['long']} steps, 1 repeat")
+    ap.add_argument("--write-only", action="store_true",
+                    help="write the scenes (scene.toml, particles.csv) and their LAMMPS inputs into WORK/scale_n<N>/ "
+                         "and stop, e.g. for a cluster (docs/lammps-scale.md)")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.worker:
@@ -246,7 +249,8 @@ def main(argv=None):
           f"LAMMPS {meta['lammps']}; code {meta['code_start']['label']}", flush=True)
     todo = sum(2 * 2 * len(cores) for _ in sizes) * repeats
     est = sum((short[n] + long_[n]) * n for n in sizes) * repeats
-    print(f"{todo} timed runs, {est:.2e} particle-steps per engine and core count in all", flush=True)
+    if not a.write_only:
+        print(f"{todo} timed runs, {est:.2e} particle-steps per engine and core count in all", flush=True)
 
     # ---- the scenes, and their LAMMPS inputs (the exporter's, frames off: series only)
     from dem import load_scene
@@ -266,6 +270,8 @@ def main(argv=None):
               f"{info['spacing']:.4f}; {toml} and {paths['input']} written in {time.perf_counter() - t0:.1f} s; "
               f"max |state(scene.data) - state(scene.toml)| = {diff:.2g}", flush=True)
     meta["scenes"] = {str(n): s[2] for n, s in scenes.items()}
+    if a.write_only:
+        return
 
     # ---- warm the Numba cache (untimed), so no timed run compiles
     n0 = min(sizes)
