@@ -346,6 +346,11 @@ class RingProfiles:
     inertial: np.ndarray        # I = |γ̇| d/√(p/ρ_p)
     spin: np.ndarray            # eigen-rotation ω_z [1/T]
     half_vorticity: np.ndarray  # ½ (1/r) ∂(r v_φ)/∂r [1/T]
+    fabric_dev: np.ndarray      # deviatoric fabric F_D = √(((F_rr − F_φφ)/2)² + F_rφ²) [-]
+    fabric_trace: np.ndarray    # F_rr + F_φφ [-]
+    angle_stress: np.ndarray    # major (compressive) direction of σ from e_r [degrees, (−90, 90]]
+    angle_fabric: np.ndarray    # major direction of the fabric F [degrees]
+    angle_strain: np.ndarray    # compressive direction of the strain rate D = sym ∇v [degrees]
     torque: float               # ⟨M⟩ on the inner ring [M L²/T²]
     torque_series: np.ndarray   # M at each sample
     torque_centre: float        # ⟨M⟩ with the lever to the ring disks' centres (a wrong lever)
@@ -372,10 +377,31 @@ class RingProfiles:
         r_a + d) where ω/Ω ≥ ``floor``; rms of the residual in ω/Ω."""
         return fit_decay(self.r, self.omega / self.setup.omega, self.setup, r_from, floor)
 
+    @property
+    def eigen_rotation(self) -> np.ndarray:
+        """ω* = ω − W_rφ: the disks' spin less the continuum's rotation (half the vorticity) [1/T]."""
+        return self.spin - self.half_vorticity
+
     def columns(self) -> dict:
         return {"r": self.r, "omega": self.omega, "nu": self.nu, "p": self.p, "tau_rphi": self.sigma_rphi,
                 "tau": self.tau, "mu": self.mu, "shear_rate": self.shear_rate, "I": self.inertial,
-                "spin": self.spin, "half_vorticity": self.half_vorticity}
+                "spin": self.spin, "half_vorticity": self.half_vorticity, "eigen_rotation": self.eigen_rotation,
+                "fabric_trace": self.fabric_trace, "fabric_dev": self.fabric_dev,
+                "angle_stress": self.angle_stress, "angle_fabric": self.angle_fabric,
+                "angle_strain": self.angle_strain}
+
+
+def major_angle(t_rr, t_pp, t_rp):
+    """Direction of the larger eigenvalue of the symmetric 2×2 tensors [[t_rr, t_rp], [t_rp, t_pp]]
+    (arrays), measured from e_r towards e_φ, in degrees in (−90, 90]: ½ atan2(2 t_rφ, t_rr − t_φφ)."""
+    a = 0.5 * np.degrees(np.arctan2(2.0 * np.asarray(t_rp), np.asarray(t_rr) - np.asarray(t_pp)))
+    return np.where(a <= -90.0, a + 180.0, a)
+
+
+def angle_between(a, b):
+    """Smallest difference of two axis directions (degrees; axes: modulo 180), in [0, 90]."""
+    d = np.abs((np.asarray(a) - np.asarray(b)) % 180.0)
+    return np.minimum(d, 180.0 - d)
 
 
 def fit_decay(r, w, s: RingSetup, r_from: Optional[float] = None, floor: float = 0.01):
@@ -414,7 +440,7 @@ def cg_profiles(s: RingSetup, frames, width: float, points: Optional[int] = None
     ra, rb = s.gap_bounds
     n = points if points is not None else int(math.floor((rb - ra) / (0.5 * width))) + 1
     res = coarse_grain(frames, ["volume_fraction", "density", "velocity", "stress", "velocity_gradient",
-                                "eigen_rotation"], kernel="gaussian", width=width, grid=f"r={float(ra)!r}:{float(rb)!r}:{n}")
+                                "eigen_rotation", "fabric"], kernel="gaussian", width=width, grid=f"r={float(ra)!r}:{float(rb)!r}:{n}")
     r = res.coords["r"]
     F = res.fields
     sig = F["stress"]
@@ -422,11 +448,18 @@ def cg_profiles(s: RingSetup, frames, width: float, points: Optional[int] = None
     p = 0.5 * (sig[:, 0, 0] + sig[:, 1, 1])
     sym = 0.5 * (sig[:, 0, 1] + sig[:, 1, 0])
     tau = np.sqrt((0.5 * (sig[:, 0, 0] - sig[:, 1, 1])) ** 2 + sym ** 2)
+    fab = F["fabric"]
+    D = 0.5 * (L + np.swapaxes(L, 1, 2))
     with np.errstate(divide="ignore", invalid="ignore"):
         gd = L[:, 1, 0] + L[:, 0, 1]                     # ∂v_φ/∂r − v_φ/r = r ∂(v_φ/r)/∂r
         return dict(r=r, omega=F["velocity"][:, 1] / r, nu=F["volume_fraction"], p=p, sigma_rphi=sig[:, 1, 0],
                     tau=tau, mu=tau / p, shear_rate=gd, inertial=np.abs(gd) * s.diameter / np.sqrt(p / s.density),
-                    spin=F["eigen_rotation"][:, 2], half_vorticity=0.5 * (L[:, 1, 0] - L[:, 0, 1]), width=width)
+                    spin=F["eigen_rotation"][:, 2], half_vorticity=0.5 * (L[:, 1, 0] - L[:, 0, 1]), width=width,
+                    fabric_trace=fab[:, 0, 0] + fab[:, 1, 1],
+                    fabric_dev=np.sqrt((0.5 * (fab[:, 0, 0] - fab[:, 1, 1])) ** 2 + fab[:, 0, 1] ** 2),
+                    angle_stress=major_angle(sig[:, 0, 0], sig[:, 1, 1], sym),       # compression positive
+                    angle_fabric=major_angle(fab[:, 0, 0], fab[:, 1, 1], fab[:, 0, 1]),
+                    angle_strain=major_angle(-D[:, 0, 0], -D[:, 1, 1], -D[:, 0, 1]))  # compression: −D
 
 
 def run_ring(s: RingSetup, workdir, t_max: float = 2000.0, window: float = 50.0, tolerance: float = 0.05,
@@ -529,7 +562,10 @@ CSV_UNITS = ("# 2D ring shear cell, time-averaged coarse-grained profiles (Gauss
              "# r [d], omega = v_phi/r [1/T], nu area fraction [-], p = (s_rr + s_phiphi)/2 [m/T^2],\n"
              "# tau_rphi = sigma_phi_r (compression-positive) [m/T^2], tau = sqrt(((s_rr - s_phiphi)/2)^2 + s_rphi^2)\n"
              "# [m/T^2], mu = tau/p [-], shear_rate = r d(v_phi/r)/dr [1/T], I = |shear_rate| d / sqrt(p/rho_p) [-],\n"
-             "# spin = particle rotation omega_z [1/T], half_vorticity = (1/2r) d(r v_phi)/dr [1/T]\n")
+             "# spin = particle rotation omega_z [1/T], half_vorticity = (1/2r) d(r v_phi)/dr [1/T],\n"
+             "# eigen_rotation = spin - half_vorticity [1/T], fabric_trace = F_rr + F_phiphi [-], fabric_dev =\n"
+             "# sqrt(((F_rr - F_phiphi)/2)^2 + F_rphi^2) [-], angle_stress / angle_fabric / angle_strain: the major\n"
+             "# direction of sigma (compression positive), of F and of -D (D = sym grad v) from e_r towards e_phi [deg]\n")
 
 
 def write_profiles_csv(prof: RingProfiles, path) -> Path:
@@ -583,6 +619,9 @@ def plot_profiles(prof: RingProfiles, path) -> Path:
 
 
 def plot_constitutive(prof: RingProfiles, path) -> Path:
+    """The lecture's constitutive relations from one steady run (bulk r_a + 2w ≤ r ≤ r_b − 2w):
+    μ(I), ν(I), τ against p (Mohr–Coulomb), the deviatoric fabric against I, the major directions
+    of stress, fabric and strain rate against r, and the eigen-rotation ω* = ω − W_rφ."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -590,12 +629,34 @@ def plot_constitutive(prof: RingProfiles, path) -> Path:
     ra, rb = s.gap_bounds
     m = (prof.r >= ra + 2 * prof.width) & (prof.r <= rb - 2 * prof.width) & np.isfinite(prof.inertial) \
         & (prof.inertial > 0)
-    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
-    sc = ax[0].scatter(prof.inertial[m], prof.mu[m], c=(prof.r[m] - ra) / s.diameter, cmap="viridis")
-    ax[0].set_xscale("log"), ax[0].set_xlabel("I"), ax[0].set_ylabel("μ = τ/p"), ax[0].set_title("μ(I)")
-    ax[1].scatter(prof.inertial[m], prof.nu[m], c=(prof.r[m] - ra) / s.diameter, cmap="viridis")
-    ax[1].set_xscale("log"), ax[1].set_xlabel("I"), ax[1].set_ylabel("ν"), ax[1].set_title("ν(I)")
-    fig.colorbar(sc, ax=ax, label="(r − r_a)/d")
+    x = (prof.r - ra) / s.diameter
+    fig, ax = plt.subplots(2, 3, figsize=(15, 8), constrained_layout=True)
+    kw = dict(c=x[m], cmap="viridis")
+    sc = ax[0, 0].scatter(prof.inertial[m], prof.mu[m], **kw)
+    ax[0, 0].set_xscale("log"), ax[0, 0].set_xlabel("I"), ax[0, 0].set_ylabel("μ = τ/p"), ax[0, 0].set_title("μ(I)")
+    ax[0, 1].scatter(prof.inertial[m], prof.nu[m], **kw)
+    ax[0, 1].set_xscale("log"), ax[0, 1].set_xlabel("I"), ax[0, 1].set_ylabel("ν"), ax[0, 1].set_title("ν(I)")
+    ax[0, 2].scatter(prof.p[m], prof.tau[m], **kw)
+    if m.any():
+        slope = float(np.sum(prof.tau[m] * prof.p[m]) / np.sum(prof.p[m] ** 2))
+        pp = np.array([0.0, float(np.max(prof.p[m]))])
+        ax[0, 2].plot(pp, slope * pp, "k--", label=f"τ = {slope:.3f} p")
+        ax[0, 2].legend()
+    ax[0, 2].set_xlabel("p [m/T²]"), ax[0, 2].set_ylabel("τ [m/T²]"), ax[0, 2].set_title("Mohr–Coulomb: τ against p")
+    ax[1, 0].scatter(prof.inertial[m], (prof.fabric_dev / (0.5 * prof.fabric_trace))[m], **kw)
+    ax[1, 0].set_xscale("log"), ax[1, 0].set_xlabel("I"), ax[1, 0].set_ylabel("F_D / (tr F / 2)")
+    ax[1, 0].set_title("deviatoric fabric")
+    for val, style, lab in ((prof.angle_stress, "r.-", "stress σ"), (prof.angle_fabric, "b.-", "fabric F"),
+                            (prof.angle_strain, "k--", "strain rate −D")):
+        ax[1, 1].plot(x[m], val[m], style, label=lab)
+    ax[1, 1].set_xlabel("(r − r_a)/d"), ax[1, 1].set_ylabel("major direction from e_r [°]")
+    ax[1, 1].set_title("alignment"), ax[1, 1].legend()
+    ax[1, 2].plot(x[m], prof.eigen_rotation[m], "g.-", label="ω* = ω − W_rφ")
+    ax[1, 2].plot(x[m], prof.half_vorticity[m], "k:", label="W_rφ = ½ vorticity")
+    ax[1, 2].axhline(0.0, color="0.7", lw=0.8)
+    ax[1, 2].set_xlabel("(r − r_a)/d"), ax[1, 2].set_ylabel("[1/T]"), ax[1, 2].set_title("eigen-rotation")
+    ax[1, 2].legend()
+    fig.colorbar(sc, ax=ax[:, 2].tolist(), label="(r − r_a)/d (colours of the scatter plots)")
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
@@ -644,7 +705,8 @@ def plot_snapshot(frame, setup: RingSetup, path) -> Path:
 def demo_ring_cell(out, quick: bool = True, threads: int = 1, progress: Optional[Callable[[str], None]] = None,
                    size: Optional[dict] = None) -> dict:
     """Run the ring cell (``DEMO["quick"]`` or ``["full"]``, or ``size``) and write
-    DIR/profiles.csv, DIR/profiles.png, DIR/constitutive.png (μ and ν against I), DIR/snapshot.png
+    DIR/profiles.csv, DIR/profiles.png, DIR/constitutive.png (μ(I), ν(I), τ against p, the deviatoric fabric,
+    the alignment of stress, fabric and strain rate, the eigen-rotation), DIR/snapshot.png
     (force chains, kinetic energy, spins of the last sample) and the run folder DIR/run
     (series.csv, scene.toml, VTU/PVD snapshots, checkpoint.h5)."""
     out = Path(out)

@@ -12,7 +12,8 @@ import pytest
 
 from coupling.cg import coarse_grain, frame_from_arrays
 from coupling.cli import main
-from coupling.ringcell import RingSetup, demo_ring_cell, fit_decay, pack_annulus, run_ring
+from coupling.ringcell import (RingSetup, angle_between, demo_ring_cell, fit_decay, major_angle, pack_annulus,
+                               run_ring)
 
 SMALL = dict(setup=dict(r_inner=5.0, r_outer=12.0, omega=0.06, nu=0.78), t_max=300.0, window=40.0,
              t_sample=80.0, sample_interval=0.5)
@@ -93,6 +94,45 @@ def test_outputs_profiles_csv_pngs_and_run_folder(cell):
     for k in ("png", "constitutive_png", "snapshot_png"):
         assert res[k].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (out / "run" / "particles.pvd").exists() and (out / "run" / "series.csv").exists()
+
+
+@pytest.mark.slow      # reads the cell's DEM run (make test-slow, CI)
+def test_fabric_alignment_and_eigen_rotation_of_the_steady_shear(cell):
+    """The lecture's relations beyond μ(I): in the sheared zone (the first 4 d from the inner ring)
+    the strain rate's compressive axis is at 45° from e_r (simple shear, v_r = 0: kinematics,
+    within 3°); the stress's major axis is within 10° of it (measured 2–3°: nearly coaxial) and the
+    fabric's in the same, compressive, quadrant (measured 61–67°: 16–22° ahead of the strain rate,
+    the quick demo's cell 47–55°), more than 45° from the tensile axis (−45°, the null, which is 90°
+    off); the fabric is anisotropic (F_D/(tr F/2) > 0.02); ω* = ω − W_rφ is
+    in the CSV and smaller than the vorticity where the shear is (the disks turn with the flow)."""
+    out, res = cell
+    prof = res["profiles"]
+    ra = prof.setup.gap_bounds[0]
+    x = (prof.r - ra) / prof.setup.diameter
+    m = (x >= 2 * prof.width) & (x <= 4.0)
+    assert m.sum() >= 3
+    print("stress", np.round(prof.angle_stress[m], 1), "fabric", np.round(prof.angle_fabric[m], 1), "-D",
+          np.round(prof.angle_strain[m], 1))
+    assert np.all(angle_between(prof.angle_strain[m], 45.0) < 3.0)
+    assert np.all(angle_between(prof.angle_stress[m], prof.angle_strain[m]) < 10.0)
+    for a in (prof.angle_stress, prof.angle_fabric):
+        assert np.all(angle_between(a[m], -45.0) > 45.0)          # the compressive quadrant, not the tensile axis
+    assert np.all(prof.fabric_dev[m] / (0.5 * prof.fabric_trace[m]) > 0.02)
+    assert np.all(np.abs(prof.eigen_rotation[m]) < np.abs(prof.half_vorticity[m]))
+    head = [ln for ln in (out / "profiles.csv").read_text().splitlines() if not ln.startswith("#")][0].split(",")
+    for c in ("eigen_rotation", "fabric_trace", "fabric_dev", "angle_stress", "angle_fabric", "angle_strain"):
+        assert c in head
+
+
+def test_major_angle_of_rotated_tensors():
+    """major_angle: the axis of the larger eigenvalue of diag(2, 1) turned by θ is θ (mod 180, in
+    (−90, 90]); angle_between is the axis difference modulo 180."""
+    th = np.radians(np.array([-80.0, -45.0, 0.0, 30.0, 45.0, 89.0]))
+    c, s = np.cos(th), np.sin(th)
+    t_rr, t_pp, t_rp = 2 * c * c + s * s, 2 * s * s + c * c, (2 - 1) * c * s
+    assert np.allclose(major_angle(t_rr, t_pp, t_rp), np.degrees(th), atol=1e-12)
+    assert major_angle(1.0, 2.0, 0.0) == pytest.approx(90.0)
+    assert np.allclose(angle_between([10.0, 89.0, -89.0], [170.0, -89.0, 89.0]), [20.0, 2.0, 2.0])
 
 
 def test_polar_grid_of_a_2d_rigid_rotation():
