@@ -1,4 +1,4 @@
-"""The ``grainbridge`` command: ``run``, ``export``, ``demo``, ``cg``, ``calibrate``. The commands' synopsis and
+"""The ``grainbridge`` command: ``run``, ``export``, ``import``, ``demo``, ``cg``, ``calibrate``. The commands' synopsis and
 the exit codes are :data:`EPILOG` (what ``grainbridge --help`` prints after the options).
 """
 from __future__ import annotations
@@ -187,6 +187,18 @@ def _cmd_export(a) -> int:
     return 0
 
 
+def _cmd_import(a) -> int:
+    """``grainbridge import lammps DATA --out DIR``: a LAMMPS run as a run folder in our format."""
+    from dem.lammps_import import import_lammps
+    _check_out_dir(a.out)
+    rep = import_lammps(a.data, a.out, dumps=a.dump or (), local_dumps=a.local_dump or (), log=a.log,
+                        input=a.input, force=a.force)
+    print(rep.text(), end="")
+    for k, p in rep.files.items():
+        print(f"wrote {k}: {p}")
+    return 0
+
+
 def _cmd_demo(a) -> int:
     _check_out_dir(a.out)
     if a.name == "ring-cell":
@@ -327,6 +339,7 @@ commands:
   grainbridge run --resume DIR [--steps N] [--threads T] [--quiet]
   grainbridge run SCENE.toml|NAME --on lammps [--ranks N] [--lmp PATH] --out DIR [--steps N] [--snapshots-every N] [--force]
   grainbridge export lammps SCENE.toml|NAME --out DIR
+  grainbridge import lammps DATA --out DIR [--dump FILE ...] [--local-dump FILE ...] [--log LOG | --input IN] [--force]
   grainbridge demo cooling [--quick] --out DIR [--threads T] [--quiet]
   grainbridge demo ring-cell [--quick] --out DIR [--threads T] [--quiet]
   grainbridge cg INPUT... --width W [--grid AXES] [--fields LIST] --out FILE [--force]
@@ -373,6 +386,25 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("scene", help="scene file (TOML), or the name of a bundled reference scene")
     e.add_argument("--out", required=True, help="output folder (made if missing)")
     e.set_defaults(func=_cmd_export)
+
+    im = sub.add_parser("import", help="read another code's run into a run folder (what could not be mapped is "
+                                       "listed)")
+    im.add_argument("format", choices=["lammps"],
+                    help="lammps: a LAMMPS run (atom_style sphere): data file, dumps, log or input "
+                         "(docs/lammps.md, 'Importing a LAMMPS run')")
+    im.add_argument("data", help="the LAMMPS data file of the run's start (read_data)")
+    im.add_argument("--out", required=True, help="the run folder to write (made if missing; refused if not "
+                                                 "empty, unless --force)")
+    im.add_argument("--dump", action="append", metavar="FILE",
+                    help="a dump custom file of the particles (repeatable): series.csv rows and snapshots")
+    im.add_argument("--local-dump", action="append", metavar="FILE",
+                    help="a dump local file of the pair contacts (compute property/local patom1 patom2 and "
+                         "pair/local; repeatable)")
+    src = im.add_mutually_exclusive_group()
+    src.add_argument("--log", help="log.lammps of the run (its echo of the input commands gives the physics)")
+    src.add_argument("--input", help="the input script (instead of --log)")
+    im.add_argument("--force", action="store_true", help="replace what --out holds")
+    im.set_defaults(func=_cmd_import)
 
     d = sub.add_parser("demo", help="run a demo study")
     d.add_argument("name", choices=["cooling", "ring-cell"],
