@@ -79,6 +79,25 @@ _OUTPUT_ONLY = {"compute": "output only (series.csv computes E_trans, E_rot from
                 "suffix": "acceleration", "timer": "timing", "info": "output"}
 
 
+#: why common fixes are not mapped
+_FIX_REASONS = {
+    "langevin": "a thermostat (random and drag forces), which grainbridge's scenes have not",
+    "viscous": "a drag force on every particle, which grainbridge's scenes have not",
+    "move": "prescribed motion: grainbridge's fixed species (species.fixed) take infinite mass in their contacts, "
+            "LAMMPS' moved atoms their own mass in m_eff, so it is not the same physics (the exporter refuses "
+            "fixed particles for the same reason)",
+    "freeze": "frozen atoms (infinite mass in grainbridge's fixed species, their own mass in LAMMPS' m_eff)",
+    "setforce": "forces overridden", "addforce": "an added force", "aveforce": "averaged forces",
+    "deform": "a deforming box (grainbridge's domain is fixed)",
+    "pour": "atoms inserted during the run (grainbridge's particles are those of the start)",
+    "wall/gran/region": "a region wall: regions are not inverted by this importer",
+    "rigid": "rigid bodies", "rigid/small": "rigid bodies", "spring": "a spring force",
+    "heat": "heat", "temp/rescale": "a thermostat", "temp/berendsen": "a thermostat",
+    "nve": "point particles' integration without rotation (grainbridge integrates rotation: fix nve/sphere)",
+    "nve/limit": "a capped integrator",
+}
+
+
 def _num(x) -> float:
     return float(x)
 
@@ -215,6 +234,10 @@ class _Bad(ValueError):
     """A command that is understood but cannot be mapped (its reason)."""
 
 
+class _Refused(ValueError):
+    """A command that makes the whole run impossible to import (units metal, another atom style)."""
+
+
 def _float(word: str, what: str) -> float:
     try:
         x = float(word)
@@ -340,6 +363,9 @@ class _Import:
             handler = getattr(self, "c_" + cmd.replace("/", "_"), None)
             if handler is not None:
                 handler(where, line, words[1:])
+            elif cmd == "region":
+                self.r.unmapped.append((where, line, "a region: the geometry of other commands (region walls, "
+                                                     "inserts, groups), not inverted by this importer"))
             elif cmd in _OUTPUT_ONLY:
                 self.r.ignored.append((where, line, _OUTPUT_ONLY[cmd]))
             elif cmd not in _COMMANDS:
@@ -347,6 +373,8 @@ class _Import:
             else:
                 self.r.unmapped.append((where, line, f"the command {cmd!r} has no grainbridge counterpart in "
                                                      f"this importer"))
+        except _Refused:
+            raise
         except _Bad as exc:
             self.r.unmapped.append((where, line, str(exc)))
         except (ValueError, IndexError) as exc:
@@ -357,7 +385,7 @@ class _Import:
 
     def c_units(self, where, line, a):
         if a[0] not in CONSISTENT_UNITS:
-            raise ValueError(f"{where}: units {a[0]} cannot be imported: its quantities are not in one consistent "
+            raise _Refused(f"{where}: units {a[0]} cannot be imported: its quantities are not in one consistent "
                              f"set of base units (e.g. metal: time in ps, energy in eV, mass in g/mol), which "
                              f"grainbridge's numbers are; allowed: {', '.join(CONSISTENT_UNITS)}")
         self.units = a[0]
@@ -381,7 +409,7 @@ class _Import:
 
     def c_atom_style(self, where, line, a):
         if a[0] != "sphere":
-            raise ValueError(f"{where}: atom_style {a[0]}: the importer reads atom_style sphere (granular) "
+            raise _Refused(f"{where}: atom_style {a[0]}: the importer reads atom_style sphere (granular) "
                              f"runs only")
         self.mapped(where, line, "spheres: radius and mass per atom")
 
@@ -526,7 +554,9 @@ class _Import:
                 raise _Bad(f"{label}: {w!r} (rolling, twisting, limit_damping ...) is not mapped by this importer")
         if not seen_t:
             raise _Bad(f"{label}: no tangential model")
-        if damping == "velocity":
+        if g == 0.0:
+            gamma = 0.0                                  # no dashpot, whatever the damping model
+        elif damping == "velocity":
             gamma = g
         elif damping == "mass_velocity":
             if g != 0.0 and meff is None:
@@ -601,8 +631,8 @@ class _Import:
         if style in ("ave/time", "print", "ave/atom", "ave/chunk", "ave/histo"):
             self.r.ignored.append((where, line, "output only"))
             return
-        raise _Bad(f"fix {style} has no grainbridge counterpart in this importer (only gravity, nve/sphere, "
-                   f"enforce2d and wall/gran planes are mapped)")
+        why = _FIX_REASONS.get(style, "no grainbridge counterpart in this importer")
+        raise _Bad(f"fix {style}: {why} (only gravity, nve/sphere, enforce2d and wall/gran planes are mapped)")
 
     def fix_wall(self, where, line, fid, group, args):
         gtypes = self.groups.get(group, "missing")
@@ -884,19 +914,39 @@ def import_lammps(data, out, dumps: Sequence = (), local_dumps: Sequence = (), l
     # ---- walls and interactions
     walls, interactions = [], []
     wall_ids = []
-    for k, entry in enumerate(imp.walls):
-        wname = f"wall_{entry['fix']}"
+    # fixes on the same planes (the exporter writes one per group of types with the same law) are one
+    # wall whose species has each group's law
+    merged: dict = {}
+    for entry in imp.walls:
+        key = (repr(entry["planes"]), repr(entry["velocity"]))
+        if key not in merged:
+            merged[key] = {"fixes": [], "planes": entry["planes"], "velocity": entry["velocity"], "laws": {}}
+        m = merged[key]
+        m["fixes"].append(entry)
+        for t, law in entry["laws"].items():
+            if t in m["laws"]:
+                report.unmapped.append((entry["fix"], f"fix {entry['fix']} wall/gran", f"type {t} meets this plane "
+                                        f"through two wall/gran fixes (two forces); only the first is mapped"))
+                continue
+            m["laws"][t] = law
+    for m in merged.values():
+        wname = f"wall_{m['fixes'][0]['fix']}"
         species.append({"name": wname, "density": 1.0})
-        for p, nrm in entry["planes"]:
-            if len(entry["planes"]) == 1 and entry["contacts"]:
-                wall_ids.append((len(walls), entry["fix"]))
+        for p, nrm in m["planes"]:
+            if len(m["planes"]) == 1:
+                wall_ids.extend((len(walls), e["fix"]) for e in m["fixes"] if e["contacts"])
             walls.append({"kind": "plane", "point": p[:dim], "normal": nrm[:dim], "species": wname,
-                          "velocity": entry["velocity"][:dim]})
-        for t, (normal, tang) in entry["laws"].items():
+                          "velocity": m["velocity"][:dim]})
+        for t, (normal, tang) in sorted(m["laws"].items()):
             it = {"species": [names[t - 1], wname], "normal": normal}
             if tang is not None:
                 it["tangential"] = tang
             interactions.append(it)
+        free = sorted(set(imp.mass_of_type) - set(m["laws"]))
+        if free:
+            report.unmapped.append((m["fixes"][0]["fix"], "fix " + " / ".join(e["fix"] for e in m["fixes"]),
+                                    f"atoms of types {free} pass through this wall (no wall/gran fix on them); a "
+                                    f"grainbridge wall meets every species"))
     if imp.pair is not None:
         for (a, b), (normal, tang) in sorted(imp.pair.items()):
             if (a, b) in imp.excluded:
