@@ -31,7 +31,6 @@ import math
 import os
 import re
 import shutil
-import tomllib
 import types as _types
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -868,6 +867,8 @@ def import_lammps(data, out, dumps: Sequence = (), local_dumps: Sequence = (), l
             report.notes.append("the commands changed the atoms after read_data and no dump frame of step 0 was "
                                 "given: the scene's particles are the data file's, not the run's start")
     xw, _ = _wrap_with_images(x, lo, hi, per3)
+    # every frame checked (ids, atom count, columns) before anything is written
+    completed = [_complete_frame(fr, radius, ids, imp.dim, data) for fr in frames]
 
     # ---- species: one per atom type, density from each atom's LAMMPS mass
     ntypes = imp.ntypes
@@ -879,6 +880,8 @@ def import_lammps(data, out, dumps: Sequence = (), local_dumps: Sequence = (), l
         r_t = rho_atom[types == t]
         if r_t.size == 0:
             species.append({"name": f"type{t}", "density": 1.0})
+            report.notes.append(f"atom type {t} has no atoms: species type{t} is kept (density 1.0, not used) so "
+                                f"that species index + 1 = LAMMPS type")
             continue
         rho = float(r_t[0])
         if not np.allclose(r_t, rho, rtol=1e-12, atol=0.0):
@@ -1014,9 +1017,8 @@ def import_lammps(data, out, dumps: Sequence = (), local_dumps: Sequence = (), l
     notes = set()
     st = scene_obj.particles
     index = {int(i): k for k, i in enumerate(st.ids)}
-    for fr in frames:
+    for fr, (fr2, missing) in zip(frames, completed):
         s = int(fr["timestep"])
-        fr2, missing = _complete_frame(fr, radius, ids, dim, data)
         notes.update(missing)
         lf = local.get(s)
         lf2 = None
@@ -1152,8 +1154,3 @@ def _stand_in(scene: dict, d, xw, v, w, radius, types, species, dim):
                                                                                  for n in names),
                                   interactions=inter, walls=walls)
 
-
-def read_scene_toml(path) -> dict:
-    """The imported scene.toml as a dict (for tests and reports)."""
-    with open(path, "rb") as f:
-        return tomllib.load(f)

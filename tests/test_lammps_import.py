@@ -286,3 +286,57 @@ def test_cli_import_lammps(tmp_path, capsys):
     assert "units real cannot be imported" in capsys.readouterr().err
     assert main(["import", "lammps", str(data), "--out", str(tmp_path / "out"), "--input", str(inp)]) == 2
     assert "--force" in capsys.readouterr().err
+
+
+@needs_lmp
+def test_import_of_a_run_lammps_folder_equals_that_folder(lammps_run, tmp_path):
+    """`grainbridge run --on lammps` and `grainbridge import lammps` of its LAMMPS files write the same
+    series and snapshots: one frames adapter and row function for both."""
+    from dem.io import read_vtu
+    from dem.lammps import FRAME_CONTACTS_NAME, FRAMES_NAME, run_lammps
+    scene, _ = lammps_run
+    run_lammps(scene, tmp_path / "rl")
+    w = tmp_path / "rl" / "lammps"
+    rep = li.import_lammps(w / "scene.data", tmp_path / "imp", dumps=[w / FRAMES_NAME],
+                           local_dumps=[w / FRAME_CONTACTS_NAME], log=w / "log.lammps")
+    assert rep.scene_loads and rep.unmapped == []
+    a, b = read_series_csv(tmp_path / "rl" / "series.csv"), read_series_csv(tmp_path / "imp" / "series.csv")
+    assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
+    for f in sorted((tmp_path / "rl" / "snapshots").glob("*.vtu")):
+        pa, da, la, ca = read_vtu(f)
+        pb, db, lb, cb = read_vtu(tmp_path / "imp" / "snapshots" / f.name)
+        assert np.array_equal(pa, pb) and np.array_equal(la, lb)
+        assert da.keys() == db.keys() and all(np.array_equal(da[k], db[k]) for k in da)
+        assert ca.keys() == cb.keys() and all(np.array_equal(ca[k], cb[k]) for k in ca)
+
+
+@needs_lmp
+def test_2d_disks_round_trip(tmp_path):
+    """Disks: LAMMPS' densities (mass = rho 4/3 pi r^3 even in 2D) give back one species density and
+    our disk masses (pi a^2 rho); nve/sphere disc and enforce2d map; two planes of one axis."""
+    (tmp_path / "d.csv").write_text("x,y,vx,vy,wz,diameter\n2,5,1,0.2,3,1.0\n4,5,-1,0,-1,0.8\n"
+                                    "6,2,0,0.5,0.5,1.2\n8,8,0.3,-0.4,0,1.0\n")
+    law = {"law": "linear", "stiffness": 1e4, "damping": 0.0}
+    tang = {"stiffness": 1e3, "damping": 0.0, "friction": 0.3}
+    d = {"scene": {"name": "disks", "dimension": 2, "engine": "soft", "seed": 1},
+         "domain": {"lower": [0.0, 0.0], "upper": [10.0, 10.0], "periodic": [True, False], "gravity": [0.0, -1.0]},
+         "species": [{"name": "g", "density": 1.0}, {"name": "wall", "density": 1.0}],
+         "particles": {"file": "d.csv", "species": "g"},
+         "walls": [{"kind": "plane", "point": [0.0, 0.0], "normal": [0.0, 1.0], "species": "wall"},
+                   {"kind": "plane", "point": [0.0, 10.0], "normal": [0.0, -1.0], "species": "wall"}],
+         "interactions": [{"species": ["g", "g"], "normal": law, "tangential": tang},
+                          {"species": ["g", "wall"], "normal": law, "tangential": tang}],
+         "run": {"dt": 1e-4, "steps": STEPS, "skin": 0.1},
+         "output": {"series_every": EVERY, "snapshots_every": EVERY}}
+    scene = scene_from_dict(d, base_dir=tmp_path)
+    run = _run(tmp_path / "lmp", scene)
+    rep = _import(run, tmp_path / "imp")
+    assert rep.scene_loads and rep.unmapped == []
+    imported = load_scene(tmp_path / "imp" / "scene.toml")
+    rename = {"type1": "g", "wall_wall0": "wall", "wall_wall1": "wall"}
+    got, want = _physics(imported, rename), _physics(scene, {})
+    assert _same(got, want)            # both walls map to "wall": their laws are the same entry
+    assert np.allclose(imported.particles.mass, scene.particles.mass, rtol=1e-15, atol=0.0)
+    s, ref = read_series_csv(tmp_path / "imp" / "series.csv"), np.loadtxt(run["series"])
+    assert np.allclose(s["E_trans"], ref[:, 2], rtol=1e-10, atol=0.0) and s["E_rot"][0] > 0.0
+    assert np.allclose(s["E_rot"], ref[:, 3], rtol=1e-10, atol=0.0)
