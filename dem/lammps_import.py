@@ -16,8 +16,9 @@ steps summed), ``neighbor`` (the skin), atom types → species (density from eac
 radius), ``pair_style gran/hooke`` and ``gran/hooke/history`` (kn, kt, gamma_n, gamma_t, xmu,
 dampflag; the dashpot γ = γ_n · m_eff, exact only when a type pair has one m_eff, i.e. its types
 have one mass each, otherwise listed), ``pair_style granular`` with ``hooke k γ damping velocity``
-(or ``mass_velocity`` with one m_eff) and ``tangential linear_history k_t x μ`` /
-``linear_nohistory 0 0``, ``neigh_modify exclude type``, ``group ... type``, ``fix gravity``
+(or ``mass_velocity`` with one m_eff), ``hertz k_n e' damping tsuji`` / ``hertz/material E e' ν
+damping tsuji`` (E* and r exactly; with k_n, ν = 0 and E = 2E*), ``tangential linear_history k_t x μ``
+/ ``linear_nohistory 0 0``, ``neigh_modify exclude type``, ``group ... type``, ``fix gravity``
 (``vector``), ``fix wall/gran`` ``xplane``/``yplane``/``zplane`` (``shear`` too) → plane walls,
 ``fix nve/sphere`` (``disc`` in 2D), ``fix enforce2d``, ``thermo`` and the dump intervals. Every
 other command — fixes, computes, regions, other pair styles or models — is listed with its line
@@ -41,6 +42,7 @@ import numpy as np
 from . import io as dio
 from .errors import SceneError
 from .io.lammps import LAMMPS_4PI3, _box3, _wrap_with_images, dump_positions, read_data, read_dump, read_local_dump
+from .laws.hertz import tsuji_alpha
 from .lammps import _Frames, _frame_rows
 from .run import RUN_FILES, RunWriter
 from .scene import scene_from_dict
@@ -521,12 +523,17 @@ class _Import:
 
     def granular_laws(self, words: list[str], meff, label: str):
         """``hooke k γ damping velocity|mass_velocity`` + ``tangential linear_history|linear_nohistory``."""
-        if len(words) < 3 or words[0] != "hooke":
-            raise _Bad(f"{label}: normal model {words[0] if words else ''!r}: only 'hooke' is inverted exactly "
-                       f"(hertz: the exporter's tsuji argument is not inverted by this importer)")
-        k = _float(words[1], "hooke k")
-        g = _float(words[2], "hooke damping")
-        rest = words[3:]
+        model = words[0] if words else ""
+        if model not in ("hooke", "hertz", "hertz/material"):
+            raise _Bad(f"{label}: normal model {model!r}: only hooke, hertz and hertz/material are inverted (dmt, jkr "
+                       f"have no grainbridge counterpart)")
+        nargs = 3 if model == "hertz/material" else 2
+        if len(words) < 1 + nargs:
+            raise _Bad(f"{label}: {model} needs {nargs} numbers")
+        k = _float(words[1], f"{model} k")
+        g = _float(words[2], f"{model} damping")
+        nu = _float(words[3], "hertz/material poisson ratio") if model == "hertz/material" else None
+        rest = words[1 + nargs:]
         damping = "viscoelastic"
         tang = None
         i = 0
@@ -538,21 +545,23 @@ class _Import:
                 i += 2
             elif w == "tangential":
                 seen_t = True
-                model = rest[i + 1]
-                if model == "linear_nohistory" and _float(rest[i + 2], "x") == 0.0 and \
+                tmodel = rest[i + 1]
+                if tmodel == "linear_nohistory" and _float(rest[i + 2], "x") == 0.0 and \
                         _float(rest[i + 3], "mu") == 0.0:
                     tang = None
                     i += 4
-                elif model == "linear_history":
+                elif tmodel == "linear_history":
                     tang = (_float(rest[i + 2], "k_t"), _float(rest[i + 3], "x"), _float(rest[i + 4], "mu"))
                     i += 5
                 else:
-                    raise _Bad(f"{label}: tangential {model} {' '.join(rest[i + 2:i + 4])}: only linear_history and "
+                    raise _Bad(f"{label}: tangential {tmodel} {' '.join(rest[i + 2:i + 4])}: only linear_history and "
                                f"linear_nohistory 0 0 are mapped")
             else:
                 raise _Bad(f"{label}: {w!r} (rolling, twisting, limit_damping ...) is not mapped by this importer")
         if not seen_t:
             raise _Bad(f"{label}: no tangential model")
+        if model != "hooke":
+            return self.hertz_laws(model, k, g, nu, damping, tang, label)
         if g == 0.0:
             gamma = 0.0                                  # no dashpot, whatever the damping model
         elif damping == "velocity":
@@ -567,6 +576,36 @@ class _Import:
         if tang is None:
             return normal, None
         return normal, {"stiffness": tang[0], "damping": tang[1] * gamma, "friction": tang[2]}
+
+    def hertz_laws(self, model, k, g, nu, damping, tang, label):
+        """The inverse of Hertz.lammps_granular: F = k_n a δ − α(e') √(m_eff k_n a) v_n (a = √(R* δ))
+        is grainbridge's Hertz with K = k_n √R* = 4/3 E* √R* and D = α(e') = √5 |β(r)|."""
+        if g == 0.0:
+            r = 1.0
+        elif damping == "tsuji":
+            b = tsuji_alpha(g) / math.sqrt(5.0)
+            if not 0.0 <= b < 1.0:
+                raise _Bad(f"{label}: damping tsuji {g!r} gives D = {tsuji_alpha(g)!r}, beyond the critical sqrt(5) "
+                           f"of a restitution in (0, 1]")
+            r = math.exp(-math.pi * b / math.sqrt(1.0 - b * b))
+        else:
+            raise _Bad(f"{label}: {model} with damping {damping}: only tsuji (grainbridge's Hertz dashpot) is "
+                       f"inverted")
+        if model == "hertz/material":
+            normal = {"law": "hertz", "youngs_modulus": k, "poisson_ratio": nu, "restitution": r}
+        else:
+            # k_n = 4/3 E*: E and nu are not told apart; nu = 0 keeps E* (the force law) exact
+            normal = {"law": "hertz", "youngs_modulus": 1.5 * k, "poisson_ratio": 0.0, "restitution": r}
+            note = ("hertz k_n: LAMMPS' k_n = 4/3 E* does not tell E and nu apart; imported as poisson_ratio = 0, "
+                    "youngs_modulus = 2 E* = 3/2 k_n (the force law is exact; the Rayleigh-time dt check uses E, nu)")
+            if note not in self.r.notes:
+                self.r.notes.append(note)
+        if tang is None:
+            return normal, None
+        if tang[1] != 0.0:
+            raise _Bad(f"{label}: a tangential damping x = {tang[1]!r} times Hertz's overlap-dependent normal damping "
+                       f"is no grainbridge sliding law (its dashpot is a constant gamma_t)")
+        return normal, {"stiffness": tang[0], "damping": 0.0, "friction": tang[2]}
 
     def c_pair_coeff(self, where, line, a):
         if self.pair_style in ("gran/hooke", "gran/hooke/history", "none"):

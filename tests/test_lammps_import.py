@@ -340,3 +340,34 @@ def test_2d_disks_round_trip(tmp_path):
     s, ref = read_series_csv(tmp_path / "imp" / "series.csv"), np.loadtxt(run["series"])
     assert np.allclose(s["E_trans"], ref[:, 2], rtol=1e-10, atol=0.0) and s["E_rot"][0] > 0.0
     assert np.allclose(s["E_rot"], ref[:, 3], rtol=1e-10, atol=0.0)
+
+
+@needs_lmp
+def test_hertz_round_trip(tmp_path):
+    """pair_style granular hertz k_n e' damping tsuji (Hertz.lammps_granular) inverted: E* = 3/4 k_n and
+    r from D = alpha(e') = sqrt(5)|beta(r)|, so the force law (E*, r) is the original's."""
+    (tmp_path / "two.csv").write_text("id,x,y,z,vx,vy,vz\n1,2.0,3.0,3.0,1.0,0.0,0.0\n2,3.0,3.0,3.0,-1.0,0.0,0.0\n")
+    d = {"scene": {"name": "hz", "dimension": 3, "engine": "soft", "seed": 1},
+         "domain": {"lower": [0.0, 0.0, 0.0], "upper": [6.0, 6.0, 6.0], "periodic": [True, True, True],
+                    "gravity": [0.0, 0.0, 0.0]},
+         "species": [{"name": "g", "density": 1.9098593171027443}],
+         "particles": {"file": "two.csv", "species": "g", "diameter": 1.0},
+         "interactions": [{"species": ["g", "g"], "normal": {"law": "hertz", "youngs_modulus": 1e7,
+                                                               "poisson_ratio": 0.3, "restitution": 0.5},
+                           "tangential": {"stiffness": 1e3, "damping": 0.0, "friction": 0.3}}],
+         "run": {"dt": 1e-5, "steps": STEPS, "skin": 0.1},
+         "output": {"series_every": EVERY, "snapshots_every": EVERY}}
+    scene = scene_from_dict(d, base_dir=tmp_path)
+    run = _run(tmp_path / "lmp", scene)
+    assert "hertz" in Path(run["input"]).read_text()
+    rep = _import(run, tmp_path / "imp")
+    assert rep.scene_loads and rep.unmapped == [], (rep.scene_error, rep.unmapped)
+    assert any("poisson_ratio = 0" in n for n in rep.notes)
+    got = load_scene(tmp_path / "imp" / "scene.toml").interaction_for("type1", "type1")
+    want = scene.interactions[0]
+    assert got.normal.law == "hertz"
+    assert got.normal.effective_modulus == pytest.approx(want.normal.effective_modulus, rel=1e-12)
+    assert got.normal.restitution == pytest.approx(0.5, rel=1e-12)
+    assert (got.tangential.stiffness, got.tangential.damping, got.tangential.friction) == (1e3, 0.0, 0.3)
+    s, ref = read_series_csv(tmp_path / "imp" / "series.csv"), np.loadtxt(run["series"])
+    assert np.allclose(s["E_trans"], ref[:, 2], rtol=1e-10, atol=0.0) and s["contacts"].max() == 1
