@@ -80,6 +80,22 @@ _OUTPUT_ONLY = {"compute": "output only (series.csv computes E_trans, E_rot from
                 "suffix": "acceleration", "timer": "timing", "info": "output"}
 
 
+#: why other common commands are not mapped
+_COMMAND_REASONS = {
+    "include": "the included file is not read by this importer: give the log (--log), whose echo has its commands",
+    "jump": "a loop or jump in the input: give the log (--log), which echoes what ran",
+    "label": "a loop label: give the log (--log), which echoes what ran",
+    "next": "a loop: give the log (--log), which echoes what ran",
+    "read_restart": "a restart file is LAMMPS' binary state: the particles are those of the DATA file given",
+    "create_atoms": "atoms created by the input: the particles are those of the DATA file given",
+    "delete_atoms": "atoms deleted by the input: the particles are those of the DATA file given",
+    "create_box": "a box made by the input: the box is the DATA file's",
+    "lattice": "a lattice for create_atoms",
+    "minimize": "an energy minimisation, which grainbridge does not run",
+    "kspace_style": "long-range electrostatics, which granular scenes have not",
+    "bond_style": "bonds, which grainbridge's particles have not",
+    "special_bonds": "bonds, which grainbridge's particles have not",
+}
 #: why common fixes are not mapped
 _FIX_REASONS = {
     "langevin": "a thermostat (random and drag forces), which grainbridge's scenes have not",
@@ -271,7 +287,8 @@ class _Import:
         self.ntypes = int(max(data["ntypes"], int(data["type"].max()) if data["natoms"] else 1))
         self.units = None
         self.dim = 3
-        self.boundary = ["p", "p", "p"]
+        self.boundary = ["p", "p", "p"]      # LAMMPS' default
+        self.boundary_given = False
         self.dt = None
         self.steps = 0
         self.skin = None
@@ -364,6 +381,8 @@ class _Import:
             handler = getattr(self, "c_" + cmd.replace("/", "_"), None)
             if handler is not None:
                 handler(where, line, words[1:])
+            elif cmd in _COMMAND_REASONS:
+                self.r.unmapped.append((where, line, _COMMAND_REASONS[cmd]))
             elif cmd == "region":
                 self.r.unmapped.append((where, line, "a region: the geometry of other commands (region walls, "
                                                      "inserts, groups), not inverted by this importer"))
@@ -402,6 +421,7 @@ class _Import:
         if len(a) != 3:
             raise _Bad("expected 3 boundary flags")
         self.boundary = a
+        self.boundary_given = True
         self.mapped(where, line, "domain.periodic = " + str([f == "p" for f in a]).lower())
         odd = [f"{'xyz'[k]} {f}" for k, f in enumerate(a) if f != "p" and set(f) - {"f"}]
         if odd:
@@ -855,6 +875,11 @@ def import_lammps(data, out, dumps: Sequence = (), local_dumps: Sequence = (), l
     report = ImportReport(out=out)
     imp = _Import(d, report)
     commands = read_commands(cmd_path, kind) if cmd_path else []
+    if cmd_path and kind == "log":
+        with open(cmd_path, encoding="utf-8", errors="replace") as f:
+            first = f.readline().strip()
+        if first.startswith("LAMMPS ("):
+            report.notes.append(f"the log was written by {first}")
     for where, line in commands:
         imp.command(where, line)          # units metal etc. raise here, before anything is written
     if not commands:
@@ -888,6 +913,10 @@ def import_lammps(data, out, dumps: Sequence = (), local_dumps: Sequence = (), l
     lo, hi = d["box"]["lo"].copy(), d["box"]["hi"].copy()
     if d["box"]["tilt"] is not None:
         raise ValueError(f"{data}: a triclinic box (xy xz yz) cannot be imported: grainbridge's domain is a box")
+    if not imp.boundary_given and frames and frames[0]["box"] is not None:
+        imp.boundary = ["p" if f == "pp" else "f" for f in frames[0]["box"]["flags"]]
+        report.notes.append(f"no boundary command: the periodic axes are the dump's box flags "
+                            f"({' '.join(frames[0]['box']['flags'])})")
     per3 = [f == "p" for f in imp.boundary]
     if imp.changed_state:
         f0 = seen.get(0)
@@ -1049,9 +1078,10 @@ def import_lammps(data, out, dumps: Sequence = (), local_dumps: Sequence = (), l
     writer = RunWriter(out, adapter)
     if sc is not None:
         writer.start()                    # scene.toml resolved (every default), particles.csv kept
-    dt = float(imp.dt) if imp.dt is not None else float("nan")
+    dt = float(imp.dt) if imp.dt is not None else 1.0
     if imp.dt is None:
-        report.notes.append("no timestep: t in series.csv and the snapshots' times are NaN")
+        report.notes.append("no timestep: t in series.csv and the snapshots' times are the step numbers (dt = 1, "
+                            "as grainbridge cg --dt takes by default)")
     n_local = 0
     notes = set()
     st = scene_obj.particles

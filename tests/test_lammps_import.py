@@ -371,3 +371,21 @@ def test_hertz_round_trip(tmp_path):
     assert (got.tangential.stiffness, got.tangential.damping, got.tangential.friction) == (1e3, 0.0, 0.3)
     s, ref = read_series_csv(tmp_path / "imp" / "series.csv"), np.loadtxt(run["series"])
     assert np.allclose(s["E_trans"], ref[:, 2], rtol=1e-10, atol=0.0) and s["contacts"].max() == 1
+
+
+@needs_lmp
+def test_data_and_dumps_only(lammps_run, tmp_path):
+    """Without log or input: the particles, the box and the dump's periodic axes are imported, the
+    series still has LAMMPS' energies, and the report says the scene cannot load (no laws, no dt)."""
+    scene, run = lammps_run
+    rep = li.import_lammps(run["data"], tmp_path / "imp", dumps=[run["frames"]], local_dumps=[run["frame_contacts"]])
+    assert not rep.scene_loads and "dt" in rep.scene_error
+    assert any("box flags (pp pp ff)" in n for n in rep.notes)
+    text = (tmp_path / "imp" / "scene.toml").read_text()
+    assert text.startswith("# scene written by grainbridge import lammps; it does not load")
+    s = read_series_csv(tmp_path / "imp" / "series.csv")
+    assert np.allclose(s["E_trans"], np.loadtxt(run["series"])[:, 2], rtol=1e-10, atol=0.0)
+    assert np.all(np.isnan(s["E_el"])) and np.array_equal(s["t"], s["step"])
+    # the local dump's c_gbprop/c_gbpair columns are named by the input's computes, unknown here
+    assert np.all(np.isnan(s["contacts"][1:])) and "are not found: no contacts" in rep.text()
+    assert (tmp_path / "imp" / "particles.pvd").exists()
