@@ -636,10 +636,10 @@ class _Import:
         if self.pair_style != "granular":
             raise _Bad(f"pair_coeff of pair_style {self.pair_style}")
         ta, tb = _types_of(a[0], self.ntypes), _types_of(a[1], self.ntypes)
+        keys = sorted({(min(i, j), max(i, j)) for i in ta for j in tb})
         done = []
-        for i in ta:
-            for j in tb:
-                key = (min(i, j), max(i, j))
+        try:
+            for key in keys:
                 if key not in self.present_pairs():
                     self.pair.pop(key, None)
                     continue
@@ -648,6 +648,10 @@ class _Import:
                 meff = self.meff_pair(*key) if needs else None
                 self.pair[key] = self.granular_laws(a[2:], meff, label)
                 done.append(key)
+        except _Bad:
+            for key in keys:                  # an earlier pair_coeff's law no longer holds for these pairs
+                self.pair.pop(key, None)
+            raise
         if done:
             self.mapped(where, line, f"type pair(s) {done}: linear law (and tangential spring)")
 

@@ -389,3 +389,18 @@ def test_data_and_dumps_only(lammps_run, tmp_path):
     # the local dump's c_gbprop/c_gbpair columns are named by the input's computes, unknown here
     assert np.all(np.isnan(s["contacts"][1:])) and "are not found: no contacts" in rep.text()
     assert (tmp_path / "imp" / "particles.pvd").exists()
+
+
+def test_granular_models_that_do_not_map_are_listed(tmp_path):
+    """A granular pair_coeff with rolling resistance is listed, and the pair loses the law of the
+    earlier '* *' line: the scene then says it cannot load instead of running without rolling."""
+    data, inp = _tiny(tmp_path)
+    inp.write_text(inp.read_text().replace(
+        "pair_style gran/hooke 1e4 0 0 0 0 0\npair_coeff * *\n",
+        "pair_style granular\npair_coeff * * hooke 1e4 0.0 damping velocity tangential linear_nohistory 0 0\n"
+        "pair_coeff 1 1 hooke 1e4 0.5 damping velocity tangential linear_history 1e3 0 0.3 rolling sds 1 1 1\n"))
+    rep = li.import_lammps(data, tmp_path / "out", input=inp)
+    why = {line.split()[0] + line.split()[1]: w for _, line, w in rep.unmapped}
+    assert "'rolling'" in why["pair_coeff1"] and "not mapped" in why["pair_coeff1"]
+    assert any("no mapped law" in w for w in why.values())
+    assert not rep.scene_loads and "no entry for the species pair" in rep.scene_error
