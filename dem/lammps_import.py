@@ -80,6 +80,10 @@ _OUTPUT_ONLY = {"compute": "output only (series.csv computes E_trans, E_rot from
                 "suffix": "acceleration", "timer": "timing", "info": "output"}
 
 
+#: commands that change the physics: after a run they are not applied (the scene is one run)
+_SETUP = frozenset(("units", "dimension", "boundary", "atom_style", "pair_style", "pair_coeff", "fix", "unfix",
+                    "timestep", "neighbor", "neigh_modify", "group", "velocity", "set", "displace_atoms",
+                    "change_box", "read_data"))
 #: why other common commands are not mapped
 _COMMAND_REASONS = {
     "include": "the included file is not read by this importer: give the log (--log), whose echo has its commands",
@@ -377,6 +381,10 @@ class _Import:
     def command(self, where: str, line: str) -> None:
         words = line.split()
         cmd = words[0]
+        if self.ran and cmd in _SETUP:
+            self.r.unmapped.append((where, line, "after a run: the imported scene is the setup of the first run; "
+                                                 "a change between runs is not mapped"))
+            return
         try:
             handler = getattr(self, "c_" + cmd.replace("/", "_"), None)
             if handler is not None:

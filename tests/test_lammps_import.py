@@ -404,3 +404,13 @@ def test_granular_models_that_do_not_map_are_listed(tmp_path):
     assert "'rolling'" in why["pair_coeff1"] and "not mapped" in why["pair_coeff1"]
     assert any("no mapped law" in w for w in why.values())
     assert not rep.scene_loads and "no entry for the species pair" in rep.scene_error
+
+
+def test_changes_between_runs_are_listed(tmp_path):
+    data, inp = _tiny(tmp_path)
+    inp.write_text(inp.read_text() + "fix 3 all viscous 0.1\ntimestep 2e-4\nrun 5\n")
+    rep = li.import_lammps(data, tmp_path / "out", input=inp)
+    after = [line for _, line, why in rep.unmapped if why.startswith("after a run")]
+    assert after == ["fix 3 all viscous 0.1", "timestep 2e-4"]
+    sc = load_scene(tmp_path / "out" / "scene.toml")
+    assert sc.run.steps == 15 and sc.run.dt == 1e-4
