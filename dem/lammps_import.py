@@ -119,10 +119,6 @@ _FIX_REASONS = {
 }
 
 
-def _num(x) -> float:
-    return float(x)
-
-
 @dataclass
 class ImportReport:
     """What :func:`import_lammps` did. ``mapped``: (where, command, what it became);
@@ -464,13 +460,13 @@ class _Import:
         self.mapped(where, line, "the thermo interval (series.csv rows come from the dump frames)")
 
     def c_neighbor(self, where, line, a):
-        self.skin = _float(a[0], "skin")
+        skin = _float(a[0], "skin")
         if a[1:2] != ["bin"] and a[1:2] != ["nsq"]:
             raise _Bad(f"neighbor style {a[1:2]!r}")
+        self.skin = skin
         self.mapped(where, line, f"run.skin = {self.skin!r}")
 
     def c_neigh_modify(self, where, line, a):
-        rest = []
         k = 0
         while k < len(a):
             if a[k] == "exclude" and a[k + 1] == "type":
@@ -483,7 +479,6 @@ class _Import:
             elif a[k] == "exclude":
                 raise _Bad("neigh_modify exclude other than 'type I J'")
             else:
-                rest.append(a[k])
                 k += 1
         if not any(w == "exclude" for w in a):
             self.r.ignored.append((where, line, "neighbour list bookkeeping (grainbridge checks the skin itself)"))
@@ -1126,9 +1121,9 @@ def import_lammps(data, out, dumps: Sequence = (), local_dumps: Sequence = (), l
             notes.add(f"no dump local frame at step {s}: its contacts are unknown (NaN)")
         wid = [(wi, fid) for wi, fid in wall_ids if all(f"f_{fid}[{k}]" in fr2["columns"] for k in range(1, 9))]
         row, arrays = _frame_rows(scene_obj, fr2, lf2, wid)
-        if "vx" in missing_cols(fr):
+        if "vx" in _missing_cols(fr):
             row["E_trans"] = float("nan")
-        if "omegax" in missing_cols(fr):
+        if "omegax" in _missing_cols(fr):
             row["E_rot"] = float("nan")
         if lf2 is None:
             row["contacts"] = float("nan")
@@ -1170,7 +1165,7 @@ def _comment(s) -> str:
     return re.sub(r"[\n\r]", " ", str(s))
 
 
-def missing_cols(frame) -> set:
+def _missing_cols(frame) -> set:
     cols = frame["columns"]
     miss = set()
     if not all(c in cols for c in ("vx", "vy", "vz")):
