@@ -770,11 +770,13 @@ def _frame_rows(scene, frame, local, wall_ids):
         dist = np.asarray(c["c_gbpair[1]"], dtype=np.float64)
         f = np.stack([np.asarray(c[f"c_gbpair[{k}]"], dtype=np.float64) + np.asarray(c[f"c_gbpair[{k + 3}]"])
                       for k in (2, 3, 4)], axis=1)
+        delta = radius[i] + radius[j] - dist
+        touch = delta > 0.0           # pair/local lists every pair within the types' cutoff, touching or not
+        i, j, dist, f, delta = i[touch], j[touch], dist[touch], f[touch], delta[touch]
         d = x3[i] - x3[j]
         for a in range(3):
             if per[a]:
                 d[:, a] -= L[a] * np.round(d[:, a] / L[a])
-        delta = radius[i] + radius[j] - dist
         meff = np.where(fixed[i], mass[j], np.where(fixed[j], mass[i], mass[i] * mass[j] / (mass[i] + mass[j])))
         rs = radius[i] * radius[j] / (radius[i] + radius[j])
         for a, b in set(zip(spec[i].tolist(), spec[j].tolist())):
