@@ -20,7 +20,9 @@ have one mass each, otherwise listed), ``pair_style granular`` with ``hooke k γ
 damping tsuji`` (E* and r exactly; with k_n, ν = 0 and E = 2E*), ``tangential linear_history k_t x μ``
 / ``linear_nohistory 0 0``, ``neigh_modify exclude type``, ``group ... type``, ``fix gravity``
 (``vector``), ``fix wall/gran`` ``xplane``/``yplane``/``zplane`` (``shear`` too) → plane walls,
-``fix nve/sphere`` (``disc`` in 2D), ``fix enforce2d``, ``thermo`` and the dump intervals. Every
+``fix nve/sphere`` (``disc`` in 2D; on the free types when others are frozen), ``fix enforce2d``,
+``fix freeze`` and ``fix move linear`` / ``rotate`` on frozen types (fixed species: the exporter's
+fixed particles), ``thermo`` and the dump intervals. Every
 other command — fixes, computes, regions, other pair styles or models — is listed with its line
 and the reason. The run folder is what :func:`dem.lammps.run_lammps` writes: scene.toml (+
 particles.csv), series.csv, snapshots/*.vtu + particles.pvd (one per dump frame), plus
@@ -104,10 +106,8 @@ _COMMAND_REASONS = {
 _FIX_REASONS = {
     "langevin": "a thermostat (random and drag forces), which grainbridge's scenes have not",
     "viscous": "a drag force on every particle, which grainbridge's scenes have not",
-    "move": "prescribed motion: grainbridge's fixed species (species.fixed) take infinite mass in their contacts, "
-            "LAMMPS' moved atoms their own mass in m_eff, so it is not the same physics (the exporter refuses "
-            "fixed particles for the same reason)",
-    "freeze": "frozen atoms (infinite mass in grainbridge's fixed species, their own mass in LAMMPS' m_eff)",
+    "move": "prescribed motion of atoms that are not frozen (fix freeze): LAMMPS' contacts take their own mass in "
+            "m_eff, grainbridge's fixed species an infinite one, so it is not the same physics",
     "setforce": "forces overridden", "addforce": "an added force", "aveforce": "averaged forces",
     "deform": "a deforming box (grainbridge's domain is fixed)",
     "pour": "atoms inserted during the run (grainbridge's particles are those of the start)",
@@ -299,6 +299,9 @@ class _Import:
         self.groups: dict[str, Optional[set]] = {"all": None}
         self.walls: list[dict] = []  # {"wall": dict, "normal": ..., "tangential": ..., "types": set, "fix": id}
         self.integrated = False
+        self.frozen: set = set()     # types under fix freeze (fixed species; set by _frozen_types first)
+        self.moves: dict = {}        # type → the species' fixed motion (fix move linear / rotate)
+        self.integrated_types = None  # types of fix nve/sphere on a group (None: all)
         self.dumps: list[dict] = []  # {"id", "style", "every", "file", "columns"}
         self.computes: dict[str, tuple[str, list[str]]] = {}
         self.thermo = None
@@ -318,6 +321,10 @@ class _Import:
         """The one m_eff of type pair (a, b), None if no pair exists; _Bad if there are several."""
         if a not in self.mass_of_type or b not in self.mass_of_type:
             return None
+        if a in self.frozen or b in self.frozen:       # fix freeze: m_eff = the free atom's mass
+            if a in self.frozen and b in self.frozen:
+                return None                            # frozen pairs: no force acts on either
+            return self.meff_wall(b if a in self.frozen else a)
         (ma0, ma1, na), (mb0, mb1, nb) = self.mass_of_type[a], self.mass_of_type[b]
         if a == b and na < 2:
             return None
@@ -339,7 +346,7 @@ class _Import:
     def present_pairs(self):
         ts = sorted(self.mass_of_type)
         return [(a, b) for i, a in enumerate(ts) for b in ts[i:]
-                if not (a == b and self.mass_of_type[a][2] < 2)]
+                if not (a == b and self.mass_of_type[a][2] < 2) and not (a in self.frozen and b in self.frozen)]
 
     # ---- gran/hooke coefficients → (normal, tangential) dicts for one m_eff
     @staticmethod
@@ -673,9 +680,22 @@ class _Import:
             self.gravity = self.gravity + mag * vec / n
             self.mapped(where, line, f"domain.gravity = {[float(v) for v in self.gravity]}")
             return
+        if style == "freeze":
+            ts = self.group_types(group, "fix freeze")
+            self.mapped(where, line, f"types {sorted(ts)}: fixed species (not integrated; a contact with a free "
+                                     f"particle takes its mass as m_eff, as grainbridge's infinite mass does)")
+            return
+        if style == "move":
+            self.fix_move(where, line, group, args)
+            return
         if style == "nve/sphere":
             if group != "all":
-                raise _Bad("integrates only a group: the other particles would be fixed, which is not mapped")
+                ts = self.group_types(group, "fix nve/sphere")
+                rest = set(self.mass_of_type) - ts
+                if rest - self.frozen:
+                    raise _Bad(f"integrates only types {sorted(ts)}: types {sorted(rest - self.frozen)} would stand "
+                               f"still without being frozen (fix freeze), which is not mapped")
+                self.integrated_types = ts
             extra = [w for w in args if w not in ("disc", "update", "dipole", "dipole/dlm")]
             if extra or "update" in args:
                 raise _Bad(f"nve/sphere options {' '.join(args)!r}")
@@ -698,6 +718,47 @@ class _Import:
             return
         why = _FIX_REASONS.get(style, "no grainbridge counterpart in this importer")
         raise _Bad(f"fix {style}: {why} (only gravity, nve/sphere, enforce2d and wall/gran planes are mapped)")
+
+    def group_types(self, group: str, what: str) -> set:
+        ts = self.groups.get(group)
+        if group == "all":
+            return set(range(1, self.ntypes + 1))
+        if not isinstance(ts, set):
+            raise _Bad(f"{what} on group {group!r}, which is not a group of atom types")
+        return ts
+
+    def fix_move(self, where, line, group, args):
+        """``fix move linear vx vy vz`` / ``rotate Px Py Pz Rx Ry Rz period`` on frozen types → their
+        species' fixed motion (the exporter's mapping, inverted)."""
+        ts = self.group_types(group, "fix move")
+        if not ts <= self.frozen:
+            raise _Bad(f"fix move on types {sorted(ts - self.frozen)} that are not frozen (fix freeze): "
+                       + _FIX_REASONS["move"])
+        if args and args[0] == "linear" and len(args) == 4 and "NULL" not in args:
+            u = [_float(w, "velocity") for w in args[1:4]]
+            motion = {"velocity": u[:self.dim]}
+        elif args and args[0] == "rotate" and len(args) == 8:
+            c = [_float(w, "point") for w in args[1:4]]
+            ax = np.array([_float(w, "axis") for w in args[4:7]])
+            period = _float(args[7], "period")
+            n = float(np.linalg.norm(ax))
+            if n == 0.0 or period == 0.0:
+                raise _Bad("a zero rotation axis or period")
+            om = (2.0 * math.pi / period) * ax / n
+            if self.dim == 2:
+                if abs(om[0]) > 0.0 or abs(om[1]) > 0.0:
+                    raise _Bad("2D: a rotation about an axis other than z")
+                motion = {"angular_velocity": float(om[2]), "rotation_center": c[:2]}
+            else:
+                motion = {"angular_velocity": [float(o) for o in om], "rotation_center": c}
+        else:
+            raise _Bad("fix move other than 'linear vx vy vz' (no NULL) or 'rotate Px Py Pz Rx Ry Rz period' "
+                       "(wiggle, variable, transrot: no grainbridge motion)")
+        for t in ts:
+            if t in self.moves:
+                raise _Bad(f"type {t} already has a fix move")
+            self.moves[t] = motion
+        self.mapped(where, line, f"types {sorted(ts)}: fixed = {motion}")
 
     def fix_wall(self, where, line, fid, group, args):
         gtypes = self.groups.get(group, "missing")
@@ -780,6 +841,26 @@ class _Import:
 # --------------------------------------------------------------------------------------------------
 # local dumps: which columns are ids, distance, forces
 # --------------------------------------------------------------------------------------------------
+def _frozen_types(commands, ntypes: int) -> set:
+    """The atom types under ``fix ID GROUP freeze`` (GROUP all or a group of types), read ahead of the
+    laws: their contacts' m_eff is the free atom's mass (LAMMPS' GRANULAR pair styles with fix freeze)."""
+    groups: dict = {"all": set(range(1, ntypes + 1))}
+    frozen: set = set()
+    for _, line in commands:
+        w = line.split()
+        try:
+            if w[0] == "group" and len(w) >= 4 and w[2] == "type":
+                ts = set()
+                for word in w[3:]:
+                    ts.update(_types_of(word, ntypes))
+                groups[w[1]] = ts
+            elif w[0] == "fix" and len(w) >= 4 and w[3] == "freeze" and w[2] in groups:
+                frozen |= groups[w[2]]
+        except (ValueError, IndexError, _Bad):
+            continue
+    return frozen
+
+
 def _local_meaning(columns: Sequence[str], computes: dict) -> dict:
     """{meaning: column} for the meanings patom1, patom2, dist, fx, fy, fz, p1, p2, p3 (pair/local's
     svector: the tangential force) found among a dump local's columns; "total" True when fx fy fz
@@ -887,6 +968,7 @@ def import_lammps(data, out, dumps: Sequence = (), local_dumps: Sequence = (), l
             first = f.readline().strip()
         if first.startswith("LAMMPS ("):
             report.notes.append(f"the log was written by {first}")
+    imp.frozen = _frozen_types(commands, imp.ntypes)   # before the laws: m_eff of a frozen type's contacts
     for where, line in commands:
         imp.command(where, line)          # units metal etc. raise here, before anything is written
     if not commands:
@@ -964,7 +1046,16 @@ def import_lammps(data, out, dumps: Sequence = (), local_dumps: Sequence = (), l
                                     f"{float(r_t.min())!r}..{float(r_t.max())!r} (grainbridge: one per species); "
                                     f"species type{t} takes their mean, the masses are not the run's"))
             rho = float(np.mean(r_t))
-        species.append({"name": f"type{t}", "density": rho})
+        sp = {"name": f"type{t}", "density": rho}
+        if t in imp.frozen:
+            sp["fixed"] = imp.moves.get(t, True)
+            if imp.integrated_types is None and commands and t not in imp.moves:
+                moving = np.any(v[types == t] != 0.0) or np.any(w[types == t] != 0.0)
+                if moving:
+                    report.unmapped.append(("fix freeze", f"type {t}", "frozen atoms that fix nve/sphere on all "
+                                            "also integrates drift at their start velocity; the fixed species is "
+                                            "at rest"))
+        species.append(sp)
     names = [s["name"] for s in species]
     if dim == 2:
         if np.any(np.abs(xw[:, 2]) > 0.0) or np.any(v[:, 2] != 0.0):

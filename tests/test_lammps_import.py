@@ -414,3 +414,46 @@ def test_changes_between_runs_are_listed(tmp_path):
     assert after == ["fix 3 all viscous 0.1", "timestep 2e-4"]
     sc = load_scene(tmp_path / "out" / "scene.toml")
     assert sc.run.steps == 15 and sc.run.dt == 1e-4
+
+
+@needs_lmp
+def test_fixed_particles_round_trip(tmp_path):
+    """The exporter's fixed particles (fix freeze + fix move rotate / linear, nve/sphere on the free
+    group) import back as fixed species with the same motion, the contact law of a free–fixed pair
+    with m_eff = the free particle's mass (k and γ of the (r, t_c) law at m_eff = m = 1), and the
+    series of run_lammps bit for bit (energies of the free particles only)."""
+    import math
+    from conftest import RHO_UNIT_MASS  # noqa: F401  (the scene's unit-mass density)
+    from test_fixed import TC, R, fixed_scene, ring
+    from dem.lammps import FRAME_CONTACTS_NAME, FRAMES_NAME, run_lammps
+    from dem import species as dsp
+    xr = ring(16, 2.0)
+    x = np.vstack([xr, [[0.95, 0.0, 0.0]]])           # a ball inside the turning ring, 0.05 from it
+    v = np.zeros_like(x)
+    v[-1] = [1.0, 0.3, 0.0]
+    motion = {"angular_velocity": [0.0, 0.0, 0.7], "rotation_center": [0.0, 0.0, 0.0]}
+    for name, mot in (("rot", motion), ("lin", {"velocity": [0.1, -0.2, 0.05]})):
+        sc = fixed_scene(tmp_path, x, v, ["glued"] * 16 + ["grain"], mot, steps=600, name=f"{name}.csv")
+        run_lammps(sc, tmp_path / name)
+        w = tmp_path / name / "lammps"
+        rep = li.import_lammps(w / "scene.data", tmp_path / f"{name}-imp", dumps=[w / FRAMES_NAME],
+                               local_dumps=[w / FRAME_CONTACTS_NAME], log=w / "log.lammps")
+        assert rep.scene_loads, rep.scene_error
+        assert not [u for u in rep.unmapped if "freeze" in u[1] or "move" in u[1] or "nve/sphere" in u[1]], \
+            rep.unmapped
+        imp = load_scene(tmp_path / f"{name}-imp" / "scene.toml")
+        fx = imp.species[1].fixed
+        assert imp.species[0].fixed is None and fx is not None
+        if name == "rot":
+            assert np.allclose(fx.angular_velocity, [0.0, 0.0, 0.7], rtol=1e-12, atol=0.0)
+            assert np.allclose(fx.rotation_center, [0.0, 0.0, 0.0], atol=0.0)
+        else:
+            assert np.array_equal(fx.velocity, [0.1, -0.2, 0.05])
+        k, g = dsp.stiffness_damping_per_meff(R, TC)
+        it = [i for i in imp.interactions if set(i.species) == {"type1", "type2"}][0]
+        assert it.normal.stiffness == pytest.approx(k * 1.0, rel=1e-12)       # m_eff = the ball's mass 1
+        assert it.normal.damping == pytest.approx(g * 1.0, rel=1e-12)
+        a = read_series_csv(tmp_path / name / "series.csv")
+        b = read_series_csv(tmp_path / f"{name}-imp" / "series.csv")
+        assert all(np.array_equal(a[c], b[c]) for c in a)
+        assert a["contacts"].max() > 0                # the ball met the ring
