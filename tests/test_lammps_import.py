@@ -6,6 +6,7 @@ Debian's lmp, then imported from its data file, dumps and log. The imported scen
 equal the original's, the series the energies LAMMPS printed, the coarse-graining the one of the
 dump itself. Every output goes to tmp_path.
 """
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -55,7 +56,7 @@ def _scene_dict(tmp: Path) -> dict:
 def _run(folder: Path, scene) -> dict:
     out = export_lammps(scene, folder, frames_every=EVERY)
     subprocess.run([LMP, "-in", Path(out["input"]).name, "-log", "log.lammps", "-screen", "none"], cwd=folder,
-                   check=True, env={"OMP_NUM_THREADS": "1", "PATH": "/usr/bin:/bin"}, timeout=120)
+                   check=True, env=dict(os.environ, OMP_NUM_THREADS="1"), timeout=120)
     out["log"] = folder / "log.lammps"
     return out
 
