@@ -790,12 +790,14 @@ def _frame_rows(scene, frame, local, wall_ids):
     for wall, fid in wall_ids:
         flag = np.asarray(cols[f"f_{fid}[1]"], dtype=np.float64)[inv]
         hit = np.nonzero(flag != 0.0)[0]
-        if not hit.size:
-            continue
-        f = pick(tuple(f"f_{fid}[{k}]" for k in (2, 3, 4)))[hit]
         cp = pick(tuple(f"f_{fid}[{k}]" for k in (5, 6, 7)))[hit]
         d = x3[hit] - cp
         delta = radius[hit] - np.sqrt(np.sum(d * d, axis=1))
+        touch = delta > 0.0           # as the native engine: δ = 0 is no contact (LAMMPS 2021 flags it, 2025 not)
+        hit, d, delta = hit[touch], d[touch], delta[touch]
+        if not hit.size:
+            continue
+        f = pick(tuple(f"f_{fid}[{k}]" for k in (2, 3, 4)))[hit]
         wspec = names.index(scene.walls[wall].species)
         for a in set(spec[hit].tolist()):
             sel = spec[hit] == a

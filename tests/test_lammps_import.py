@@ -132,7 +132,7 @@ def test_round_trip_physics_series_and_cg(lammps_run, tmp_path):
     assert np.array_equal(s["step"], ref[:, 0].astype(int))
     assert np.allclose(s["E_trans"], ref[:, 2], rtol=1e-10, atol=0.0)
     assert np.allclose(s["E_rot"], ref[:, 3], rtol=1e-10, atol=1e-300)
-    assert s["E_rot"][-1] > 0.0 and s["contacts"].min() > 0 and s["max_overlap"][-1] > 0.0
+    assert s["E_rot"][-1] > 0.0 and s["contacts"][1:].min() > 0 and s["max_overlap"][-1] > 0.0   # step 0: δ = 0
     assert np.all(np.isfinite(s["E_el"]))
     # cg of the imported run folder = cg of the dump itself
     from coupling.cg import coarse_grain
