@@ -43,7 +43,8 @@ import numpy as np
 
 from . import io as dio
 from .errors import SceneError
-from .io.lammps import LAMMPS_4PI3, _box3, _wrap_with_images, dump_positions, read_data, read_dump, read_local_dump
+from .io.lammps import (LAMMPS_4PI3, _box3, _is_number, _number, _wrap_with_images, dump_positions, read_data,
+                        read_dump, read_local_dump)
 from .laws.hertz import tsuji_alpha
 from .lammps import _Frames, _frame_rows
 from .run import RUN_FILES, RunWriter
@@ -229,19 +230,11 @@ def read_commands(path, kind: str = "input") -> list[tuple[str, str]]:
             value = " ".join(words[3:]).strip("\"'")
             if words[2] == "index" and words[1] in variables:
                 pass                                  # LAMMPS: an index variable is not redefined
-            elif words[2] != "equal" or _is_float(value):
+            elif words[2] != "equal" or _is_number(value):
                 variables[words[1]] = value
         line = _VAR.sub(lambda m: variables.get(m.group(1) or m.group(2), m.group(0)), line)
         out.append((where, line))
     return out
-
-
-def _is_float(s: str) -> bool:
-    try:
-        float(s)
-    except ValueError:
-        return False
-    return True
 
 
 # --------------------------------------------------------------------------------------------------
@@ -256,13 +249,11 @@ class _Refused(ValueError):
 
 
 def _float(word: str, what: str) -> float:
+    """A finite float of a command's word, or _Bad (the command is listed, not mapped)."""
     try:
-        x = float(word)
-    except ValueError:
-        raise _Bad(f"{what} {word!r} is not a number") from None
-    if not math.isfinite(x):
-        raise _Bad(f"{what} {word!r} is not finite")
-    return x
+        return _number(word, "command", what)
+    except ValueError as exc:
+        raise _Bad(str(exc).removeprefix("command: ")) from None
 
 
 def _types_of(spec: str, ntypes: int) -> list[int]:
