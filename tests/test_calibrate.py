@@ -101,7 +101,8 @@ def test_bad_csv(tmp_path, text, msg):
 def test_cli_end_to_end(tmp_path, capsys):
     """``grainbridge calibrate --data`` on a tiny CSV (three curves of 31 rows, from
     ``python -m coupling.calibrate.example``'s generator): params.toml with exactly the keys B, G,
-    A0, A_max, beta_A, s_max and their _std, within 3 std of the truth; report.md with the
+    A0, A_max, beta_A, s_max and their _std, within 3 std of the truth, usable = true and no
+    warnings; report.md with the
     left-out mode's prediction; one PNG per curve; a non-empty --out refused (exit 2) unless
     --force."""
     assert example_main([str(tmp_path / "example.csv")]) == 0        # the shipped generator runs
@@ -112,8 +113,9 @@ def test_cli_end_to_end(tmp_path, capsys):
     assert main(["calibrate", "--data", str(tiny), "--out", str(out)]) == 0
     with open(out / "params.toml", "rb") as fh:
         d = tomllib.load(fh)
-    assert sorted(d) == sorted(list(PARAM_KEYS) + [f"{k}_std" for k in PARAM_KEYS])
-    P, std = read_params(out / "params.toml")
+    assert sorted(d) == sorted(list(PARAM_KEYS) + [f"{k}_std" for k in PARAM_KEYS] + ["usable", "warnings"])
+    assert d["usable"] is True and d["warnings"] == []
+    P, std = read_params(out / "params.toml", require_usable=True)
     for k in PARAM_KEYS:
         assert abs(getattr(P, k) - getattr(TRUTH, k)) < 3.0 * std[k], k
     rep = (out / "report.md").read_text()

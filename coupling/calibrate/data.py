@@ -6,8 +6,10 @@ ignored and named in the report): the mode (0–4, as in ``continuum.constitutiv
 number, volumetric and deviatoric strain (compression positive) and isotropic and deviatoric stress
 in the eigen-system, in the conventions of ``continuum.constitutive.law`` (stresses in any one
 unit). Consecutive rows of one mode with increasing step form one curve; a new curve starts where
-the mode changes or the step does not increase. A row with an empty, NaN or infinite value is
-reported (line number) and dropped.
+the mode changes or the step does not increase. An optional column ``label`` names the curves (the
+element test each row came from, as ``grainbridge calibrate CONFIG.toml`` writes it): a new curve
+also starts where it changes, and the curve takes it as its label (else ``mode M #k``). A row with
+an empty, NaN or infinite value is reported (line number) and dropped.
 
 Which path a curve ran on is read from its mode and checked on the curve (:func:`infer_controls`):
 a mode that holds a stress (3: the lateral σ2, 4: p) is replayed with that stress held at its mean
@@ -26,6 +28,8 @@ import numpy as np
 from continuum.constitutive.path import COEFFICIENTS, MODES
 
 COLUMNS = ("mode", "step", "eps_v", "gamma", "p", "tau")
+#: the optional column naming each row's curve
+LABEL = "label"
 #: the conjugate of each control: what the model predicts where the control is given
 CONJUGATE = {"eps_v": "p", "gamma": "tau", "e1": "sigma1", "e2": "sigma2",
              "p": "eps_v", "tau": "gamma", "sigma1": "e1", "sigma2": "e2"}
@@ -94,7 +98,8 @@ def read_curves(path) -> Curves:
         raise ValueError(f"{path}: missing column(s) {', '.join(missing)}; the header is {', '.join(header)!s}, "
                          f"need exactly the columns {', '.join(COLUMNS)}")
     idx = [header.index(c) for c in COLUMNS]
-    ignored = [h for h in header if h not in COLUMNS]
+    lab = header.index(LABEL) if LABEL in header else None
+    ignored = [h for h in header if h not in COLUMNS and h != LABEL]
     recs, dropped = [], []
     for n, row in enumerate(rows[1:], start=2):
         if not any(x.strip() for x in row):
@@ -110,25 +115,29 @@ def read_curves(path) -> Curves:
         if mode != int(mode) or int(mode) not in MODES:
             raise ValueError(f"{path}: line {n}, mode = {row[idx[0]].strip()}: allowed "
                              f"{', '.join(str(m) for m in MODES)}")
-        recs.append((n, int(mode), *vals[1:]))
+        recs.append((n, int(mode), *vals[1:], row[lab].strip() if lab is not None else ""))
     if not recs:
         raise ValueError(f"{path}: no finite rows" + (f" ({len(dropped)} dropped)" if dropped else ""))
     curves, start = [], 0
     for i in range(1, len(recs) + 1):
-        if i == len(recs) or recs[i][1] != recs[i - 1][1] or recs[i][2] <= recs[i - 1][2]:
-            block = np.array([r[2:] for r in recs[start:i]], dtype=float)
+        if (i == len(recs) or recs[i][1] != recs[i - 1][1] or recs[i][2] <= recs[i - 1][2]
+                or recs[i][-1] != recs[i - 1][-1]):
+            block = np.array([r[2:-1] for r in recs[start:i]], dtype=float)
             first, last = recs[start][0], recs[i - 1][0]
-            curves.append(CurveData(recs[start][1], "", first, block[:, 0], block[:, 1], block[:, 2],
-                                    block[:, 3], block[:, 4],
+            curves.append(CurveData(recs[start][1], recs[start][-1], first, block[:, 0], block[:, 1],
+                                    block[:, 2], block[:, 3], block[:, 4],
                                     [ln for ln, _ in dropped if first <= ln <= last]))
             start = i
+    for c in curves:                                  # unlabelled: by mode
+        c.label = c.label or f"mode {c.mode}"
     count = {}
     for c in curves:
-        count[c.mode] = count.get(c.mode, 0) + 1
+        count[c.label] = count.get(c.label, 0) + 1
     seen = {}
-    for c in curves:
-        seen[c.mode] = seen.get(c.mode, 0) + 1
-        c.label = f"mode {c.mode}" + (f" #{seen[c.mode]}" if count[c.mode] > 1 else "")
+    for c in curves:                                  # a label twice: numbered
+        seen[c.label] = seen.get(c.label, 0) + 1
+        if count[c.label] > 1:
+            c.label = f"{c.label} #{seen[c.label]}"
     return Curves(curves, dropped, ignored, str(path))
 
 

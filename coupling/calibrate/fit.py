@@ -366,3 +366,23 @@ def warnings(fit: Fit, dim: int) -> list:
         out.append("one curve only: its noise is estimated from the fit's own residuals, so s² ≈ 1 by "
                    "construction and the ± rest on that estimate")
     return out
+
+
+def usability(fit: Fit, dim: int) -> tuple:
+    """(usable, reasons): whether the fitted law can be used as it is — every value finite, every
+    parameter determined by the curves (a finite standard deviation) and the law inside its
+    stability limit |A| < √(dB · 2G) for A0 and A_max (``Params.check_stable``, which the driver
+    and the FEM material refuse otherwise). Correlated parameters and a single curve leave it
+    usable: they make the ± unreliable, not the law (``warnings`` names them)."""
+    why = []
+    bad = [k for k in PARAM_KEYS if not math.isfinite(float(fit.value(k)))]
+    if bad:
+        why.append(f"{', '.join(bad)} not finite")
+    lost = [k for k in PARAM_KEYS if not math.isfinite(float(fit.std[k]))]
+    if lost:
+        why.append(f"{', '.join(lost)} not determined by these curves (infinite standard deviation)")
+    try:
+        fit.params.check_stable(dim)
+    except ValueError as e:
+        why.append(f"unstable: {e}")
+    return not why, why

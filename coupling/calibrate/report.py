@@ -1,7 +1,9 @@
 """What ``grainbridge calibrate --data`` writes, every file atomically (``dem.io.atomic``):
 
 * ``params.toml`` — the keys ``B, G, A0, A_max, beta_A, s_max`` and ``<key>_std`` for each (the
-  fit of all usable curves), readable back with :func:`read_params`;
+  fit of all usable curves), ``usable`` (false when the fitted law cannot be used as it is:
+  :func:`~coupling.calibrate.fit.usability`) and ``warnings`` (the fit's warnings, in words),
+  readable back with :func:`read_params` (and :func:`read_status` for the flag);
 * ``report.md`` — the curves and how each was replayed, the rows and curves left out and why, the
   parameters with their standard deviations and correlations, the residuals of every curve, and
   the prediction of the mode left out of a second fit, with its error;
@@ -10,6 +12,7 @@
 """
 from __future__ import annotations
 
+import json
 import math
 import re
 import tomllib
@@ -20,7 +23,7 @@ import numpy as np
 from continuum.constitutive.law import PARAM_KEYS, Params
 from dem.io import atomic_write, atomic_write_text
 
-from .fit import predict, step_error
+from .fit import predict, step_error, usability
 from .fit import warnings as fit_warnings
 
 UNITS = {"B": "stress", "G": "stress", "A0": "stress", "A_max": "stress", "beta_A": "-", "s_max": "-"}
@@ -29,21 +32,47 @@ UNITS = {"B": "stress", "G": "stress", "A0": "stress", "A_max": "stress", "beta_
 def params_toml(fit, source: str, dim: int) -> str:
     lines = [f"# the anisotropic law (Magnanimo & Luding 2011) fitted by grainbridge calibrate to {source}",
              f"# {dim}D; B, G, A0, A_max in the stress unit of the data; beta_A, s_max dimensionless;",
-             "# <key>_std: one standard deviation (s² (JᵀJ)⁻¹ at the least-squares solution)"]
+             "# <key>_std: one standard deviation (s² (JᵀJ)⁻¹ at the least-squares solution)",
+             "# usable = false: the law as fitted cannot be used (unstable, or a parameter not determined:",
+             "# infinite std); warnings: why, and what makes the uncertainties unreliable"]
     for k in PARAM_KEYS:
-        lines.append(f"{k} = {fit.value(k)!r}")
-        lines.append(f"{k}_std = {fit.std[k]!r}")
+        lines.append(f"{k} = {float(fit.value(k))!r}")          # float(): never NumPy 2's np.float64(…)
+        lines.append(f"{k}_std = {float(fit.std[k])!r}")
+    usable, _ = usability(fit, dim)
+    lines.append(f"usable = {'true' if usable else 'false'}")
+    ws = fit_warnings(fit, dim)
+    # a JSON string is a TOML basic string (the escapes \" \\ \n \uXXXX are TOML's too)
+    lines.append("warnings = [" + "".join(f"\n    {json.dumps(w, ensure_ascii=False)}," for w in ws)
+                 + ("\n]" if ws else "]"))
     return "\n".join(lines) + "\n"
 
 
-def read_params(path):
-    """(Params, {key: std}) from a params.toml that ``grainbridge calibrate`` wrote."""
+def _load(path) -> dict:
     with open(path, "rb") as f:
         d = tomllib.load(f)
     missing = [k for k in PARAM_KEYS if k not in d]
     if missing:
         raise ValueError(f"{path}: missing key(s) {', '.join(missing)}")
+    return d
+
+
+def read_params(path, require_usable: bool = False):
+    """(Params, {key: std}) from a params.toml that ``grainbridge calibrate`` wrote. With
+    ``require_usable``, a file that says ``usable = false`` is a ValueError naming its warnings (a
+    file written before the flag existed has none and passes)."""
+    d = _load(path)
+    if require_usable and d.get("usable") is False:
+        raise ValueError(f"{path}: usable = false, the fitted law cannot be used as it is: "
+                         + "; ".join(d.get("warnings", [])))
     return Params(**{k: d[k] for k in PARAM_KEYS}), {k: d.get(f"{k}_std", math.nan) for k in PARAM_KEYS}
+
+
+def read_status(path) -> tuple:
+    """(usable, warnings) of a params.toml: usable True/False, or None for a file written before
+    ``grainbridge calibrate`` recorded it; warnings a list of strings."""
+    d = _load(path)
+    u = d.get("usable")
+    return (None if u is None else bool(u)), list(d.get("warnings", []))
 
 
 def _slug(label: str) -> str:
@@ -97,16 +126,18 @@ def _fmt(v, s=None):
     return f"{v:.6g} ± {s:.2g}"
 
 
-def write_report(out, curves, fit, loo, dim, source):
+def write_report(out, curves, fit, loo, dim, source, notes=None):
     """Write params.toml, report.md and the PNGs into ``out`` (a folder); returns the paths.
-    ``loo`` is None or (mode, fit without it, [(prepared curve, model curve, errors)])."""
+    ``loo`` is None or (what was left out — "mode 4", or a curve's label —, the fit without it,
+    [(prepared curve, model curve, errors)]); ``notes``: Markdown lines placed after the title."""
     out = Path(out)
     paths = [out / "params.toml"]
     atomic_write_text(paths[0], params_toml(fit, source, dim))
     L = [f"# Calibration of the anisotropic law on {source}", "",
          f"{dim}D; the law and its conventions: docs/constitutive.md (Magnanimo & Luding, Granular Matter 13 "
-         f"(2011) 225). Stresses in the unit of the data; strains compression positive.", "",
-         "## Curves", "", "| curve | rows | first line | replayed with | fitted |", "|---|---|---|---|---|"]
+         f"(2011) 225). Stresses in the unit of the data; strains compression positive.", ""]
+    L += list(notes or [])
+    L += ["## Curves", "", "| curve | rows | first line | replayed with | fitted |", "|---|---|---|---|---|"]
     used = {id(p.curve): p for p in fit.used}
     why_out = dict(fit.left_out)
     for c in curves.curves:
@@ -143,6 +174,10 @@ def write_report(out, curves, fit, loo, dim, source):
     for i, k in enumerate(PARAM_KEYS):
         L.append(f"| {k} | " + " | ".join(f"{corr[i, j]:+.2f}" if np.isfinite(corr[i, j]) else "—"
                                           for j in range(len(PARAM_KEYS))) + " |")
+    usable, why = usability(fit, dim)
+    if not usable:
+        L += ["", "**The fitted law is not usable as it is** (params.toml: `usable = false`): "
+              + "; ".join(why) + "."]
     for w in fit_warnings(fit, dim):
         L += ["", f"**Warning:** {w}."]
     err = step_error(fit, dim)
@@ -171,10 +206,10 @@ def write_report(out, curves, fit, loo, dim, source):
     if loo is None:
         L += ["No validation fit: the data hold fewer than two modes, or `--leave-out none` was given.", ""]
     else:
-        mode, lfit, preds = loo
-        L += [f"Fitted again without mode {mode}; the law with those parameters then predicts mode {mode} "
-              f"from its measured first row (nothing of mode {mode} fitted).", "",
-              "| key | without mode " + str(mode) + " | all curves |", "|---|---|---|"]
+        what, lfit, preds = loo
+        L += [f"Fitted again without {what}; the law with those parameters then predicts {what} "
+              f"from its measured first row (nothing of {what} fitted).", "",
+              "| key | without " + _cell(what) + " | all curves |", "|---|---|---|"]
         for k in PARAM_KEYS:
             L.append(f"| {k} | {_fmt(lfit.value(k), lfit.std[k])} | {_fmt(fit.value(k), fit.std[k])} |")
         L += ["", "| curve | quantity | RMS prediction error | relative to the data's range |", "|---|---|---|---|"]
@@ -182,7 +217,7 @@ def write_report(out, curves, fit, loo, dim, source):
             for t, (e, rel) in zip(pr.targets, errs):
                 L.append(f"| {pr.curve.label} | {t} | {e:.3g} | {rel:.2%} |")
             png = out / f"{_slug(pr.curve.label)}_predicted.png"
-            plot_curve(png, pr, cv, f"{pr.curve.label}: predicted by the law fitted without mode {mode}",
+            plot_curve(png, pr, cv, f"{pr.curve.label}: predicted by the law fitted without {what}",
                        predicted=True)
             paths.append(png)
         L.append("")
