@@ -260,20 +260,42 @@ def _cmd_cg(a) -> int:
 
 def _cmd_calibrate(a) -> int:
     from .calibrate import calibrate_data
+    from .calibrate.fit import usability
     from .calibrate.fit import warnings as fit_warnings
     t0 = time.perf_counter()
-    res = calibrate_data(a.data, a.out, dim=a.dim, leave_out=a.leave_out, force=a.force, log=log.info,
-                         substeps=a.substeps)
+    if (a.config is None) == (a.data is None):
+        raise ValueError("give either CONFIG.toml (run the element tests it lists, then fit) or --data "
+                         "CURVES.csv (fit curves already measured), not " + ("both" if a.config else "neither"))
+    if a.config is not None:
+        given = [o for o, v in (("--dim", a.dim), ("--leave-out", a.leave_out), ("--substeps", a.substeps))
+                 if v is not None]
+        if given:
+            raise ValueError(f"{', '.join(given)}: with CONFIG.toml, set dim, leave_out, substeps in its [calibrate] "
+                             f"table (one file says how the calibration was made)")
+        from .calibrate import calibrate_config
+        res = calibrate_config(a.config, a.out, executor=a.executor, workers=a.workers, force=a.force,
+                               log=log.info, progress=lambda m: print(m, flush=True))
+        dim = res["config"].dim
+    else:
+        if a.executor != "auto" or a.workers is not None:
+            raise ValueError("--executor and --workers run the element tests of a CONFIG.toml; --data fits "
+                             "curves already measured")
+        dim = 2 if a.dim is None else a.dim
+        res = calibrate_data(a.data, a.out, dim=dim, leave_out=a.leave_out, force=a.force, log=log.info,
+                             substeps=1 if a.substeps is None else a.substeps)
     f = res["fit"]
-    print(f"calibrate: {len(f.used)} curve(s) fitted ({a.dim}D), s² = {f.s2:.3g}; "
+    print(f"calibrate: {len(f.used)} curve(s) fitted ({dim}D), s² = {f.s2:.3g}; "
           + ", ".join(f"{k} = {f.value(k):.4g} ± {f.std[k]:.2g}" for k in f.std))
-    for w in fit_warnings(f, a.dim):
+    if not usability(f, dim)[0]:
+        print("calibrate: the fitted law is NOT usable as it is (params.toml: usable = false): "
+              + "; ".join(usability(f, dim)[1]))
+    for w in fit_warnings(f, dim):
         print(f"calibrate: warning: {w}")
     for label, why in f.left_out:
         print(f"calibrate: {label} left out: {why}")
     if res["loo_fit"] is not None:
         for pr, _, errs in res["predictions"]:
-            print(f"calibrate: {pr.curve.label} predicted by the fit without mode {res['loo_mode']}: RMS error "
+            print(f"calibrate: {pr.curve.label} predicted by the fit without {res['loo_what']}: RMS error "
                   + ", ".join(f"{t} {e:.3g} ({rel:.1%} of its range)" for t, (e, rel) in zip(pr.targets, errs)))
     for p in res["paths"]:
         print(f"wrote {p}")
@@ -412,23 +434,37 @@ def build_parser() -> argparse.ArgumentParser:
     c.set_defaults(func=_cmd_cg)
 
     k = sub.add_parser("calibrate", help="fit the anisotropic law (Magnanimo & Luding 2011) to element-test curves "
-                                         "from any source (CSV), with uncertainties",
+                                         "(a CSV from any source, or the DEM tests a CONFIG.toml lists), with "
+                                         "uncertainties",
                        description="Fit B, G, A0, A_max, beta_A, s_max of the anisotropic law to element-test "
-                                   "curves from any source (our tests, MercuryDPM, YADE, LAMMPS, the laboratory): "
-                                   "no DEM is run. Writes params.toml (each key with <key>_std), report.md and "
-                                   "PNGs. docs/constitutive.md")
-    k.add_argument("--data", required=True, metavar="CURVES.csv",
-                   help="curves with the columns mode, step, eps_v, gamma, p, tau (modes 0-4, compression "
-                        "positive, the box's eigen-system; from any DEM code or experiment; docs/constitutive.md)")
+                                   "curves: either run the DEM element tests CONFIG.toml lists (in parallel "
+                                   "processes, or under mpirun -np K python -m mpi4py.futures -m coupling.cli; "
+                                   "docs/calibrate.md), or fit --data CURVES.csv from any source (our tests, "
+                                   "MercuryDPM, YADE, LAMMPS, the laboratory; no DEM is run). Writes params.toml "
+                                   "(each key with <key>_std, usable, warnings), report.md and PNGs. "
+                                   "docs/constitutive.md")
+    k.add_argument("config", nargs="?", metavar="CONFIG.toml",
+                   help="the element tests to run and fit ([calibrate], [defaults], [[tests]]: docs/calibrate.md)")
+    k.add_argument("--data", metavar="CURVES.csv",
+                   help="instead of CONFIG: curves with the columns mode, step, eps_v, gamma, p, tau (modes 0-4, "
+                        "compression positive, the box's eigen-system; from any DEM code or experiment; "
+                        "docs/constitutive.md)")
     k.add_argument("--out", required=True, metavar="DIR",
-                   help="output folder (made if missing): params.toml, report.md, PNGs; refused if not empty, unless --force")
-    k.add_argument("--dim", type=int, default=2, choices=[2, 3], help="2 (default: p = (σ1+σ2)/2) or 3 (axisymmetric)")
+                   help="output folder (made if missing): params.toml, report.md, PNGs (with CONFIG also "
+                        "CURVES.csv, config.toml, tests/<label>/); refused if not empty, unless --force")
+    k.add_argument("--dim", type=int, choices=[2, 3], help="--data: 2 (default: p = (σ1+σ2)/2) or 3 (axisymmetric)")
     k.add_argument("--leave-out", metavar="MODE",
-                   help="the mode left out of a second fit and predicted by it (default: the highest mode "
-                        "in the data; none: no second fit)")
-    k.add_argument("--substeps", type=int, default=1, metavar="N",
-                   help="model increments per CSV row (default 1; more for coarse curves: report.md estimates "
-                        "the increments' error)")
+                   help="--data: the mode (or a curve's label) left out of a second fit and predicted by it "
+                        "(default: the highest mode in the data; none: no second fit)")
+    k.add_argument("--substeps", type=int, metavar="N",
+                   help="--data: model increments per CSV row (default 1; more for coarse curves: report.md "
+                        "estimates the increments' error)")
+    k.add_argument("--executor", choices=["auto", "process", "mpi", "serial"], default="auto",
+                   help="CONFIG: where the tests run: process (a pool on this machine), mpi (mpi4py.futures' "
+                        "workers), serial (this process); auto (default): mpi under python -m mpi4py.futures, "
+                        "else process")
+    k.add_argument("--workers", type=int, metavar="N",
+                   help="CONFIG: processes for the tests (default: the config's workers, else min(tests, cores))")
     k.add_argument("--force", action="store_true", help="write into a non-empty --out folder")
     k.set_defaults(func=_cmd_calibrate)
     return ap

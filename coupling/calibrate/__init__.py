@@ -16,10 +16,22 @@ from continuum.constitutive.law import check_dim
 
 from .data import CurveData, Curves, read_curves
 from .fit import Fit, check_substeps, fit_curves, prediction_error
-from .report import read_params, write_report
+from .report import read_params, read_status, write_report
 
-__all__ = ["calibrate_data", "read_curves", "fit_curves", "read_params", "Fit", "Curves", "CurveData",
-           "check_out"]
+__all__ = ["calibrate_data", "calibrate_config", "load_config", "read_curves", "fit_curves", "read_params",
+           "read_status", "Fit", "Curves", "CurveData", "check_out"]
+
+
+def calibrate_config(*args, **kw):
+    """``grainbridge calibrate CONFIG.toml``: :func:`coupling.calibrate.element_tests.calibrate_config`."""
+    from .element_tests import calibrate_config as run
+    return run(*args, **kw)
+
+
+def load_config(path):
+    """Read and check a CONFIG.toml: :func:`coupling.calibrate.config.load_config`."""
+    from .config import load_config as load
+    return load(path)
 
 
 def check_out(out, force: bool) -> Path:

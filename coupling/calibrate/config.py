@@ -1,0 +1,180 @@
+"""The CONFIG.toml of ``grainbridge calibrate CONFIG.toml``: which element tests to run, and how to fit.
+
+    [calibrate]              # all optional
+    dim = 2                  # the bi-axial box is 2D (3D comes with the periodic cell)
+    seed = 1                 # each test's seed is derived from it and the test's index
+    workers = 2              # processes on this machine (default: min(tests, cores))
+    leave_out = "auto"       # a test's label, "auto" or "none": the test predicted by a fit without it
+    substeps = 1             # model increments per curve row (grainbridge calibrate --substeps)
+
+    [defaults]               # BiaxialBox fields for every test (dem.biaxial; docs/biaxial.md)
+    count = 64
+    period = 200.0
+
+    [[tests]]                # one element test each: a label and the fields it changes
+    label = "p10"
+    pressure = 10.0
+
+Every key and value is checked before anything runs (:func:`load_config`): an unknown section or
+key, a value of the wrong type or outside its range, a duplicate label or no test at all is a
+ValueError naming the file, the test, the key, the value and what is allowed (the command exits
+with status 2). The ranges of the box's fields are BiaxialBox's own (its ``__post_init__``).
+"""
+from __future__ import annotations
+
+import dataclasses
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from dem.biaxial import BiaxialBox
+
+SECTIONS = ("calibrate", "defaults", "tests")
+CALIBRATE_KEYS = ("dim", "seed", "workers", "leave_out", "substeps")
+ELEMENTS = ("biaxial",)
+#: BiaxialBox's fields a config may set (the seed is derived: [calibrate] seed)
+BOX_FIELDS = tuple(f.name for f in dataclasses.fields(BiaxialBox) if f.name != "seed")
+INT_FIELDS = ("count", "row_every")
+TEST_KEYS = ("label", "element") + BOX_FIELDS
+LABEL = re.compile(r"[A-Za-z0-9_.-]{1,64}")
+
+
+@dataclass(frozen=True)
+class ElementTest:
+    """One element test of a config: its index (0-based, in the file's order), label, element kind,
+    the box it runs and the keys the config set for it (``[defaults]`` and its own, for the report)."""
+    index: int
+    label: str
+    element: str
+    box: BiaxialBox
+    given: tuple = ()          # ((key, value), ...)
+
+
+@dataclass(frozen=True)
+class Config:
+    path: str
+    dim: int
+    seed: int
+    workers: int | None
+    leave_out: str
+    substeps: int
+    tests: tuple = field(default_factory=tuple)
+
+
+def derived_seed(seed: int, index: int) -> int:
+    """Test ``index``'s seed: ``SeedSequence(seed, spawn_key=(index,))``'s first 32-bit word (stable
+    across NumPy versions; a different stream for every test, the same for the same config)."""
+    return int(np.random.SeedSequence(seed, spawn_key=(index,)).generate_state(1)[0])
+
+
+def _int(where, key, v, lo, hi):
+    if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+        raise ValueError(f"{where}: {key} = {v!r}: allowed an integer from {lo} to {hi}")
+    return v
+
+
+def _box_value(where, key, v):
+    """A box field's value, typed: an integer for count and row_every, a number (as float) otherwise;
+    the range is BiaxialBox's to check."""
+    if key in INT_FIELDS:
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise ValueError(f"{where}: {key} = {v!r}: allowed an integer (BiaxialBox.{key})")
+        return v
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ValueError(f"{where}: {key} = {v!r}: allowed a number (BiaxialBox.{key})")
+    return float(v)
+
+
+def _unknown(where, table, allowed):
+    extra = [k for k in table if k not in allowed]
+    if extra:
+        raise ValueError(f"{where}: unknown key {extra[0]!r}" + (f" (and {', '.join(map(repr, extra[1:]))})"
+                                                                  if extra[1:] else "")
+                         + f"; allowed: {', '.join(allowed)}")
+
+
+def parse_config(d: dict, path="CONFIG.toml") -> Config:
+    """A Config from the parsed TOML ``d`` (module docstring); a ValueError names what is wrong."""
+    name = str(path)
+    for k in d:
+        if k not in SECTIONS:
+            raise ValueError(f"{name}: unknown section [{k}]; allowed [calibrate], [defaults], [[tests]]")
+    cal = d.get("calibrate", {})
+    if not isinstance(cal, dict):
+        raise ValueError(f"{name}: calibrate must be a table [calibrate]")
+    where = f"{name} [calibrate]"
+    _unknown(where, cal, CALIBRATE_KEYS)
+    dim = cal.get("dim", 2)
+    if isinstance(dim, bool) or dim != 2:
+        raise ValueError(f"{where}: dim = {dim!r}: allowed 2 (the bi-axial box is 2D; 3D element tests need "
+                         f"the periodic cell, not built yet)")
+    seed = _int(where, "seed", cal.get("seed", 1), 0, 2 ** 63 - 1)
+    workers = cal.get("workers")
+    if workers is not None:
+        workers = _int(where, "workers", workers, 1, 4096)
+    substeps = _int(where, "substeps", cal.get("substeps", 1), 1, 1000)
+    leave_out = cal.get("leave_out", "auto")
+    defaults = d.get("defaults", {})
+    if not isinstance(defaults, dict):
+        raise ValueError(f"{name}: defaults must be a table [defaults]")
+    _unknown(f"{name} [defaults]", defaults, ("element",) + BOX_FIELDS)
+    tests = d.get("tests")
+    if tests is None or (isinstance(tests, list) and not tests):
+        raise ValueError(f"{name}: no element test: give at least one [[tests]] table (a label and the "
+                         f"BiaxialBox fields it changes)")
+    if not isinstance(tests, list) or not all(isinstance(t, dict) for t in tests):
+        raise ValueError(f"{name}: tests must be an array of tables, [[tests]]")
+    out, labels = [], {}
+    for i, t in enumerate(tests):
+        where = f"{name} [[tests]] #{i + 1}"
+        _unknown(where, t, TEST_KEYS)
+        label = t.get("label", f"t{i + 1}")
+        if not isinstance(label, str) or not LABEL.fullmatch(label) or label.isdigit() \
+                or label.lower() in ("auto", "none"):
+            raise ValueError(f"{where}: label = {label!r}: allowed 1 to 64 letters, digits, '_', '.', '-' "
+                             f"(a folder's name), not all digits, not 'auto' or 'none'")
+        if label in labels:
+            raise ValueError(f"{where}: label = {label!r} is also test #{labels[label] + 1}'s; labels must differ")
+        labels[label] = i
+        where = f"{name} [[tests]] #{i + 1} ({label})"
+        merged = dict(defaults, **{k: v for k, v in t.items() if k != "label"})
+        element = merged.pop("element", "biaxial")
+        if element not in ELEMENTS:
+            raise ValueError(f"{where}: element = {element!r}: allowed {', '.join(map(repr, ELEMENTS))} (the "
+                             f"walled bi-axial box; the periodic cell's modes are not built yet)")
+        vals = {k: _box_value(where, k, v) for k, v in merged.items()}
+        try:
+            box = BiaxialBox(**vals, seed=derived_seed(seed, i))
+        except ValueError as e:
+            raise ValueError(f"{where}: {e}") from None
+        out.append(ElementTest(i, label, element, box, tuple(sorted(vals.items()))))
+    if not isinstance(leave_out, str) or (leave_out not in labels and leave_out.lower() not in ("auto", "none")):
+        raise ValueError(f"{name} [calibrate]: leave_out = {leave_out!r}: allowed a test's label "
+                         f"({', '.join(labels)}), 'auto' or 'none'")
+    if leave_out in labels and len(out) < 2:
+        raise ValueError(f"{name} [calibrate]: leave_out = {leave_out!r}: the config has that test only; "
+                         f"nothing would be left to fit")
+    return Config(name, dim, seed, workers, leave_out if leave_out in labels else leave_out.lower(), substeps,
+                  tuple(out))
+
+
+def load_config(path) -> Config:
+    """Read and check a CONFIG.toml (module docstring)."""
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"{str(path)!r}: no such config file")
+    try:
+        with open(p, "rb") as f:
+            d = tomllib.load(f)
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"{path}: not valid TOML: {e}") from None
+    return parse_config(d, path)
+
+
+def describe(test: ElementTest) -> str:
+    """A test's parameters in one line: the keys the config set, then the derived seed."""
+    given = ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}" for k, v in test.given)
+    return (given + ", " if given else "") + f"seed = {test.box.seed}"

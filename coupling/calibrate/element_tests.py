@@ -1,0 +1,364 @@
+"""``grainbridge calibrate CONFIG.toml --out DIR``: run the element tests of a config, then calibrate.
+
+Each test (``config.ElementTest``) runs in a process of its own — a
+``concurrent.futures.ProcessPoolExecutor`` of ``workers`` processes on this machine (start method
+``spawn``: no fork of a process that may hold threads), or, launched as
+``mpirun -np K python -m mpi4py.futures -m coupling.cli calibrate CONFIG.toml --out DIR``, the
+K − 1 worker ranks of ``mpi4py.futures.MPIPoolExecutor``. Each writes its run folder
+``DIR/tests/<label>/`` (the box's ``prep_particles.csv`` and ``curves.csv``). A line is printed as
+each test finishes.
+
+A test that raises (its preparation does not settle, the run blows up: ``SimulationError``, any
+other error), or whose curves hold a NaN or infinite value, is reported with its parameters and its
+error and left out; the curves of the others, in the config's order, go into ``DIR/CURVES.csv``
+(columns ``mode, step, eps_v, gamma, p, tau, label``) and through
+:func:`coupling.calibrate.calibrate_data` — the same fit and the same report.md, params.toml and
+PNGs as ``grainbridge calibrate --data DIR/CURVES.csv``, with the table of the tests at the top of
+report.md. If no test is left, report.md lists the failures and :class:`ElementTestsFailed` is
+raised (exit status 3).
+
+The element test is a plain function, ``runner(test, folder, progress=None)`` → a mapping of
+column arrays holding at least ``mode, step, eps_v, gamma, p, tau`` (:func:`run_biaxial`: the
+walled bi-axial box); another one — a law-generated curve in the tests — is given as
+``calibrate_config(..., runner=f)``; for a process pool it must be a module-level function (it is
+pickled by name).
+"""
+from __future__ import annotations
+
+import csv
+import io
+import logging
+import os
+import sys
+import time
+from concurrent.futures import as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from dem.io import atomic_write_text
+from dem.simulation import SimulationError
+
+from .config import Config, ElementTest, describe, load_config
+from .data import COLUMNS
+
+EXECUTORS = ("auto", "process", "mpi", "serial")
+#: seconds between the box's progress lines (on a terminal only)
+PROGRESS_EVERY = 30.0
+
+
+class ElementTestsFailed(SimulationError):
+    """No element test of the config gave curves to fit (``grainbridge calibrate`` exits with 3)."""
+
+
+@dataclass
+class Outcome:
+    """What one element test gave: its rows (mode, step, eps_v, gamma, p, tau) or its error."""
+    index: int
+    label: str
+    error: str | None
+    rows: np.ndarray | None
+    seconds: float
+    notes: list = field(default_factory=list)      # warnings the run logged (e.g. not quasi-static)
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None
+
+
+def run_biaxial(test: ElementTest, folder: Path, progress=None) -> dict:
+    """The walled bi-axial box (``dem.biaxial.run``): both phases into ``folder``; its curves."""
+    from dem.biaxial import run
+    return run(test.box, folder, progress)
+
+
+class _Notes(logging.Handler):
+    def __init__(self):
+        super().__init__(logging.WARNING)
+        self.notes = []
+
+    def emit(self, record):
+        self.notes.append(record.getMessage())
+
+
+def _box_progress(label):
+    """The box's progress, a line every PROGRESS_EVERY seconds on stderr (a terminal's)."""
+    last = [time.monotonic()]
+
+    def progress(phase, t, total):
+        now = time.monotonic()
+        if now - last[0] >= PROGRESS_EVERY:
+            last[0] = now
+            what = "preparation" if phase == "prep" else "loading"
+            print(f"  {label}: {what}, t = {t:.0f} of {'at most ' if phase == 'prep' else ''}{total:g}",
+                  file=sys.stderr, flush=True)
+    return progress
+
+
+def _rows(curves) -> np.ndarray:
+    missing = [c for c in COLUMNS if c not in curves]
+    if missing:
+        raise ValueError(f"the element test returned no column(s) {', '.join(missing)}")
+    cols = [np.asarray(curves[c], dtype=float).ravel() for c in COLUMNS]
+    if len({len(c) for c in cols}) != 1:
+        raise ValueError("the element test returned columns of different lengths")
+    return np.stack(cols, axis=1)
+
+
+def _not_finite(rows) -> str | None:
+    if len(rows) == 0:
+        return "no rows"
+    bad = []
+    for k, c in enumerate(COLUMNS):
+        nf = ~np.isfinite(rows[:, k])
+        if nf.any():
+            bad.append(f"{c} in {int(nf.sum())} of {len(rows)} rows (the first at row {int(np.argmax(nf))})")
+    return ("curves not finite (NaN or inf): " + "; ".join(bad)) if bad else None
+
+
+def write_rows(path, rows, label=False):
+    """Rows (mode, step, eps_v, gamma, p, tau[, label]) as a curves CSV, the floats as Python floats'
+    repr (never NumPy 2's np.float64(…)); ``label``: the rows carry a seventh item, the label."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(list(COLUMNS) + (["label"] if label else []))
+    for r in rows:
+        w.writerow([int(r[0]), int(r[1])] + [repr(float(v)) for v in r[2:6]] + ([r[6]] if label else []))
+    atomic_write_text(path, buf.getvalue())
+
+
+def run_one(runner, test: ElementTest, folder) -> Outcome:
+    """One element test in this process (a pool's worker): never raises for the test's own failure."""
+    folder = Path(folder)
+    t0 = time.perf_counter()
+    notes = _Notes()
+    loggers = [logging.getLogger(n) for n in ("dem", "coupling", "continuum")]
+    for lg in loggers:
+        lg.addHandler(notes)
+    rows, error = None, None
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        progress = _box_progress(test.label) if sys.stderr.isatty() else None
+        rows = _rows(runner(test, folder, progress=progress))
+        error = _not_finite(rows)
+        if error is None and not (folder / "curves.csv").exists():
+            write_rows(folder / "curves.csv", rows)
+    except SimulationError as e:                      # the run blew up, or could not go on
+        error = f"the run could not go on ({type(e).__name__}): {e}"
+    except Exception as e:                            # noqa: BLE001 - any failure of one test is reported, not raised
+        error = f"{type(e).__name__}: {e}"
+    finally:
+        for lg in loggers:
+            lg.removeHandler(notes)
+    return Outcome(test.index, test.label, error, rows if error is None else None,
+                   time.perf_counter() - t0, notes.notes)
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
+
+def mpi_futures_world() -> int:
+    """The size of MPI_COMM_WORLD when this process runs under ``python -m mpi4py.futures`` (which
+    has imported mpi4py.futures and mpi4py.MPI), else 0."""
+    if "mpi4py.futures" not in sys.modules or "mpi4py.MPI" not in sys.modules:
+        return 0
+    return int(sys.modules["mpi4py.MPI"].COMM_WORLD.Get_size())
+
+
+def mpirun_size() -> int:
+    """The number of ranks mpirun started this process among (Open MPI's, MPICH's variables), or 0."""
+    for var in ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_SIZE"):
+        try:
+            return int(os.environ[var])
+        except (KeyError, ValueError):
+            continue
+    return 0
+
+
+def resolve_executor(executor: str, workers, ntests: int) -> tuple:
+    """(kind, workers) for ``executor`` in EXECUTORS: auto is mpi under ``python -m mpi4py.futures``
+    with more than one rank, else process; workers defaults to min(tests, cores)."""
+    if executor not in EXECUTORS:
+        raise ValueError(f"--executor = {executor!r}: allowed {', '.join(EXECUTORS)}")
+    world = mpi_futures_world()
+    if world == 0 and mpirun_size() > 1 and executor != "mpi":
+        raise ValueError(f"started by mpirun on {mpirun_size()} ranks without mpi4py.futures: every rank would run "
+                         f"the whole calibration. Launch it as mpirun -np K python -m mpi4py.futures -m "
+                         f"coupling.cli calibrate CONFIG.toml --out DIR")
+    kind = executor
+    if kind == "auto":
+        kind = "mpi" if world > 1 else "process"
+    if kind == "mpi":
+        try:
+            import mpi4py.futures  # noqa: F401
+        except ImportError as e:
+            raise ValueError(f"--executor mpi needs mpi4py (python3-mpi4py): {e}") from None
+        n = world - 1 if world > 1 else (workers or min(ntests, _cores()))
+        return kind, max(1, n)
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ValueError(f"--workers = {workers!r}: allowed an integer >= 1")
+    return kind, (1 if kind == "serial" else (workers or max(1, min(ntests, _cores()))))
+
+
+def _pool(kind, workers):
+    if kind == "mpi":
+        from mpi4py.futures import MPIPoolExecutor
+        return MPIPoolExecutor() if mpi_futures_world() > 1 else MPIPoolExecutor(max_workers=workers)
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+
+
+def run_tests(tests, out, runner=run_biaxial, executor="process", workers=1, report=None) -> list:
+    """Run ``tests`` into ``out/tests/<label>/``; returns their Outcomes in the config's order.
+    ``report(outcome, done, total)`` is called as each finishes. A process pool broken by a worker
+    that died (a crash, the OOM killer) runs the tests it lost again, each in a pool of its own, so
+    that only the one that kills its process is failed."""
+    out = Path(out)
+    say = report or (lambda o, d, n: None)
+    folder = {t.index: out / "tests" / t.label for t in tests}
+    res = {}
+
+    def done(o):
+        res[o.index] = o
+        say(o, len(res), len(tests))
+
+    if executor == "serial":
+        for t in tests:
+            done(run_one(runner, t, folder[t.index]))
+        return [res[t.index] for t in tests]
+    lost = []
+    with _pool(executor, workers) as ex:
+        futs = {ex.submit(run_one, runner, t, folder[t.index]): t for t in tests}
+        for f in as_completed(futs):
+            t = futs[f]
+            try:
+                done(f.result())
+            except Exception as e:                    # noqa: BLE001 - the pool, not the test, failed
+                lost.append((t, e))
+    for t, e in sorted(lost, key=lambda x: x[0].index):
+        from concurrent.futures.process import BrokenProcessPool
+        if executor == "process" and isinstance(e, BrokenProcessPool):
+            try:
+                with _pool("process", 1) as ex:
+                    done(ex.submit(run_one, runner, t, folder[t.index]).result())
+                continue
+            except Exception as e2:                   # noqa: BLE001
+                e = e2
+        done(Outcome(t.index, t.label, f"its worker process failed ({type(e).__name__}): {e}", None, 0.0))
+    return [res[t.index] for t in tests]
+
+
+def _fmt_time(s: float) -> str:
+    return f"{s:.0f} s" if s >= 10 else f"{s:.1f} s"
+
+
+def tests_section(cfg: Config, outcomes, how: str) -> list:
+    """report.md's table of the element tests: parameters, seed, rows, time, result; the failures."""
+    L = ["## Element tests", "",
+         f"{len(cfg.tests)} element test(s) of `{Path(cfg.path).name}` ({how}); each ran in its own process, its "
+         f"run folder `tests/<label>/`. Their curves, in the config's order, are `CURVES.csv` (the fit below "
+         f"is `grainbridge calibrate --data CURVES.csv` of it). [calibrate] seed = {cfg.seed}: each test's "
+         f"seed derived from it and the test's index.", "",
+         "| test | element | parameters (set by the config) | rows | wall time | result |", "|---|---|---|---|---|---|"]
+    byi = {o.index: o for o in outcomes}
+    for t in cfg.tests:
+        o = byi.get(t.index)
+        rows = str(len(o.rows)) if o is not None and o.ok else "—"
+        res = "not run" if o is None else ("fitted (unless the fit leaves it out: below)" if o.ok
+                                           else "**failed**, left out: " + o.error)
+        tm = _fmt_time(o.seconds) if o is not None else "—"
+        L.append(f"| {t.label} | {t.element} | {describe(t)} | {rows} | {tm} | {res.replace('|', chr(92) + '|')} |")
+    L.append("")
+    notes = [(o.label, n) for o in outcomes for n in o.notes]
+    if notes:
+        L += ["Warnings the runs logged:", ""] + [f"- {lab}: {n}" for lab, n in notes] + [""]
+    return L
+
+
+def _auto_leave_out(good, leave_out):
+    """What to leave out of the validation fit (a label for calibrate_data, or "none"), and a note."""
+    labels = [o.label for o in good]
+    if leave_out not in ("auto", "none"):
+        if leave_out in labels and len(good) >= 2:
+            return leave_out, None
+        return "none", f"leave_out = {leave_out!r}: that test " + ("failed" if leave_out not in labels else
+                                                                   "is the only one left") + "; no validation fit"
+    if leave_out == "none":
+        return "none", None
+    modes = sorted({int(m) for o in good for m in np.unique(o.rows[:, 0])})
+    if len(modes) >= 2:
+        return str(modes[-1]), None                   # the highest mode, as --data's auto
+    if len(good) >= 2:
+        return labels[-1], None                       # one mode (the box's 3): the last test
+    return "none", None
+
+
+def calibrate_config(config, out, runner=run_biaxial, executor: str = "auto", workers=None,
+                     force: bool = False, log=None, progress=None) -> dict:
+    """Run the element tests of ``config`` (a CONFIG.toml path or a Config) and calibrate the law on
+    their curves into the folder ``out`` (module docstring). ``workers`` overrides the config's;
+    ``progress(msg)`` receives a line per finished test; ``log(msg)`` the fit's messages. Returns
+    calibrate_data's dict plus ``outcomes`` (per test, the config's order), ``config``, ``executor``
+    and ``workers``."""
+    from . import calibrate_data, check_out
+    cfg = config if isinstance(config, Config) else load_config(config)
+    say = progress or (lambda m: None)
+    kind, nw = resolve_executor(executor, workers if workers is not None else cfg.workers, len(cfg.tests))
+    outp = check_out(out, force)                      # everything checked before anything runs
+    outp.mkdir(parents=True, exist_ok=True)
+    if not isinstance(config, Config):
+        atomic_write_text(outp / "config.toml", Path(config).read_text(encoding="utf-8"))
+    how = {"serial": "one after another in this process", "process": f"{nw} worker process(es) on this machine",
+           "mpi": f"{nw} MPI worker(s), mpi4py.futures"}[kind]
+    say(f"calibrate: {len(cfg.tests)} element test(s) of {cfg.path} on {how}")
+
+    def report(o, d, n):
+        t = cfg.tests[o.index]
+        if o.ok:
+            say(f"calibrate: [{d}/{n}] {o.label} done in {_fmt_time(o.seconds)}: {len(o.rows)} rows, p from "
+                f"{float(o.rows[0, 4]):.4g} to {float(o.rows[-1, 4]):.4g}, tau to {float(o.rows[-1, 5]):.4g}")
+        else:
+            say(f"calibrate: [{d}/{n}] {o.label} FAILED after {_fmt_time(o.seconds)} ({describe(t)}): {o.error}")
+        for note in o.notes:
+            say(f"calibrate: {o.label}: warning: {note}")
+
+    t0 = time.perf_counter()
+    outcomes = run_tests(cfg.tests, outp, runner, kind, nw, report)
+    good = [o for o in outcomes if o.ok]
+    bad = [o for o in outcomes if not o.ok]
+    say(f"calibrate: {len(good)} of {len(outcomes)} test(s) gave curves in {_fmt_time(time.perf_counter() - t0)}"
+        + (f"; left out: {', '.join(o.label for o in bad)}" if bad else ""))
+    section = tests_section(cfg, outcomes, how)
+    title = [f"# Calibration of the anisotropic law on the element tests of {Path(cfg.path).name}", ""]
+
+    def fail(msg):
+        atomic_write_text(outp / "report.md", "\n".join(title + section + ["## No fit", "", msg, ""]))
+        raise ElementTestsFailed(f"{msg} (report: {outp / 'report.md'})")
+
+    if not good:
+        fail(f"no element test gave curves to fit: {len(bad)} failed, " +
+             "; ".join(f"{o.label}: {o.error}" for o in bad))
+    data = outp / "CURVES.csv"
+    write_rows(data, [(*r, o.label) for o in good for r in o.rows], label=True)
+    leave, note = _auto_leave_out(good, cfg.leave_out)
+    if note:
+        say(f"calibrate: {note}")
+        section += [note + ".", ""]
+    try:
+        res = calibrate_data(data, outp, dim=cfg.dim, leave_out=leave, force=True, log=log, substeps=cfg.substeps,
+                             source=f"the element tests of {Path(cfg.path).name} (CURVES.csv)", notes=section)
+    except ValueError as e:                           # e.g. every curve screened out by the fit
+        fail(f"the fit failed: {e}")
+    res.update(outcomes=outcomes, config=cfg, executor=kind, workers=nw,
+               paths=[data] + res["paths"])
+    return res
+
+
+__all__ = ["calibrate_config", "run_biaxial", "run_one", "run_tests", "Outcome", "ElementTestsFailed",
+           "resolve_executor", "write_rows"]

@@ -1,0 +1,294 @@
+"""``grainbridge calibrate CONFIG.toml`` (coupling.calibrate.config, .element_tests): the config's
+refusals before anything runs; element tests that fail, blow up or give NaN reported with their
+parameters and left out, the fit of the rest still recovering the law; the process pool giving the
+same params.toml as one process; the usable flag. The fast tests swap the DEM for a runner that
+returns the law's own noisy curves (coupling.calibrate.example.synthetic_rows); the slow ones run
+real bi-axial boxes through the command, in a process pool and under mpirun with mpi4py.futures.
+"""
+import math
+import os
+import shutil
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from continuum.constitutive.law import PARAM_KEYS
+from coupling.calibrate import read_params, read_status
+from coupling.calibrate.config import load_config, parse_config
+from coupling.calibrate.element_tests import ElementTestsFailed, calibrate_config
+from coupling.calibrate.example import TRUTH, synthetic_rows
+from coupling.cli import main
+from dem.simulation import SimulationError
+
+ROOT = Path(__file__).resolve().parents[1]
+COLS = ("mode", "step", "eps_v", "gamma", "p", "tau")
+#: a test's label → the law-generated curve it returns: (mode, amplitude, steps, p0)
+SYNTHETIC = {"m0": (0, 0.01, 30, 0.5), "m2": (2, 0.1, 30, 1.0), "m4": (4, 0.1, 30, 1.0), "m3": (3, 0.02, 30, None)}
+
+
+def synthetic_runner(test, folder, progress=None):
+    """An element test without DEM (module level: a spawned pool worker imports it by name): the
+    law's curve for the labels of SYNTHETIC, with noise from the test's derived seed; the labels
+    "boom", "unstable" and "nan" fail as a DEM run can (an error, a SimulationError, NaN rows)."""
+    if test.label.startswith("boom"):
+        raise RuntimeError(f"the preparation did not settle at p0 = {test.box.pressure}")
+    if test.label.startswith("unstable"):
+        raise SimulationError("the run blew up at step 1234 (t = 1.2): non-finite energy")
+    key = "m2" if test.label.startswith("nan") else test.label[:2]
+    mode, amp, steps, p0 = SYNTHETIC[key]                 # m3: bi-axial at the box's pressure
+    rows = np.array(synthetic_rows(TRUTH, 2, noise=0.004, seed=test.box.seed % 1000 + 1,
+                                   tests=((mode, amp, steps, p0 or test.box.pressure),)), dtype=float)
+    if test.label.startswith("nan"):
+        rows[20:, 4] = math.nan                      # p goes NaN half-way, as a run that diverged
+    return {c: rows[:, k] for k, c in enumerate(COLS)}
+
+
+def _config(tmp_path, text, name="cal.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+GOOD = """
+[calibrate]
+seed = 3
+[[tests]]
+label = "m0"
+pressure = 0.5
+[[tests]]
+label = "m2"
+[[tests]]
+label = "m4"
+"""
+
+
+@pytest.mark.parametrize("text, msg", [
+    ("[calibrate]\nseeds = 1\n[[tests]]\n", "[calibrate]: unknown key 'seeds'; allowed: dim, seed, workers, leave_out, substeps"),
+    ("[defaults]\npresure = 1.0\n[[tests]]\n", "[defaults]: unknown key 'presure'; allowed: element, count, polydispersity"),
+    ("[[tests]]\nlabel = 'a'\ncount = 5\n", "[[tests]] #1 (a): BiaxialBox.count = 5: allowed 16 … 1000000"),
+    ("[[tests]]\nlabel = 'a'\n[[tests]]\nlabel = 'b'\nfriction = -0.1\n",
+     "[[tests]] #2 (b): BiaxialBox.friction = -0.1: allowed 0.0 … 10.0"),
+    ("[[tests]]\ncount = 64.0\n", "[[tests]] #1 (t1): count = 64.0: allowed an integer (BiaxialBox.count)"),
+    ("[[tests]]\npressure = 'high'\n", "pressure = 'high': allowed a number (BiaxialBox.pressure)"),
+    ("[[tests]]\nlabel = 'a'\n[[tests]]\nlabel = 'a'\n", "[[tests]] #2: label = 'a' is also test #1's; labels must differ"),
+    ("[calibrate]\nseed = 1\n", "no element test: give at least one [[tests]] table"),
+    ("tests = []\n", "no element test"),
+    ("[[tests]]\nlabel = 'a b'\n", "label = 'a b': allowed 1 to 64 letters, digits"),
+    ("[[tests]]\nseed = 4\n", "unknown key 'seed'"),
+    ("[calibrate]\ndim = 3\n[[tests]]\n", "dim = 3: allowed 2 (the bi-axial box is 2D"),
+    ("[calibrate]\nworkers = 0\n[[tests]]\n", "workers = 0: allowed an integer from 1 to 4096"),
+    ("[calibrate]\nleave_out = 'p9'\n[[tests]]\nlabel = 'p1'\n", "leave_out = 'p9': allowed a test's label (p1), 'auto' or 'none'"),
+    ("[[tests]]\nelement = 'periodic'\n", "element = 'periodic': allowed 'biaxial'"),
+    ("[box]\n[[tests]]\n", "unknown section [box]"),
+    ("[[tests]\n", "not valid TOML"),
+])
+def test_config_refusals_name_key_value_and_range(tmp_path, text, msg):
+    """Every refusal names the file, the test, the key, the value and what is allowed (BiaxialBox's
+    own ranges), before anything runs."""
+    with pytest.raises(ValueError) as e:
+        load_config(_config(tmp_path, text))
+    assert msg in str(e.value) and "cal.toml" in str(e.value)
+
+
+def test_config_defaults_overrides_and_derived_seeds(tmp_path):
+    """[defaults] apply to every test, a test's own keys win; labels default to t1, t2, …; each
+    test's seed is derived from [calibrate] seed and its index: different per test, the same for
+    the same config, changed by another seed."""
+    text = "[calibrate]\nseed = 7\n[defaults]\ncount = 64\npressure = 5\n[[tests]]\n[[tests]]\npressure = 20\n"
+    c = load_config(_config(tmp_path, text))
+    assert [t.label for t in c.tests] == ["t1", "t2"]
+    assert [(t.box.count, t.box.pressure) for t in c.tests] == [(64, 5.0), (64, 20.0)]
+    assert isinstance(c.tests[0].box.pressure, float)
+    s = [t.box.seed for t in c.tests]
+    assert s[0] != s[1] and s == [t.box.seed for t in load_config(_config(tmp_path, text)).tests]
+    assert s != [t.box.seed for t in parse_config({"calibrate": {"seed": 8}, "defaults": {"count": 64},
+                                                   "tests": [{}, {}]}).tests]
+
+
+def test_cli_refuses_a_bad_config_before_any_output(tmp_path, capsys):
+    """Exit 2 with the message, nothing written; --data and CONFIG together, or --dim with CONFIG,
+    refused too."""
+    bad = _config(tmp_path, "[[tests]]\nlabel = 'a'\nstrain = 0.9\n")
+    out = tmp_path / "out"
+    assert main(["calibrate", str(bad), "--out", str(out)]) == 2
+    assert "BiaxialBox.strain = 0.9: allowed 1e-06 … 0.3" in capsys.readouterr().err
+    assert not out.exists()
+    good = _config(tmp_path, GOOD, "good.toml")
+    assert main(["calibrate", str(good), "--data", "x.csv", "--out", str(out)]) == 2
+    assert "not both" in capsys.readouterr().err
+    assert main(["calibrate", str(good), "--dim", "2", "--out", str(out)]) == 2
+    assert "--dim: with CONFIG.toml, set dim" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_failed_runs_are_reported_and_left_out_and_the_fit_still_recovers_the_law(tmp_path):
+    """Three good tests (the law's modes 0, 2, 4) and three that fail as DEM runs do — an error, a
+    run that blows up (SimulationError), curves that turn NaN: each failure is on screen and in
+    report.md with its parameters and its error, left out of CURVES.csv and of the fit; the fit of
+    the rest is exactly the fit of a config without them (the bad tests come last, so the good ones
+    keep their derived seeds) and holds every parameter within 3 std of the truth (as
+    test_calibrate.py's synthetic fits; at this config's seed A_max is 2.2 std off); mode 4 is the
+    one left out and predicted. Every test has its folder with a curves.csv (the good ones)."""
+    text = GOOD + "[[tests]]\nlabel = 'boom'\npressure = 7.5\n[[tests]]\nlabel = 'unstable'\nfriction = 0.1\n" \
+                  "[[tests]]\nlabel = 'nan'\n"
+    lines = []
+    res = calibrate_config(_config(tmp_path, text), tmp_path / "out", runner=synthetic_runner,
+                           executor="serial", progress=lines.append)
+    f = res["fit"]
+    assert [o.label for o in res["outcomes"] if not o.ok] == ["boom", "unstable", "nan"]
+    assert len(f.used) == 3 and not f.left_out
+    for k in PARAM_KEYS:
+        assert abs(f.value(k) - getattr(TRUTH, k)) < 3.0 * f.std[k], (k, f.value(k), f.std[k])
+    clean = calibrate_config(_config(tmp_path, GOOD.replace("seed = 3", "seed = 3\nleave_out = 'none'"), "clean.toml"),
+                             tmp_path / "clean", runner=synthetic_runner,
+                             executor="serial")
+    assert f.params == clean["fit"].params and f.std == clean["fit"].std       # not poisoned: the same fit
+    screen = "\n".join(lines)
+    assert "boom FAILED" in screen and "pressure = 7.5" in screen and "did not settle" in screen
+    assert "unstable FAILED" in screen and "friction = 0.1" in screen and "blew up at step 1234" in screen
+    assert "nan FAILED" in screen and "p in 11 of 31 rows (the first at row 20)" in screen
+    rep = (tmp_path / "out" / "report.md").read_text()
+    for lab in ("boom", "unstable", "nan"):
+        row = [ln for ln in rep.splitlines() if ln.startswith(f"| {lab} |")][0]
+        assert "**failed**, left out" in row and "seed = " in row
+    assert "Fitted again without mode 4" in rep
+    csv_labels = {ln.rsplit(",", 1)[1] for ln in (tmp_path / "out" / "CURVES.csv").read_text().splitlines()[1:]}
+    assert csv_labels == {"m0", "m2", "m4"}
+    assert all((tmp_path / "out" / "tests" / lab / "curves.csv").exists() for lab in ("m0", "m2", "m4"))
+    assert read_status(tmp_path / "out" / "params.toml") == (True, [])
+
+
+def test_no_test_left_is_a_clear_error(tmp_path, capsys):
+    """Every test failing: exit 3, the failures named on screen and in report.md, no params.toml."""
+    cfg = _config(tmp_path, "[[tests]]\nlabel = 'boom1'\n[[tests]]\nlabel = 'unstable2'\n")
+    out = tmp_path / "out"
+    with pytest.raises(ElementTestsFailed, match="no element test gave curves to fit: 2 failed, boom1: RuntimeError"):
+        calibrate_config(cfg, out, runner=synthetic_runner, executor="serial")
+    assert "unstable2" in (out / "report.md").read_text() and not (out / "params.toml").exists()
+
+
+def test_process_pool_gives_the_same_params_as_one_process(tmp_path):
+    """The same config through a spawned pool of 2 workers and of 1: byte-identical params.toml and
+    CURVES.csv (the tests in the config's order whatever order they finish in, seeds derived from
+    the config), its floats Python floats."""
+    text = "[calibrate]\nseed = 11\nleave_out = 'none'\n[[tests]]\nlabel = 'm3a'\npressure = 1.0\n[[tests]]\n" \
+           "label = 'm3b'\npressure = 2.0\n"
+    cfg = _config(tmp_path, text)
+    r2 = calibrate_config(cfg, tmp_path / "w2", runner=synthetic_runner, executor="process", workers=2)
+    r1 = calibrate_config(cfg, tmp_path / "w1", runner=synthetic_runner, executor="process", workers=1)
+    assert r2["workers"] == 2 and r1["workers"] == 1
+    for name in ("params.toml", "CURVES.csv"):
+        assert (tmp_path / "w2" / name).read_bytes() == (tmp_path / "w1" / name).read_bytes(), name
+    with open(tmp_path / "w2" / "params.toml", "rb") as fh:
+        d = tomllib.load(fh)
+    assert all(isinstance(d[k], float) for k in PARAM_KEYS)        # floats, never np.float64(...)
+
+
+def test_leave_out_a_test_when_one_mode_only(tmp_path):
+    """All curves of one mode (as the bi-axial box's, mode 3): auto leaves out the last surviving
+    test and predicts it; leave_out = a label leaves out that one; a named test that failed gives
+    no validation fit, said so, rather than an error after the runs."""
+    text = "[calibrate]\nseed = 2\n{lo}[[tests]]\nlabel = 'm3a'\npressure = 1.0\n[[tests]]\nlabel = 'm3b'\n" \
+           "pressure = 2.0\n[[tests]]\nlabel = 'boom'\n"
+    res = calibrate_config(_config(tmp_path, text.format(lo="")), tmp_path / "a", runner=synthetic_runner,
+                           executor="serial")
+    assert res["loo_what"] == "m3b" and [p.curve.label for p, _, _ in res["predictions"]] == ["m3b"]
+    assert "Fitted again without m3b" in (tmp_path / "a" / "report.md").read_text()
+    lines = []
+    res = calibrate_config(_config(tmp_path, text.format(lo="leave_out = 'boom'\n"), "b.toml"), tmp_path / "b",
+                           runner=synthetic_runner, executor="serial", progress=lines.append)
+    assert res["loo_what"] is None and any("leave_out = 'boom': that test failed" in m for m in lines)
+
+
+def test_usable_flag(tmp_path):
+    """params.toml says usable = false, with the warnings, when the fitted law is not usable (one
+    constant-volume curve: B not determined, infinite std), and usable = true otherwise;
+    read_params(require_usable=True) refuses the first, and a file written before the flag existed
+    reads as before (status None)."""
+    cfg = _config(tmp_path, "[calibrate]\nleave_out = 'none'\n[[tests]]\nlabel = 'm2'\n")
+    calibrate_config(cfg, tmp_path / "out", runner=synthetic_runner, executor="serial")
+    p = tmp_path / "out" / "params.toml"
+    usable, ws = read_status(p)
+    assert usable is False and any("one curve only" in w for w in ws)
+    assert "usable = false" in p.read_text() and "B not determined by these curves" in \
+        (tmp_path / "out" / "report.md").read_text()
+    P, std = read_params(p)
+    assert math.isinf(std["B"])
+    with pytest.raises(ValueError, match="usable = false, the fitted law cannot be used"):
+        read_params(p, require_usable=True)
+    old = tmp_path / "old.toml"
+    old.write_text("\n".join(f"{k} = {getattr(TRUTH, k)!r}\n{k}_std = 0.1" for k in PARAM_KEYS) + "\n")
+    assert read_status(old) == (None, []) and read_params(old, require_usable=True)[0] == TRUTH
+
+
+# --------------------------------------------------------------------------- real DEM (slow)
+QUICK = ROOT / "coupling" / "calibrate" / "data" / "biaxial_quick.toml"
+
+TWO_BOXES = """
+[calibrate]
+seed = 5
+workers = 2
+[defaults]
+count = 64
+strain = 0.02
+period = 200.0
+row_every = 1000
+[[tests]]
+label = "p5"
+pressure = 5.0
+[[tests]]
+label = "p20"
+pressure = 20.0
+"""
+
+
+def _check_two_boxes(out):
+    d = tomllib.loads((out / "params.toml").read_text())
+    assert all(k in d and f"{k}_std" in d for k in PARAM_KEYS) and isinstance(d["usable"], bool)
+    rep = (out / "report.md").read_text()
+    for lab in ("p5", "p20"):
+        assert any(ln.startswith(f"| {lab} | biaxial |") for ln in rep.splitlines()), lab
+        assert (out / "tests" / lab / "curves.csv").exists()
+    assert "Fitted again without p20" in rep
+
+
+@pytest.mark.slow
+def test_two_real_boxes_through_the_cli_on_two_workers(tmp_path, capsys):
+    """Two 64-disk bi-axial boxes (p0 = 5 and 20) through ``grainbridge calibrate CONFIG.toml`` on 2
+    worker processes: params.toml written, report.md lists both tests, p20 predicted by the fit of
+    p5 alone. About 2 minutes (each worker loads the Numba cache)."""
+    cfg = _config(tmp_path, TWO_BOXES)
+    assert main(["calibrate", str(cfg), "--out", str(tmp_path / "out")]) == 0
+    o = capsys.readouterr().out
+    assert "on 2 worker process(es)" in o and "p5 done" in o and "p20 done" in o
+    _check_two_boxes(tmp_path / "out")
+
+
+@pytest.mark.slow
+@pytest.mark.mpi
+def test_two_real_boxes_under_mpirun_with_mpi4py_futures(tmp_path):
+    """The same config under ``mpirun -np 3 python -m mpi4py.futures -m coupling.cli calibrate``
+    (auto: 2 MPI workers): the same files, and the same params.toml as the process pool's (the
+    runs are deterministic)."""
+    if shutil.which("mpirun") is None:
+        pytest.fail("mpirun not found: `make test` installs it (Debian package openmpi-bin)")
+    cfg = _config(tmp_path, TWO_BOXES)
+    env = dict(os.environ, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1")
+    cmd = ["mpirun", "--allow-run-as-root", "--oversubscribe", "-n", "3", sys.executable, "-m", "mpi4py.futures",
+           "-m", "coupling.cli", "calibrate", str(cfg), "--out", str(tmp_path / "mpi")]
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "on 2 MPI worker(s)" in r.stdout
+    _check_two_boxes(tmp_path / "mpi")
+    assert main(["calibrate", str(cfg), "--out", str(tmp_path / "proc"), "--workers", "2"]) == 0
+    assert (tmp_path / "mpi" / "params.toml").read_bytes() == (tmp_path / "proc" / "params.toml").read_bytes()
+
+
+def test_shipped_quick_config_is_valid():
+    """The example config shipped with the package parses (its run: docs/calibrate.md)."""
+    c = load_config(QUICK)
+    assert len(c.tests) >= 2 and all(t.box.count <= 100 for t in c.tests)
