@@ -5,6 +5,7 @@ same params.toml as one process; the usable flag. The fast tests swap the DEM fo
 returns the law's own noisy curves (coupling.calibrate.example.synthetic_rows); the slow ones run
 real bi-axial boxes through the command, in a process pool and under mpirun with mpi4py.futures.
 """
+import dataclasses
 import math
 import os
 import shutil
@@ -21,6 +22,8 @@ from coupling.calibrate import read_params, read_status
 from coupling.calibrate.config import load_config, parse_config
 from coupling.calibrate.element_tests import ElementTestsFailed, calibrate_config
 from coupling.calibrate.example import TRUTH, synthetic_rows
+from coupling.calibrate.fit import usability
+from coupling.calibrate.report import params_toml
 from coupling.cli import main
 from dem.simulation import SimulationError
 
@@ -206,14 +209,19 @@ def test_leave_out_a_test_when_one_mode_only(tmp_path):
 
 def test_usable_flag(tmp_path):
     """params.toml says usable = false, with the warnings, when the fitted law is not usable (one
-    constant-volume curve: B not determined, infinite std), and usable = true otherwise;
+    constant-volume curve: B not determined, infinite std; a law outside its stability limit), and
+    usable = true otherwise;
     read_params(require_usable=True) refuses the first, and a file written before the flag existed
     reads as before (status None)."""
     cfg = _config(tmp_path, "[calibrate]\nleave_out = 'none'\n[[tests]]\nlabel = 'm2'\n")
-    calibrate_config(cfg, tmp_path / "out", runner=synthetic_runner, executor="serial")
+    f = calibrate_config(cfg, tmp_path / "out", runner=synthetic_runner, executor="serial")["fit"]
+    ok = dataclasses.replace(f, params=TRUTH, std={k: 0.1 for k in PARAM_KEYS})
+    assert usability(ok, 2) == (True, [])
+    d = tomllib.loads(params_toml(dataclasses.replace(ok, params=TRUTH.replace(A_max=1e3)), "x", 2))
+    assert d["usable"] is False and any("unstable" in w for w in d["warnings"])       # outside |A| < √(dB·2G)
     p = tmp_path / "out" / "params.toml"
     usable, ws = read_status(p)
-    assert usable is False and any("one curve only" in w for w in ws)
+    assert usable is False and any("not usable: B not determined" in w for w in ws) and any("one curve only" in w for w in ws)
     assert "usable = false" in p.read_text() and "B not determined by these curves" in \
         (tmp_path / "out" / "report.md").read_text()
     P, std = read_params(p)
@@ -238,8 +246,8 @@ strain = 0.02
 period = 200.0
 row_every = 1000
 [[tests]]
-label = "p5"
-pressure = 5.0
+label = "p10"
+pressure = 10.0
 [[tests]]
 label = "p20"
 pressure = 20.0
@@ -250,7 +258,7 @@ def _check_two_boxes(out):
     d = tomllib.loads((out / "params.toml").read_text())
     assert all(k in d and f"{k}_std" in d for k in PARAM_KEYS) and isinstance(d["usable"], bool)
     rep = (out / "report.md").read_text()
-    for lab in ("p5", "p20"):
+    for lab in ("p10", "p20"):
         assert any(ln.startswith(f"| {lab} | biaxial |") for ln in rep.splitlines()), lab
         assert (out / "tests" / lab / "curves.csv").exists()
     assert "Fitted again without p20" in rep
@@ -258,13 +266,13 @@ def _check_two_boxes(out):
 
 @pytest.mark.slow
 def test_two_real_boxes_through_the_cli_on_two_workers(tmp_path, capsys):
-    """Two 64-disk bi-axial boxes (p0 = 5 and 20) through ``grainbridge calibrate CONFIG.toml`` on 2
+    """Two 64-disk bi-axial boxes (p0 = 10 and 20) through ``grainbridge calibrate CONFIG.toml`` on 2
     worker processes: params.toml written, report.md lists both tests, p20 predicted by the fit of
-    p5 alone. About 2 minutes (each worker loads the Numba cache)."""
+    p10 alone. About 2 minutes (each worker loads the Numba cache)."""
     cfg = _config(tmp_path, TWO_BOXES)
     assert main(["calibrate", str(cfg), "--out", str(tmp_path / "out")]) == 0
     o = capsys.readouterr().out
-    assert "on 2 worker process(es)" in o and "p5 done" in o and "p20 done" in o
+    assert "on 2 worker process(es)" in o and "p10 done" in o and "p20 done" in o
     _check_two_boxes(tmp_path / "out")
 
 

@@ -270,7 +270,7 @@ def tests_section(cfg: Config, outcomes, how: str) -> list:
     for t in cfg.tests:
         o = byi.get(t.index)
         rows = str(len(o.rows)) if o is not None and o.ok else "—"
-        res = "not run" if o is None else ("fitted (unless the fit leaves it out: below)" if o.ok
+        res = "not run" if o is None else ("ran: its curve goes to the fit (Curves, below)" if o.ok
                                            else "**failed**, left out: " + o.error)
         tm = _fmt_time(o.seconds) if o is not None else "—"
         L.append(f"| {t.label} | {t.element} | {describe(t)} | {rows} | {tm} | {res.replace('|', chr(92) + '|')} |")

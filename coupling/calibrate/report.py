@@ -38,9 +38,9 @@ def params_toml(fit, source: str, dim: int) -> str:
     for k in PARAM_KEYS:
         lines.append(f"{k} = {float(fit.value(k))!r}")          # float(): never NumPy 2's np.float64(…)
         lines.append(f"{k}_std = {float(fit.std[k])!r}")
-    usable, _ = usability(fit, dim)
+    usable, why = usability(fit, dim)
     lines.append(f"usable = {'true' if usable else 'false'}")
-    ws = fit_warnings(fit, dim)
+    ws = [f"not usable: {w}" for w in why if not w.startswith("unstable")] + fit_warnings(fit, dim)
     # a JSON string is a TOML basic string (the escapes \" \\ \n \uXXXX are TOML's too)
     lines.append("warnings = [" + "".join(f"\n    {json.dumps(w, ensure_ascii=False)}," for w in ws)
                  + ("\n]" if ws else "]"))
