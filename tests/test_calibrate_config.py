@@ -112,9 +112,10 @@ def test_config_defaults_overrides_and_derived_seeds(tmp_path):
                                                    "tests": [{}, {}]}).tests]
 
 
-def test_cli_refuses_a_bad_config_before_any_output(tmp_path, capsys):
-    """Exit 2 with the message, nothing written; --data and CONFIG together, or --dim with CONFIG,
-    refused too."""
+def test_cli_refuses_a_bad_config_before_any_output(tmp_path, capsys, monkeypatch):
+    """Exit 2 with the message, nothing written; --data and CONFIG together, --dim with CONFIG,
+    --workers 0, and a launch by mpirun on several ranks without mpi4py.futures (each rank would
+    run everything) refused too."""
     bad = _config(tmp_path, "[[tests]]\nlabel = 'a'\nstrain = 0.9\n")
     out = tmp_path / "out"
     assert main(["calibrate", str(bad), "--out", str(out)]) == 2
@@ -125,6 +126,12 @@ def test_cli_refuses_a_bad_config_before_any_output(tmp_path, capsys):
     assert "not both" in capsys.readouterr().err
     assert main(["calibrate", str(good), "--dim", "2", "--out", str(out)]) == 2
     assert "--dim: with CONFIG.toml, set dim" in capsys.readouterr().err
+    assert main(["calibrate", str(good), "--workers", "0", "--out", str(out)]) == 2
+    assert "--workers = 0: allowed an integer >= 1" in capsys.readouterr().err
+    monkeypatch.setenv("OMPI_COMM_WORLD_SIZE", "3")                # mpirun -np 3 without -m mpi4py.futures
+    monkeypatch.delitem(sys.modules, "mpi4py.futures", raising=False)
+    assert main(["calibrate", str(good), "--out", str(out)]) == 2
+    assert "without mpi4py.futures: every rank would run the whole calibration" in capsys.readouterr().err
     assert not out.exists()
 
 
@@ -234,7 +241,7 @@ def test_usable_flag(tmp_path):
 
 
 # --------------------------------------------------------------------------- real DEM (slow)
-QUICK = ROOT / "coupling" / "calibrate" / "data" / "biaxial_quick.toml"
+QUICK = ROOT / "coupling" / "calibrate" / "configs" / "biaxial_quick.toml"
 
 TWO_BOXES = """
 [calibrate]
@@ -299,4 +306,4 @@ def test_two_real_boxes_under_mpirun_with_mpi4py_futures(tmp_path):
 def test_shipped_quick_config_is_valid():
     """The example config shipped with the package parses (its run: docs/calibrate.md)."""
     c = load_config(QUICK)
-    assert len(c.tests) >= 2 and all(t.box.count <= 100 for t in c.tests)
+    assert [t.label for t in c.tests] == ["p10", "p20", "p40"] and c.leave_out == "p40"

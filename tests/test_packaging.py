@@ -62,6 +62,8 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path):
     data = [p.relative_to(ROOT).as_posix() for p in scenes.rglob("*") if p.is_file()]
     assert any(d.endswith(".toml") for d in data) and any(d.endswith(".csv") for d in data)
     assert not set(data) - names, f"not in the wheel: {sorted(set(data) - names)}"
+    configs = [p.relative_to(ROOT).as_posix() for p in (ROOT / "coupling" / "calibrate" / "configs").glob("*.toml")]
+    assert configs and not set(configs) - names, f"calibrate's example configs not all in the wheel: {configs}"
 
     venv = tmp_path / "venv"
     _run([BASE_PYTHON, "-m", "venv", "--system-site-packages", venv], cwd=tmp_path)

@@ -185,8 +185,10 @@ def resolve_executor(executor: str, workers, ntests: int) -> tuple:
     with more than one rank, else process; workers defaults to min(tests, cores)."""
     if executor not in EXECUTORS:
         raise ValueError(f"--executor = {executor!r}: allowed {', '.join(EXECUTORS)}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ValueError(f"--workers = {workers!r}: allowed an integer >= 1")
     world = mpi_futures_world()
-    if world == 0 and mpirun_size() > 1 and executor != "mpi":
+    if world == 0 and mpirun_size() > 1:
         raise ValueError(f"started by mpirun on {mpirun_size()} ranks without mpi4py.futures: every rank would run "
                          f"the whole calibration. Launch it as mpirun -np K python -m mpi4py.futures -m "
                          f"coupling.cli calibrate CONFIG.toml --out DIR")
@@ -200,8 +202,6 @@ def resolve_executor(executor: str, workers, ntests: int) -> tuple:
             raise ValueError(f"--executor mpi needs mpi4py (python3-mpi4py): {e}") from None
         n = world - 1 if world > 1 else (workers or min(ntests, _cores()))
         return kind, max(1, n)
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise ValueError(f"--workers = {workers!r}: allowed an integer >= 1")
     return kind, (1 if kind == "serial" else (workers or max(1, min(ntests, _cores()))))
 
 
