@@ -20,9 +20,10 @@ import pytest
 from continuum.constitutive.law import PARAM_KEYS
 from coupling.calibrate import read_params, read_status
 from coupling.calibrate.config import load_config, parse_config
-from coupling.calibrate.element_tests import ElementTestsFailed, calibrate_config
+from coupling.calibrate.element_tests import ElementTestsFailed, _auto_leave_out, calibrate_config
 from coupling.calibrate.example import TRUTH, synthetic_rows
-from coupling.calibrate.fit import usability
+from coupling.calibrate.data import CurveData
+from coupling.calibrate.fit import fit_curves, usability
 from coupling.calibrate.report import params_toml
 from coupling.cli import main
 from dem.simulation import SimulationError
@@ -153,10 +154,12 @@ def test_failed_runs_are_reported_and_left_out_and_the_fit_still_recovers_the_la
     assert len(f.used) == 3 and not f.left_out
     for k in PARAM_KEYS:
         assert abs(f.value(k) - getattr(TRUTH, k)) < 3.0 * f.std[k], (k, f.value(k), f.std[k])
-    clean = calibrate_config(_config(tmp_path, GOOD.replace("seed = 3", "seed = 3\nleave_out = 'none'"), "clean.toml"),
-                             tmp_path / "clean", runner=synthetic_runner,
-                             executor="serial")
-    assert f.params == clean["fit"].params and f.std == clean["fit"].std       # not poisoned: the same fit
+    clean = []                                       # the config without the bad tests, fitted directly
+    for t in parse_config(tomllib.loads(GOOD)).tests:
+        c = synthetic_runner(t, tmp_path)
+        clean.append(CurveData(int(c["mode"][0]), t.label, 0, *(np.asarray(c[k]) for k in COLS[1:])))
+    g = fit_curves(clean, 2)
+    assert f.params == g.params and f.std == g.std   # not poisoned: the same fit
     screen = "\n".join(lines)
     assert "boom FAILED" in screen and "pressure = 7.5" in screen and "did not settle" in screen
     assert "unstable FAILED" in screen and "friction = 0.1" in screen and "blew up at step 1234" in screen
@@ -182,15 +185,17 @@ def test_no_test_left_is_a_clear_error(tmp_path, capsys):
 
 
 def test_process_pool_gives_the_same_params_as_one_process(tmp_path):
-    """The same config through a spawned pool of 2 workers and of 1: byte-identical params.toml and
+    """The same config through a spawned pool of 2 workers and in one process, one test after the
+    other (a pool of 1 would only add a spawn: the 2-worker pool is what pickles the runner and
+    returns in completion order): byte-identical params.toml and
     CURVES.csv (the tests in the config's order whatever order they finish in, seeds derived from
     the config), its floats Python floats."""
     text = "[calibrate]\nseed = 11\nleave_out = 'none'\n[[tests]]\nlabel = 'm3a'\npressure = 1.0\n[[tests]]\n" \
            "label = 'm3b'\npressure = 2.0\n"
     cfg = _config(tmp_path, text)
     r2 = calibrate_config(cfg, tmp_path / "w2", runner=synthetic_runner, executor="process", workers=2)
-    r1 = calibrate_config(cfg, tmp_path / "w1", runner=synthetic_runner, executor="process", workers=1)
-    assert r2["workers"] == 2 and r1["workers"] == 1
+    r1 = calibrate_config(cfg, tmp_path / "w1", runner=synthetic_runner, executor="serial")
+    assert r2["workers"] == 2 and r2["executor"] == "process" and r1["workers"] == 1
     for name in ("params.toml", "CURVES.csv"):
         assert (tmp_path / "w2" / name).read_bytes() == (tmp_path / "w1" / name).read_bytes(), name
     with open(tmp_path / "w2" / "params.toml", "rb") as fh:
@@ -201,17 +206,17 @@ def test_process_pool_gives_the_same_params_as_one_process(tmp_path):
 def test_leave_out_a_test_when_one_mode_only(tmp_path):
     """All curves of one mode (as the bi-axial box's, mode 3): auto leaves out the last surviving
     test and predicts it; leave_out = a label leaves out that one; a named test that failed gives
-    no validation fit, said so, rather than an error after the runs."""
+    no validation fit, said so, rather than an error after the runs (the choice alone, on the same
+    outcomes)."""
     text = "[calibrate]\nseed = 2\n{lo}[[tests]]\nlabel = 'm3a'\npressure = 1.0\n[[tests]]\nlabel = 'm3b'\n" \
            "pressure = 2.0\n[[tests]]\nlabel = 'boom'\n"
     res = calibrate_config(_config(tmp_path, text.format(lo="")), tmp_path / "a", runner=synthetic_runner,
                            executor="serial")
     assert res["loo_what"] == "m3b" and [p.curve.label for p, _, _ in res["predictions"]] == ["m3b"]
     assert "Fitted again without m3b" in (tmp_path / "a" / "report.md").read_text()
-    lines = []
-    res = calibrate_config(_config(tmp_path, text.format(lo="leave_out = 'boom'\n"), "b.toml"), tmp_path / "b",
-                           runner=synthetic_runner, executor="serial", progress=lines.append)
-    assert res["loo_what"] is None and any("leave_out = 'boom': that test failed" in m for m in lines)
+    good = [o for o in res["outcomes"] if o.ok]
+    assert _auto_leave_out(good, "boom") == ("none", "leave_out = 'boom': that test failed; no validation fit")
+    assert _auto_leave_out(good, "m3a") == ("m3a", None) and _auto_leave_out(good, "none") == ("none", None)
 
 
 def test_usable_flag(tmp_path):
