@@ -182,6 +182,7 @@ def test_no_test_left_is_a_clear_error(tmp_path, capsys):
     with pytest.raises(ElementTestsFailed, match="no element test gave curves to fit: 2 failed, boom1: RuntimeError"):
         calibrate_config(cfg, out, runner=synthetic_runner, executor="serial")
     assert "unstable2" in (out / "report.md").read_text() and not (out / "params.toml").exists()
+    assert issubclass(ElementTestsFailed, SimulationError)          # the command's exit status 3
 
 
 def test_process_pool_gives_the_same_params_as_one_process(tmp_path):
@@ -280,7 +281,8 @@ def _check_two_boxes(out):
 def test_two_real_boxes_through_the_cli_on_two_workers(tmp_path, capsys):
     """Two 64-disk bi-axial boxes (p0 = 10 and 20) through ``grainbridge calibrate CONFIG.toml`` on 2
     worker processes: params.toml written, report.md lists both tests, p20 predicted by the fit of
-    p10 alone. About 2 minutes (each worker loads the Numba cache)."""
+    p10 alone. 11–12 s with the Numba cache warm; on a cold one each worker compiles the kernels
+    first (a minute or two each, more on a loaded machine)."""
     cfg = _config(tmp_path, TWO_BOXES)
     assert main(["calibrate", str(cfg), "--out", str(tmp_path / "out")]) == 0
     o = capsys.readouterr().out
@@ -293,7 +295,7 @@ def test_two_real_boxes_through_the_cli_on_two_workers(tmp_path, capsys):
 def test_two_real_boxes_under_mpirun_with_mpi4py_futures(tmp_path):
     """The same config under ``mpirun -np 3 python -m mpi4py.futures -m coupling.cli calibrate``
     (auto: 2 MPI workers): the same files, and the same params.toml as the process pool's (the
-    runs are deterministic)."""
+    runs are deterministic). 25–35 s warm (both runs); as root mpirun needs --allow-run-as-root."""
     if shutil.which("mpirun") is None:
         pytest.fail("mpirun not found: `make test` installs it (Debian package openmpi-bin)")
     cfg = _config(tmp_path, TWO_BOXES)

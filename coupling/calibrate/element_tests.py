@@ -261,8 +261,8 @@ def _fmt_time(s: float) -> str:
 def tests_section(cfg: Config, outcomes, how: str) -> list:
     """report.md's table of the element tests: parameters, seed, rows, time, result; the failures."""
     L = ["## Element tests", "",
-         f"{len(cfg.tests)} element test(s) of `{Path(cfg.path).name}` ({how}); each ran in its own process, its "
-         f"run folder `tests/<label>/`. Their curves, in the config's order, are `CURVES.csv` (the fit below "
+         f"{len(cfg.tests)} element test(s) of `{Path(cfg.path).name}`, {how}; each has its run folder "
+         f"`tests/<label>/`. Their curves, in the config's order, are `CURVES.csv` (the fit below "
          f"is `grainbridge calibrate --data CURVES.csv` of it). [calibrate] seed = {cfg.seed}: each test's "
          f"seed derived from it and the test's index.", "",
          "| test | element | parameters (set by the config) | rows | wall time | result |", "|---|---|---|---|---|---|"]
@@ -314,9 +314,10 @@ def calibrate_config(config, out, runner=run_biaxial, executor: str = "auto", wo
     outp.mkdir(parents=True, exist_ok=True)
     if not isinstance(config, Config):
         atomic_write_text(outp / "config.toml", Path(config).read_text(encoding="utf-8"))
-    how = {"serial": "one after another in this process", "process": f"{nw} worker process(es) on this machine",
-           "mpi": f"{nw} MPI worker(s), mpi4py.futures"}[kind]
-    say(f"calibrate: {len(cfg.tests)} element test(s) of {cfg.path} on {how}")
+    how = {"serial": "run one after another in this process",
+           "process": f"run on {nw} worker process(es) on this machine",
+           "mpi": f"run on {nw} MPI worker(s) of mpi4py.futures"}[kind]
+    say(f"calibrate: {len(cfg.tests)} element test(s) of {cfg.path}, {how}")
 
     def report(o, d, n):
         t = cfg.tests[o.index]
