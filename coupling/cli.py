@@ -366,6 +366,7 @@ commands:
   grainbridge demo ring-cell [--quick] --out DIR [--threads T] [--quiet]
   grainbridge cg INPUT... --width W [--grid AXES] [--fields LIST] --out FILE [--force]
   grainbridge calibrate --data CURVES.csv --out DIR [--dim 2|3] [--leave-out MODE|none] [--substeps N] [--force]
+  grainbridge calibrate CONFIG.toml --out DIR [--executor auto|process|mpi|serial] [--workers N] [--force]
 
 NAME is a bundled reference scene (grainbridge run --help lists them). Exit codes: 0 done;
 2 bad input (the message names the key, the value and the allowed range); 3 the run could not

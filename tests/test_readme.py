@@ -53,6 +53,7 @@ def test_readme_commands_run_as_printed(tmp_path):
     cmds = readme_commands()
     assert len(cmds) >= 10 and any("cg" in c for c in cmds)
     (tmp_path / "demos").symlink_to(ROOT / "demos")
+    (tmp_path / "coupling").symlink_to(ROOT / "coupling")      # the example calibration config
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     for argv in cmds:
         p = subprocess.run(argv, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900)
