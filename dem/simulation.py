@@ -148,6 +148,7 @@ class Simulation:
         self._wp = np.zeros((n, 3))
         self.step_count = 0
         self.rebuilds = 0
+        self._deformed = False      # deform_box changed the box: its lengths go into checkpoints
         self.series: dict[str, list] = {c: [] for c in SERIES_COLUMNS}
         self._build_list()
         self._hist = np.zeros((self._nbr.shape[0] if tables.has_history else 0, hw))
@@ -260,6 +261,52 @@ class Simulation:
         self._wsv[w] = 0.0
         if m.servo is not None and self._wload.shape[1] == 0:
             self._wload = np.zeros((len(walls), self.state.n))
+
+    @property
+    def box(self) -> tuple[np.ndarray, np.ndarray]:
+        """The domain now: (lower corner, edge lengths), each of length 3 (copies). The scene's
+        box, unless :meth:`deform_box` changed it."""
+        return self._lo.copy(), self._L.copy()
+
+    def deform_box(self, scale) -> np.ndarray:
+        """Deform the (fully periodic) box homogeneously: each edge length L_a becomes s_a L_a and
+        every particle moves affinely with it about the box's lower corner,
+        x_a ← lo_a + (x_a − lo_a) s_a (positions are unwrapped, so a particle's images n·L move
+        along). Velocities are left alone: they are peculiar velocities, relative to the affine
+        field (docs/element.md). The Verlet list is rebuilt (its shifts become n·L') and the
+        contacts' history carries over. Returns the new edge lengths. Used by :mod:`dem.element`
+        between chunks of :meth:`advance`; kept in checkpoints (``box_length``).
+
+        Refused: a box with walls or a non-periodic axis, fixed particles, a scale that is not
+        positive and finite or outside 0.5 … 2, an edge shorter than 2 (largest diameter + skin)."""
+        sc = self.scene
+        d = sc.dimension
+        s = np.asarray(scale, dtype=float).ravel() if not isinstance(scale, (str, bytes)) else np.zeros(0)
+        if s.size != d or not np.all(np.isfinite(s)) or not np.all((s >= 0.5) & (s <= 2.0)):
+            raise ValueError(f"deform_box: scale = {scale!r}: need {d} finite factors, each 0.5 … 2")
+        if len(sc.walls) or not all(sc.periodic):
+            raise ValueError(f"deform_box: the scene {sc.name!r} is not fully periodic (periodic = "
+                             f"{list(sc.periodic)}, {len(sc.walls)} walls): allowed only a periodic box "
+                             f"without walls")
+        if self._has_fixed:
+            raise ValueError(f"deform_box: the scene {sc.name!r} has fixed particles (their motion is "
+                             f"prescribed): allowed only free particles")
+        s3 = pad3(s, 1.0)
+        L = self._L * s3
+        need = 2.0 * (2.0 * float(self.state.radius.max()) + self._skin)
+        if np.any(L[:d] < need):
+            raise ValueError(f"deform_box: the edges would become {[float(v) for v in L[:d]]}: allowed at "
+                             f"least 2 (largest diameter + skin) = {need:g} (the neighbour search)")
+        x = self.state.x
+        for a in range(d):
+            x[:, a] = self._lo[a] + (x[:, a] - self._lo[a]) * s3[a]
+        self._L[...] = L
+        self._deformed = True
+        old_ptr, old_nbr, old_hist = self._ptr, self._nbr, self._hist
+        self._build_list()
+        if self.tables.has_history:
+            self._hist = kcells.transfer_history(old_ptr, old_nbr, old_hist, self._ptr, self._nbr, self._hw)
+        return self._L[:d].copy()
 
     # the kernels' argument groups (dem._kernels.soft)
     def _ps(self):
@@ -486,6 +533,8 @@ class Simulation:
                       wall_reference=self._wgeo0, wall_motion=self._wmot)
         if self._has_fixed:
             arrays["fixed_reference"] = self._fref
+        if self._deformed:                  # deform_box changed the box (older files: the scene's)
+            arrays["box_length"] = self._L
         if self.tables.has_history:
             rows = np.repeat(np.arange(p.n), np.diff(self._ptr))
             keep = np.any(self._hist != 0.0, axis=1)
@@ -520,6 +569,9 @@ class Simulation:
             self._wgeo0[...] = arrays["wall_reference"]
             self._wmot[...] = arrays["wall_motion"]
         self.step_count = int(attrs["step"])
+        if "box_length" in arrays:          # a box changed by deform_box
+            self._L[...] = arrays["box_length"]
+            self._deformed = True
         self._set_fixed_flags()
         if self._has_fixed:
             self._fref = np.ascontiguousarray(arrays["fixed_reference"])
