@@ -78,7 +78,7 @@ def columns(dim: int) -> list[str]:
     return (["mode", "step", "eps_v", "gamma", "p", "tau", "t", "e1", "e2", "sigma1", "sigma2"]
             + [f"sigma_{a}{a}" for a in ax] + [f"sigma_{a}{b}" for a, b in pairs]
             + [f"fabric_{a}{a}" for a in ax] + [f"fabric_{a}{b}" for a, b in pairs]
-            + ["coordination", "phi", "E_kin", "E_el", "inertial", "affine_dashpot"]
+            + ["tau_principal", "coordination", "phi", "E_kin", "E_el", "inertial", "affine_dashpot"]
             + [f"L_{a}" for a in ax])
 
 
@@ -218,6 +218,13 @@ def _principal(sig: np.ndarray, dim: int) -> tuple[float, float]:
 
 def _p_tau(s1: float, s2: float, dim: int) -> tuple[float, float]:
     return ((s1 + s2) / 2.0 if dim == 2 else (s1 + 2.0 * s2) / 3.0), (s1 - s2) / 2.0
+
+
+def tau_principal(sig: np.ndarray) -> float:
+    """Half the spread of the principal stresses, (λ_max − λ_min)/2 of the symmetric σ: τ in the
+    stress's own eigen-system (equals τ when σ is diagonal in the box's axes)."""
+    lam = np.linalg.eigvalsh(0.5 * (sig + sig.T))
+    return float(0.5 * (lam[-1] - lam[0]))
 
 
 def _terminal_progress(what: str, done: float, total: float) -> None:
@@ -392,7 +399,7 @@ def load(test: ElementTest, sim: Simulation, out, progress: Optional[Callable] =
             rows.append([test.mode, step, float(np.sum(e)), e1 - e2, p, tau, t, e1, e2, s1, s2]
                         + [float(v) for v in np.diag(m["sigma"])] + [float(v) for v in sym[iu]]
                         + [float(v) for v in np.diag(m["fabric"])] + [float(v) for v in m["fabric"][iu]]
-                        + [m["coordination"], m["phi"], m["E_kin"], m["E_el"], inertial, aff]
+                        + [tau_principal(sym), m["coordination"], m["phi"], m["E_kin"], m["E_el"], inertial, aff]
                         + [float(v) for v in L[:D]])
             if progress:
                 progress(f"mode {test.mode}", t, loading_time(test))
@@ -411,7 +418,7 @@ def load(test: ElementTest, sim: Simulation, out, progress: Optional[Callable] =
         w = csv.writer(f)
         w.writerow(cols)
         for r in rows:
-            w.writerow([int(r[0]), int(r[1])] + [repr(float(v)) for v in r[2:]])
+            w.writerow([int(r[0]), int(r[1])] + [repr(float(v) + 0.0) for v in r[2:]])      # + 0.0: no "-0.0"
     a = np.array(rows, dtype=float)
     imax = float(np.max(a[:, cols.index("inertial")]))
     if imax > QUASI_STATIC_I:

@@ -247,3 +247,55 @@ def test_curves_csv_is_read_by_calibrate_and_a_fast_test_warns(packing, caplog):
     assert np.array_equal(data.curves[0].gamma, c["gamma"]) and np.array_equal(data.curves[0].p, c["p"])
     m = measure(sim, 2)
     assert np.trace(m["fabric"]) == pytest.approx(m["coordination"])
+
+
+@pytest.mark.slow
+def test_cyclic_isobaric_returns_gamma_and_holds_p(packing):
+    """Mode 4, two cycles of γ 0 → 0.5 % → −0.5 % → 0: γ ends at 0 (1e-12), p within 1 % of p0
+    throughout after the first 5 % of the first quarter cycle (measured 0.03 %), τ takes both signs;
+    the volumetric strain left after the cycles is the ratcheting (reported, 1.5e-4 measured)."""
+    sim, out = packing
+    t = dataclasses.replace(BASE, mode=4, strain=0.005, cycles=2)
+    c = load(t, clone(sim), out / "cyclic", progress=None)
+    assert abs(c["gamma"][-1]) < 1e-12 and np.max(c["gamma"]) == pytest.approx(0.005, rel=1e-9)
+    after = c["t"] > 0.05 * 0.005 / t.rate
+    assert np.max(np.abs(c["p"][after] / P0 - 1.0)) < 0.01
+    assert np.max(c["tau"]) > 0.05 * P0 and np.min(c["tau"]) < -0.05 * P0
+
+
+@pytest.mark.slow
+def test_prepare_to_a_volume_fraction(tmp_path):
+    """phi_target = 0.84 (above jamming for these disks): strain-controlled isotropic compression
+    lands on φ = 0.84 (to 1e-12) and relaxes to E_kin < 1e-4 E_el; the packing then carries a
+    pressure (34-40 measured, anisotropic: the strain-controlled compression jams unevenly)."""
+    t = dataclasses.replace(BASE, phi_target=0.84)
+    sim = prepare(t, tmp_path, progress=None)
+    m = measure(sim, 2)
+    assert m["phi"] == pytest.approx(0.84, abs=1e-12)
+    assert m["E_kin"] < 1e-4 * m["E_el"]
+    assert np.all(np.diag(m["sigma"]) > P0)
+
+
+@pytest.fixture(scope="module")
+def packing3d(tmp_path_factory):
+    """128 spheres, servo-compressed to p0 = 10 (the 3D step loop's own compile: about a minute cold)."""
+    out = tmp_path_factory.mktemp("element3d")
+    t = ElementTest(dim=3, count=128, strain=0.01, rate=1e-3, row_every=100)
+    return t, prepare(t, out, progress=None), out
+
+
+@pytest.mark.slow
+def test_3d_modes_2_and_4(packing3d):
+    """3D (path.py's conventions: ε_v = e1 + 2 e2, γ = e1 − e2, p = (σ1 + 2σ2)/3, τ = (σ1 − σ2)/2;
+    e2 the mean of x and y): mode 2 keeps ε_v within 1e-12 (4e-14 measured) while τ grows; mode 4
+    keeps p within 1 % of p0 (0.08 % measured)."""
+    t, sim, out = packing3d
+    c2 = load(dataclasses.replace(t, mode=2), clone(sim), out / "m2", progress=None)
+    assert np.max(np.abs(c2["eps_v"])) < 1e-12 and c2["gamma"][-1] == pytest.approx(0.01, rel=1e-9)
+    assert c2["eps_v"] == pytest.approx(c2["e1"] + 2.0 * c2["e2"], abs=1e-15)
+    assert c2["p"] == pytest.approx((c2["sigma_xx"] + c2["sigma_yy"] + c2["sigma_zz"]) / 3.0, rel=1e-12)
+    assert c2["tau"][-1] > 0.05 * c2["p"][-1]
+    c4 = load(dataclasses.replace(t, mode=4), clone(sim), out / "m4", progress=None)
+    after = c4["gamma"] > 0.05 * 0.01
+    assert np.max(np.abs(c4["p"][after] / t.pressure - 1.0)) < 0.01
+    assert np.max(c4["inertial"]) < 1e-3
