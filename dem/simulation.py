@@ -519,7 +519,10 @@ class Simulation:
         p = self.state
         sc = self.scene
         c = self.contacts()
-        xw = wrapped_positions(p.x, pad3(sc.lower), pad3(sc.upper), list(sc.periodic) + [False] * (3 - sc.dimension))
+        lo, hi = pad3(sc.lower), pad3(sc.upper)
+        if self._deformed:                  # the box deform_box made
+            lo, hi = self._lo, self._lo + self._L
+        xw = wrapped_positions(p.x, lo, hi, list(sc.periodic) + [False] * (3 - sc.dimension))
         return (xw, dict(id=p.ids, radius=p.radius, velocity=p.v, angular_velocity=p.omega, species=p.species,
                          mass=p.mass),
                 c["ij"], dict(force=c["force"], branch=c["branch"], contact_kind=c["kind"]))

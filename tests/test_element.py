@@ -115,7 +115,7 @@ def test_affine_remap_is_exact_and_the_list_shifts_follow_the_box(tmp_path):
     sim = Simulation(_gas_scene(tmp_path, n=64, L=8 * 1.15))     # spacing 1.15: listed, not touching
     x0 = sim.state.x.copy()
     lo, L = sim.box
-    s = np.array([1.013, 0.971])
+    s = np.array([1.07, 0.971])                       # the last column moves beyond the old x face
     Lnew = sim.deform_box(s)
     assert np.array_equal(Lnew, L[:2] * s) and np.array_equal(sim.box[1][:2], L[:2] * s)
     assert np.array_equal(sim.state.x[:, :2], lo[:2] + (x0[:, :2] - lo[:2]) * s)
@@ -126,6 +126,9 @@ def test_affine_remap_is_exact_and_the_list_shifts_follow_the_box(tmp_path):
     rows = np.repeat(np.arange(sim.state.n), np.diff(sim._ptr))
     r = sim.state.x[rows, :2] - sim.state.x[sim._nbr, :2] + sim._shift[:, :2]
     assert np.all(np.abs(r) <= 0.5 * Lnew + 1e-12)
+    assert np.max(sim.state.x[:, 0]) > lo[0] + L[0]
+    xw = sim.snapshot_arrays()[0]                     # VTK snapshots fold into the deformed box
+    assert np.array_equal(xw[:, :2], sim.state.x[:, :2])
     x1 = sim.state.x[np.argsort(sim.state.ids)].copy()
     sim.advance(20)                                   # (the step-0 spatial sort reorders the arrays)
     assert np.array_equal(sim.state.x[np.argsort(sim.state.ids)], x1)
