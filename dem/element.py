@@ -386,6 +386,8 @@ def load(test: ElementTest, sim: Simulation, out, progress: Optional[Callable] =
     while True:
         step = sim.step_count - start
         if step % test.row_every == 0 or sim.step_count >= total:
+            if m is None:
+                m = measure(sim, D)
             lo, L = sim.box
             e = -np.log(L[:D] / L0)
             t = sim.time - t0
@@ -407,11 +409,13 @@ def load(test: ElementTest, sim: Simulation, out, progress: Optional[Callable] =
             break
         t = sim.time - t0
         ds = driven_strain(test, t + dtc) - driven_strain(test, t)
-        de = _increments(test, ds, m["sigma"], dtc)
+        if m is None and test.mode in (3, 4):
+            m = measure(sim, D)
+        de = _increments(test, ds, None if m is None else m["sigma"], dtc)
         rate_now = float(np.max(np.abs(de))) / dtc
         sim.deform_box(np.exp(-de))
         sim.advance(k)
-        m = measure(sim, D)
+        m = None                # measured when a row or a servo needs it (modes 0-2: at the rows only)
     if progress and sys.stderr.isatty():
         sys.stderr.write("\n")
     with atomic_write(out / "curves.csv") as f:

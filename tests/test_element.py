@@ -136,7 +136,7 @@ def test_affine_remap_is_exact_and_the_list_shifts_follow_the_box(tmp_path):
 
 @pytest.mark.slow
 def test_mode_2_keeps_the_volume_to_round_off_while_the_packing_shears(packing):
-    """Mode 2 (γ to 3 %): ε_v = −ln(V/V0) stays 0 within 1e-12 (measured: about 1e-14), the volume
+    """Mode 2 (γ to 3 %): ε_v = −ln(V/V0) stays 0 within 1e-12 (measured: 6e-15), the volume
     fraction is constant, τ grows to more than 5 % of p. Null: the same increments applied as linear
     factors (1 ∓ Δe) drift the volume by Σ Δe² = 3000 chunks · (5e-6)² = 7.5e-8, far outside 1e-12."""
     sim, out = packing
@@ -156,8 +156,8 @@ def test_mode_2_keeps_the_volume_to_round_off_while_the_packing_shears(packing):
 @pytest.mark.slow
 def test_mode_4_keeps_p_within_one_percent(packing):
     """Mode 4 (γ to 3 %, p servo at p0): p within 1 % of p0 after the first 5 % of the strain
-    (measured: 0.33 %), while τ grows and the packing dilates. Null: mode 2 from the same packing
-    (the same shear, no p servo) leaves the 1 % band (p drops by about 10 %)."""
+    (measured: 0.15 %), while τ grows. Null: mode 2 from the same packing (the same shear, no p
+    servo) leaves the 1 % band (p drops by 5.8 %)."""
     sim, out = packing
     c = load(dataclasses.replace(BASE, mode=4), clone(sim), out / "mode4", progress=None)
     after = c["gamma"] > 0.05 * 0.03
@@ -171,8 +171,8 @@ def test_mode_4_keeps_p_within_one_percent(packing):
 
 @pytest.mark.slow
 def test_mode_3_holds_the_side_stress(packing):
-    """Mode 3 (e1 to 3 %, lateral servo at p0): σ2 within 1 % of p0 after the first 5 % (0.7 %
-    measured), σ1 grows. Null: mode 1 (lateral strain fixed) lets σ2 grow by > 50 %."""
+    """Mode 3 (e1 to 3 %, lateral servo at p0): σ2 within 1 % of p0 after the first 5 % (0.52 %
+    measured), σ1 grows. Null: mode 1 (lateral strain fixed) lets σ2 grow to 24.4 (+144 %)."""
     sim, out = packing
     c = load(dataclasses.replace(BASE, mode=3), clone(sim), out / "mode3", progress=None)
     after = c["e1"] > 0.05 * 0.03
