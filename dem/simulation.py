@@ -281,7 +281,10 @@ class Simulation:
         positive and finite or outside 0.5 … 2, an edge shorter than 2 (largest diameter + skin)."""
         sc = self.scene
         d = sc.dimension
-        s = np.asarray(scale, dtype=float).ravel() if not isinstance(scale, (str, bytes)) else np.zeros(0)
+        try:
+            s = np.asarray(scale, dtype=float).ravel() if not isinstance(scale, (str, bytes)) else np.zeros(0)
+        except (TypeError, ValueError):
+            s = np.zeros(0)
         if s.size != d or not np.all(np.isfinite(s)) or not np.all((s >= 0.5) & (s <= 2.0)):
             raise ValueError(f"deform_box: scale = {scale!r}: need {d} finite factors, each 0.5 … 2")
         if len(sc.walls) or not all(sc.periodic):

@@ -89,7 +89,7 @@ def test_deform_box_refuses_walls_open_axes_fixed_particles_and_bad_scales(tmp_p
     with pytest.raises(ValueError, match="has fixed particles"):
         _unbuilt(_gas_scene(tmp_path, fixed=True)).deform_box([1.0, 1.0])
     ok = _unbuilt(_gas_scene(tmp_path))
-    for bad in ([1.0], [1.0, 3.0], [1.0, -1.0], [1.0, math.inf], "11"):
+    for bad in ([1.0], [1.0, 3.0], [1.0, -1.0], [1.0, math.inf], "11", {"x": 1.0}, [None, 1.0]):
         with pytest.raises(ValueError, match="deform_box: scale = .*: need 2 finite factors, each 0.5 … 2"):
             ok.deform_box(bad)
 
