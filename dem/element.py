@@ -78,7 +78,7 @@ def columns(dim: int) -> list[str]:
     return (["mode", "step", "eps_v", "gamma", "p", "tau", "t", "e1", "e2", "sigma1", "sigma2"]
             + [f"sigma_{a}{a}" for a in ax] + [f"sigma_{a}{b}" for a, b in pairs]
             + [f"fabric_{a}{a}" for a in ax] + [f"fabric_{a}{b}" for a, b in pairs]
-            + ["tau_principal", "coordination", "phi", "E_kin", "E_el", "inertial", "affine_dashpot"]
+            + ["tau_principal", "coordination", "phi", "E_kin", "E_el", "E_ratio", "inertial", "affine_dashpot"]
             + [f"L_{a}" for a in ax])
 
 
@@ -401,7 +401,8 @@ def load(test: ElementTest, sim: Simulation, out, progress: Optional[Callable] =
             rows.append([test.mode, step, float(np.sum(e)), e1 - e2, p, tau, t, e1, e2, s1, s2]
                         + [float(v) for v in np.diag(m["sigma"])] + [float(v) for v in sym[iu]]
                         + [float(v) for v in np.diag(m["fabric"])] + [float(v) for v in m["fabric"][iu]]
-                        + [tau_principal(sym), m["coordination"], m["phi"], m["E_kin"], m["E_el"], inertial, aff]
+                        + [tau_principal(sym), m["coordination"], m["phi"], m["E_kin"], m["E_el"],
+                           m["E_kin"] / m["E_el"] if m["E_el"] > 0 else math.inf, inertial, aff]
                         + [float(v) for v in L[:D]])
             if progress:
                 progress(f"mode {test.mode}", t, loading_time(test))
@@ -426,8 +427,8 @@ def load(test: ElementTest, sim: Simulation, out, progress: Optional[Callable] =
     a = np.array(rows, dtype=float)
     imax = float(np.max(a[:, cols.index("inertial")]))
     if imax > QUASI_STATIC_I:
-        log.warning("the element test reached I = %.3g > %g: not quasi-static; lower ElementTest.rate",
-                    imax, QUASI_STATIC_I)
+        log.warning("the element test reached I = %.3g > %g (E_kin/E_el up to %.3g): not quasi-static; lower "
+                    "ElementTest.rate", imax, QUASI_STATIC_I, float(np.max(a[:, cols.index("E_ratio")])))
     return {c: a[:, i] for i, c in enumerate(cols)}
 
 

@@ -302,3 +302,21 @@ def test_3d_modes_2_and_4(packing3d):
     after = c4["gamma"] > 0.05 * 0.01
     assert np.max(np.abs(c4["p"][after] / t.pressure - 1.0)) < 0.01
     assert np.max(c4["inertial"]) < 1e-3
+
+
+@pytest.mark.slow
+def test_the_demo_runs(tmp_path, capsys):
+    """demos/element_test.py --quick: both curves in one curves.csv (two blocks for calibrate) and
+    the PNG (200 disks: about 15 s warm)."""
+    import importlib.util
+    from pathlib import Path
+    from coupling.calibrate.data import read_curves
+    path = Path(__file__).resolve().parent.parent / "demos" / "element_test.py"
+    spec = importlib.util.spec_from_file_location("demo_element_test", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    curves = mod.main(["--quick", "--out", str(tmp_path / "demo")])
+    assert (tmp_path / "demo" / "element_test.png").stat().st_size > 10_000
+    assert [c.mode for c in read_curves(tmp_path / "demo" / "curves.csv").curves] == [2, 4]
+    assert np.max(np.abs(curves[2]["eps_v"])) < 1e-12
+    assert "mode 4: p within" in capsys.readouterr().out
