@@ -83,10 +83,15 @@ label = "m4"
     ("tests = []\n", "no element test"),
     ("[[tests]]\nlabel = 'a b'\n", "label = 'a b': allowed 1 to 64 letters, digits"),
     ("[[tests]]\nseed = 4\n", "unknown key 'seed'"),
-    ("[calibrate]\ndim = 3\n[[tests]]\n", "dim = 3: allowed 2 (the bi-axial box is 2D"),
+    ("[calibrate]\ndim = 4\n[[tests]]\n", "dim = 4: allowed 2 or 3"),
+    ("[calibrate]\ndim = 3\n[[tests]]\n", "element = 'biaxial' with [calibrate] dim = 3: the bi-axial box is 2D"),
+    ("[[tests]]\nelement = 'periodic'\nperiod = 5.0\n", "(element 'periodic'): unknown key 'period'; allowed: count"),
+    ("[[tests]]\nelement = 'periodic'\nmode = 7\n", "ElementTest.mode = 7"),
+    ("[[tests]]\nelement = 'periodic'\nmode = 2.0\n", "mode = 2.0: allowed an integer (ElementTest.mode)"),
+    ("[[tests]]\nelement = 'periodic'\ndim = 3\n", "unknown key 'dim'"),
     ("[calibrate]\nworkers = 0\n[[tests]]\n", "workers = 0: allowed an integer from 1 to 4096"),
     ("[calibrate]\nleave_out = 'p9'\n[[tests]]\nlabel = 'p1'\n", "leave_out = 'p9': allowed a test's label (p1), 'auto' or 'none'"),
-    ("[[tests]]\nelement = 'periodic'\n", "element = 'periodic': allowed 'biaxial'"),
+    ("[[tests]]\nelement = 'cell'\n", "element = 'cell': allowed 'biaxial', 'periodic'"),
     ("[box]\n[[tests]]\n", "unknown section [box]"),
     ("[[tests]\n", "not valid TOML"),
 ])
@@ -247,6 +252,7 @@ def test_usable_flag(tmp_path):
 
 
 # --------------------------------------------------------------------------- real DEM (slow)
+PERIODIC = ROOT / "coupling" / "calibrate" / "configs" / "periodic_quick.toml"
 QUICK = ROOT / "coupling" / "calibrate" / "configs" / "biaxial_quick.toml"
 
 TWO_BOXES = """
@@ -311,6 +317,37 @@ def test_two_real_boxes_under_mpirun_with_mpi4py_futures(tmp_path):
 
 
 def test_shipped_quick_config_is_valid():
-    """The example config shipped with the package parses (its run: docs/calibrate.md)."""
+    """The example configs shipped with the package parse (their runs: docs/calibrate.md)."""
     c = load_config(QUICK)
     assert [t.label for t in c.tests] == ["p10", "p20", "p40"] and c.leave_out == "p40"
+    c = load_config(PERIODIC)
+    assert [(t.label, t.element, t.box.mode) for t in c.tests] == [("m0", "periodic", 0), ("m2", "periodic", 2),
+                                                                   ("m4", "periodic", 4)]
+    assert c.leave_out == "m4" and c.tests[1].box.dim == 2 and c.tests[1].box.strain == 0.1
+
+
+def test_periodic_cells_in_3d(tmp_path):
+    """element = "periodic" takes dem.element.ElementTest's fields, with its dim from [calibrate] dim
+    (2 or 3), and its own ranges."""
+    c = load_config(_config(tmp_path, "[calibrate]\ndim = 3\n[defaults]\nelement = 'periodic'\ncount = 128\n"
+                                      "[[tests]]\nmode = 4\n[[tests]]\nmode = 2\nrate = 5e-4\n"))
+    assert [(t.box.dim, t.box.count, t.box.mode, t.box.rate) for t in c.tests] == [(3, 128, 4, 1e-3),
+                                                                                   (3, 128, 2, 5e-4)]
+
+
+@pytest.mark.slow
+def test_periodic_quick_config_calibrates_from_modes_0_2_4(tmp_path, capsys):
+    """The shipped periodic_quick.toml through the command: three periodic cells of 200 disks (modes
+    0, 2, 4), all quasi-static, fitted; params.toml usable, B, G, s_max determined (std below 30 % of
+    the value; measured B = 343 ± 0.9, G = 21.6 ± 2.9, s_max = 0.327 ± 0.02, about 30 s warm), mode
+    4 predicted by the fit of modes 0 and 2 (its error reported, not asserted: 32 % of the range of
+    τ with these small, noisy cells)."""
+    assert main(["calibrate", str(PERIODIC), "--out", str(tmp_path / "out")]) == 0
+    o = capsys.readouterr().out
+    assert "m0 done" in o and "m2 done" in o and "m4 done" in o and "NOT usable" not in o
+    usable, _ = read_status(tmp_path / "out" / "params.toml")
+    p, std = read_params(tmp_path / "out" / "params.toml")
+    assert usable is True
+    for k in ("B", "G", "s_max"):
+        assert math.isfinite(std[k]) and std[k] < 0.3 * abs(getattr(p, k)), k
+    assert "predicted by the fit without m4" in o

@@ -1,13 +1,14 @@
 """The CONFIG.toml of ``grainbridge calibrate CONFIG.toml``: which element tests to run, and how to fit.
 
     [calibrate]              # all optional
-    dim = 2                  # the bi-axial box is 2D (3D comes with the periodic cell)
+    dim = 2                  # 2 or 3 (3: periodic cells only; the bi-axial box is 2D)
     seed = 1                 # each test's seed is derived from it and the test's index
     workers = 2              # processes on this machine (default: min(tests, cores))
     leave_out = "auto"       # a test's label, "auto" or "none": the test predicted by a fit without it
     substeps = 1             # model increments per curve row (grainbridge calibrate --substeps)
 
-    [defaults]               # BiaxialBox fields for every test (dem.biaxial; docs/biaxial.md)
+    [defaults]               # fields for every test: element = "biaxial" (default; BiaxialBox, docs/biaxial.md)
+                             # or "periodic" (dem.element.ElementTest, docs/element.md), and its fields
     count = 64
     period = 200.0
 
@@ -18,7 +19,8 @@
 Every key and value is checked before anything runs (:func:`load_config`): an unknown section or
 key, a value of the wrong type or outside its range, a duplicate label or no test at all is a
 ValueError naming the file, the test, the key, the value and what is allowed (the command exits
-with status 2). The ranges of the box's fields are BiaxialBox's own (its ``__post_init__``).
+with status 2). The ranges of the fields are the element's own (BiaxialBox's or ElementTest's
+``__post_init__``).
 """
 from __future__ import annotations
 
@@ -31,14 +33,20 @@ from pathlib import Path
 import numpy as np
 
 from dem.biaxial import BiaxialBox
+from dem.element import ElementTest as PeriodicCell
 
 SECTIONS = ("calibrate", "defaults", "tests")
 CALIBRATE_KEYS = ("dim", "seed", "workers", "leave_out", "substeps")
-ELEMENTS = ("biaxial",)
-#: BiaxialBox's fields a config may set (the seed is derived: [calibrate] seed)
-BOX_FIELDS = tuple(f.name for f in dataclasses.fields(BiaxialBox) if f.name != "seed")
-INT_FIELDS = ("count", "row_every")
-TEST_KEYS = ("label", "element") + BOX_FIELDS
+#: the element tests: the walled bi-axial box (2D, mode 3) and the periodic cell (2D/3D, modes 0-4)
+ELEMENTS = {"biaxial": BiaxialBox, "periodic": PeriodicCell}
+#: each element's fields a config may set (the seed is derived: [calibrate] seed; the periodic
+#: cell's dim is [calibrate] dim)
+ELEMENT_FIELDS = {k: tuple(f.name for f in dataclasses.fields(cls) if f.name not in ("seed", "dim"))
+                  for k, cls in ELEMENTS.items()}
+BOX_FIELDS = ELEMENT_FIELDS["biaxial"]
+INT_FIELDS = ("count", "row_every", "mode", "chunk")
+ALL_FIELDS = tuple(dict.fromkeys(ELEMENT_FIELDS["biaxial"] + ELEMENT_FIELDS["periodic"]))
+TEST_KEYS = ("label", "element") + ALL_FIELDS
 LABEL = re.compile(r"[A-Za-z0-9_.-]{1,64}")
 
 
@@ -49,7 +57,7 @@ class ElementTest:
     index: int
     label: str
     element: str
-    box: BiaxialBox
+    box: object                # BiaxialBox or dem.element.ElementTest (the periodic cell)
     given: tuple = ()          # ((key, value), ...)
 
 
@@ -76,15 +84,15 @@ def _int(where, key, v, lo, hi):
     return v
 
 
-def _box_value(where, key, v):
-    """A box field's value, typed: an integer for count and row_every, a number (as float) otherwise;
-    the range is BiaxialBox's to check."""
+def _box_value(where, key, v, cls=BiaxialBox):
+    """A field's value, typed: an integer for count, row_every, mode and chunk, a number (as float)
+    otherwise; the range is the element's own to check."""
     if key in INT_FIELDS:
         if isinstance(v, bool) or not isinstance(v, int):
-            raise ValueError(f"{where}: {key} = {v!r}: allowed an integer (BiaxialBox.{key})")
+            raise ValueError(f"{where}: {key} = {v!r}: allowed an integer ({cls.__name__}.{key})")
         return v
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ValueError(f"{where}: {key} = {v!r}: allowed a number (BiaxialBox.{key})")
+        raise ValueError(f"{where}: {key} = {v!r}: allowed a number ({cls.__name__}.{key})")
     return float(v)
 
 
@@ -108,9 +116,9 @@ def parse_config(d: dict, path="CONFIG.toml") -> Config:
     where = f"{name} [calibrate]"
     _unknown(where, cal, CALIBRATE_KEYS)
     dim = cal.get("dim", 2)
-    if isinstance(dim, bool) or dim != 2:
-        raise ValueError(f"{where}: dim = {dim!r}: allowed 2 (the bi-axial box is 2D; 3D element tests need "
-                         f"the periodic cell, not built yet)")
+    if isinstance(dim, bool) or dim not in (2, 3):
+        raise ValueError(f"{where}: dim = {dim!r}: allowed 2 or 3 (3: periodic cells only; the bi-axial box "
+                         f"is 2D)")
     seed = _int(where, "seed", cal.get("seed", 1), 0, 2 ** 63 - 1)
     workers = cal.get("workers")
     if workers is not None:
@@ -120,11 +128,11 @@ def parse_config(d: dict, path="CONFIG.toml") -> Config:
     defaults = d.get("defaults", {})
     if not isinstance(defaults, dict):
         raise ValueError(f"{name}: defaults must be a table [defaults]")
-    _unknown(f"{name} [defaults]", defaults, ("element",) + BOX_FIELDS)
+    _unknown(f"{name} [defaults]", defaults, ("element",) + ALL_FIELDS)
     tests = d.get("tests")
     if tests is None or (isinstance(tests, list) and not tests):
         raise ValueError(f"{name}: no element test: give at least one [[tests]] table (a label and the "
-                         f"BiaxialBox fields it changes)")
+                         f"element's fields it changes)")
     if not isinstance(tests, list) or not all(isinstance(t, dict) for t in tests):
         raise ValueError(f"{name}: tests must be an array of tables, [[tests]]")
     out, labels = [], {}
@@ -144,10 +152,16 @@ def parse_config(d: dict, path="CONFIG.toml") -> Config:
         element = merged.pop("element", "biaxial")
         if element not in ELEMENTS:
             raise ValueError(f"{where}: element = {element!r}: allowed {', '.join(map(repr, ELEMENTS))} (the "
-                             f"walled bi-axial box; the periodic cell's modes are not built yet)")
-        vals = {k: _box_value(where, k, v) for k, v in merged.items()}
+                             f"walled bi-axial box, 2D, mode 3; the periodic cell, modes 0-4: docs/element.md)")
+        cls = ELEMENTS[element]
+        _unknown(f"{where} (element {element!r})", merged, ELEMENT_FIELDS[element])
+        vals = {k: _box_value(where, k, v, cls) for k, v in merged.items()}
+        if element == "biaxial" and dim != 2:
+            raise ValueError(f"{where}: element = 'biaxial' with [calibrate] dim = {dim}: the bi-axial box is 2D; "
+                             f"allowed dim = 2, or element = 'periodic'")
+        extra = {"dim": dim} if element == "periodic" else {}
         try:
-            box = BiaxialBox(**vals, seed=derived_seed(seed, i))
+            box = cls(**vals, **extra, seed=derived_seed(seed, i))
         except ValueError as e:
             raise ValueError(f"{where}: {e}") from None
         out.append(ElementTest(i, label, element, box, tuple(sorted(vals.items()))))

@@ -68,7 +68,12 @@ class Outcome:
 
 
 def run_biaxial(test: ElementTest, folder: Path, progress=None) -> dict:
-    """The walled bi-axial box (``dem.biaxial.run``): both phases into ``folder``; its curves."""
+    """The config's element test into ``folder``, its curves: the walled bi-axial box
+    (``dem.biaxial.run``, both phases) or the periodic cell (``dem.element.run``: preparation and
+    loading of its mode)."""
+    if test.element == "periodic":
+        from dem.element import run as run_cell
+        return run_cell(test.box, folder, progress)
     from dem.biaxial import run
     return run(test.box, folder, progress)
 
