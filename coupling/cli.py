@@ -361,7 +361,7 @@ commands:
   grainbridge run --resume DIR [--steps N] [--threads T] [--quiet]
   grainbridge run SCENE.toml|NAME --on lammps [--ranks N] [--lmp PATH] --out DIR [--steps N] [--snapshots-every N] [--force]
   grainbridge export lammps SCENE.toml|NAME --out DIR
-  grainbridge import lammps DATA --out DIR [--dump FILE ...] [--local-dump FILE ...] [--log LOG | --input IN] [--force]
+  grainbridge import lammps DATA --out DIR [--dump FILE]... [--local-dump FILE]... [--log LOG | --input IN] [--force]
   grainbridge demo cooling [--quick] --out DIR [--threads T] [--quiet]
   grainbridge demo ring-cell [--quick] --out DIR [--threads T] [--quiet]
   grainbridge cg INPUT... --width W [--grid AXES] [--fields LIST] --out FILE [--force]
@@ -418,11 +418,11 @@ def build_parser() -> argparse.ArgumentParser:
     im.add_argument("data", help="the LAMMPS data file of the run's start (read_data)")
     im.add_argument("--out", required=True, help="the run folder to write (made if missing; refused if not "
                                                  "empty, unless --force)")
-    im.add_argument("--dump", action="extend", nargs="+", metavar="FILE",
-                    help="dump custom file(s) of the particles: series.csv rows and snapshots")
-    im.add_argument("--local-dump", action="extend", nargs="+", metavar="FILE",
+    im.add_argument("--dump", action="append", metavar="FILE",
+                    help="a dump custom file of the particles (series.csv rows and snapshots); repeat for several")
+    im.add_argument("--local-dump", action="append", metavar="FILE",
                     help="a dump local file of the pair contacts (compute property/local patom1 patom2 and "
-                         "pair/local)")
+                         "pair/local); repeat for several")
     src = im.add_mutually_exclusive_group()
     src.add_argument("--log", help="log.lammps of the run (its echo of the input commands gives the physics)")
     src.add_argument("--input", help="the input script (instead of --log)")

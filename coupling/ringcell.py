@@ -686,16 +686,22 @@ def plot_snapshot(frame, setup: RingSetup, path) -> Path:
     ax[0].add_collection(LineCollection(seg, linewidths=np.clip(lw, 0.1, 5), colors="k"))
     ax[0].set_title("force chains (width ∝ |f|; ring contacts to the contact point)")
     ke = 0.5 * frame.mass * (frame.v[:, :2] ** 2).sum(1)
-    for a, val, title, cmap in ((ax[1], np.log10(np.maximum(ke, 1e-12)), "log10 kinetic energy", "inferno"),
-                                (ax[2], frame.omega[:, 2], "spin ω_z [1/T]", "coolwarm")):
+    for a, val, title, cmap in ((ax[1], np.log10(np.maximum(ke, 1e-12)), "kinetic energy per disk", "inferno"),
+                                (ax[2], frame.omega[:, 2], "spin ω_z", "coolwarm")):
         pc = PatchCollection([Circle(p, r) for p, r in zip(x, frame.radius)], cmap=cmap)
         pc.set_array(val)
         if cmap == "coolwarm":
             lim = float(np.percentile(np.abs(val), 98)) or 1.0
             pc.set_clim(-lim, lim)
         a.add_collection(pc)
-        fig.colorbar(pc, ax=a, shrink=0.8)
+        fig.colorbar(pc, ax=a, shrink=0.8, label="log10(½ m v² [m d²/T²])" if cmap == "inferno" else "ω_z [1/T]")
         a.set_title(title)
+    for a in ax:
+        a.set_xlabel("x [d]"), a.set_ylabel("y [d]")
+    t = getattr(frame, "time", None)
+    fig.suptitle("2D ring cell, the last sample" + (f" (t = {float(t):.0f} T)" if t is not None else "")
+                 + f"; R_i = {setup.Ri:g} d, R_o = {setup.Ro:g} d, Ω = {setup.omega:g}/T; "
+                   "m: mass of a disk of diameter d")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

@@ -998,6 +998,7 @@ def import_lammps(data, out, dumps: Sequence = (), local_dumps: Sequence = (), l
         report.notes.append(f"no boundary command: the periodic axes are the dump's box flags "
                             f"({' '.join(frames[0]['box']['flags'])})")
     per3 = [f == "p" for f in imp.boundary]
+    from_dump = False
     if imp.changed_state:
         f0 = seen.get(0)
         if f0 is not None:
@@ -1009,7 +1010,10 @@ def import_lammps(data, out, dumps: Sequence = (), local_dumps: Sequence = (), l
             for arr, names in ((v, ("vx", "vy", "vz")), (w, ("omegax", "omegay", "omegaz"))):
                 if all(nm in cols for nm in names):
                     arr[:] = np.stack([np.asarray(cols[nm], np.float64) for nm in names], axis=1)[order][back]
-            report.notes.append("the scene's particles are the dump frame at step 0 (the commands changed the data "
+            from_dump = True
+            report.notes.append("the scene's particles are the dump frame at step 0, with the digits the dump has "
+                                "(LAMMPS' default %g keeps 6; dump_modify ID format float %.17g keeps them all) "
+                                "(the commands changed the data "
                                 "file's atoms before the run)")
         else:
             report.notes.append("the commands changed the atoms after read_data and no dump frame of step 0 was "
@@ -1068,7 +1072,8 @@ def import_lammps(data, out, dumps: Sequence = (), local_dumps: Sequence = (), l
     for k in range(nat):
         rows.append(",".join([str(int(ids[k]))] + [_fmt(c[k]) for c in cols]
                              + [_fmt(2.0 * radius[k]), names[int(types[k]) - 1]]))
-    dio.atomic_write_text(out / "particles.csv", "# particles of the LAMMPS data file " + _comment(data) + "\n"
+    source = ("the step-0 frame of the dump" if from_dump else "the LAMMPS data file " + _comment(data))
+    dio.atomic_write_text(out / "particles.csv", "# particles of " + source + "\n"
                           + "\n".join(rows) + "\n")
 
     # ---- walls and interactions
@@ -1154,6 +1159,8 @@ def import_lammps(data, out, dumps: Sequence = (), local_dumps: Sequence = (), l
         report.scene_error = str(exc)
         if imp.dt is None:
             report.scene_error += " (and there is no timestep)"
+        report.scene_error += (" — the series, snapshots and grainbridge cg of this folder do not need the scene; to "
+                               "run it natively, edit scene.toml (or the LAMMPS input) where the message says")
     import tomli_w
     if sc is None:
         dio.atomic_write_text(out / "scene.toml", "# scene written by grainbridge import lammps; it does not load: "
@@ -1226,14 +1233,18 @@ def import_lammps(data, out, dumps: Sequence = (), local_dumps: Sequence = (), l
         report.notes.append("no dump local: contacts, max_overlap and E_el are NaN, the snapshots have no contacts")
     if wall_ids and frames and not any(f"f_{fid}[1]" in frames[0]["columns"] for _, fid in wall_ids):
         report.notes.append("the dumps have no wall/gran contacts columns (f_ID[1..8]): wall contacts are not in "
-                            "the series or snapshots")
+                            "the series or snapshots, so the coarse-grained stress has no wall term (for them: "
+                            "add the keyword contacts to each fix wall/gran and f_ID[1] ... f_ID[8] to the dump "
+                            "custom)")
     elif any(e["contacts"] is False for e in imp.walls) and frames:
-        report.notes.append("wall contacts are known only for fix wall/gran ... contacts dumped as f_ID[1..8]")
+        report.notes.append("wall contacts are known only for fix wall/gran ... contacts dumped as f_ID[1..8] (add "
+                            "the keyword contacts to the fix and the columns to the dump custom)")
     if report.scene_loads and any(it.get("tangential") for it in interactions):
         report.notes.append("E_el in series.csv is the normal springs' energy only (LAMMPS does not dump the "
                             "tangential springs' stretch)")
     if not report.scene_loads and frames:
-        report.notes.append("E_el is NaN: the scene's laws are not all known")
+        report.notes.append("E_el is NaN: scene.toml does not load (above), so no contact law stands behind the "
+                            "overlaps; the energies, contacts and snapshots are the dumps' all the same")
     report.notes.extend(sorted(notes))
     report.files = {"scene": out / "scene.toml", "particles": out / "particles.csv", "series": out / "series.csv",
                     "report": out / REPORT_NAME}

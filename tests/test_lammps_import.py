@@ -254,6 +254,9 @@ def test_units_metal_is_refused_and_missing_files_named(tmp_path):
     with pytest.raises(ValueError, match=r"is not empty: give --force"):
         li.import_lammps(data, tmp_path / "out", input=inp)
     li.import_lammps(data, tmp_path / "out", input=inp, force=True)
+    (tmp_path / "frames.lammpstrj").write_text("ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n0\n")
+    with pytest.raises(ValueError, match=r"a LAMMPS dump file .*not a data file: give the data file"):
+        li.import_lammps(tmp_path / "frames.lammpstrj", tmp_path / "o4")      # a dump given as the data file
 
 
 def test_dump_without_velocities_and_masses_of_a_type_that_differ(tmp_path):

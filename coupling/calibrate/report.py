@@ -164,7 +164,7 @@ def write_report(out, curves, fit, loo, dim, source, notes=None):
           "| key | value | std | std/value | unit |", "|---|---|---|---|---|"]
     for k in PARAM_KEYS:
         v, s = fit.value(k), fit.std[k]
-        rel = f"{s / abs(v):.1%}" if v != 0 and math.isfinite(s) else "—"
+        rel = f"{s / abs(v):.1%}" if v != 0 and math.isfinite(s) and s <= 100.0 * abs(v) else "—"
         note = " (not determined by these curves)" if not math.isfinite(s) else ""
         L.append(f"| {k} | {v:.6g} | {s:.3g}{note} | {rel} | {UNITS[k]} |")
     with np.errstate(invalid="ignore", divide="ignore"):

@@ -244,6 +244,9 @@ def read_data(path) -> dict:
         raise ValueError(f"{path}: cannot be read: {exc}") from None
     if not lines:
         raise ValueError(f"{path}: empty file")
+    if lines[0].startswith("ITEM: "):
+        raise ValueError(f"{path}: a LAMMPS dump file (it starts with {lines[0][:20]!r}), not a data file: give the "
+                         f"data file (write_data, or the one read_data read) here and the dump with --dump")
     title = lines[0].strip()
     header: dict[str, object] = {}
     lo = np.full(3, -0.5)          # LAMMPS' defaults when an axis line is absent
