@@ -259,7 +259,7 @@ def main(argv=None):
     for n in sizes:
         t0 = time.perf_counter()
         folder = work / f"scale_n{n}"
-        toml, info = build_scene(n, folder, series_every=short[n], steps=long_[n])
+        toml, info = build_scene(n, folder, series_every=math.gcd(short[n], long_[n]), steps=long_[n])
         paths = export_lammps(load_scene(toml), folder / "lammps")
         diff = check_same_start(Path(paths["data"]), toml)
         if diff > 1e-9:
