@@ -1,12 +1,20 @@
 """Throughput of grainbridge's soft-sphere engine beside LAMMPS, in one command.
 
     PYTHONPATH=. /usr/bin/python3 benchmarks/dem_throughput.py [--repeats 3] [--settle-steps N]
+    PYTHONPATH=. /usr/bin/python3 benchmarks/dem_throughput.py --scenes pile [--repeats 3]
 
 Scenes (the reference scenes bundled in dem/data/scenes/ and the peers' LAMMPS inputs in
 benchmarks/peers/lammps/, same initial state from the peers' gen_init.py):
 
   cooling  N = 20000, the first 20000 steps (frictionless, periodic; LAMMPS cooling.in, contacts 0)
   settle   N = 10000, the whole 75000 steps (friction, gravity, floor; LAMMPS settle.in)
+  pile     the settle scene's settled pile alone (not in the default list): the settle scene run
+           its 75000 steps once by grainbridge (2 threads; kept in <work>/pile_n10000/, reused),
+           then both codes continue that same state (LAMMPS from a data file of its positions,
+           velocities and spins: its tangential springs start from zero) for --pile-steps steps.
+           The loop rate is the difference of a long and a short run (--pile-short steps), so
+           start-up, the first list build and LAMMPS' re-established springs drop out:
+           N (long - short) / (t_long - t_short).
 
 Pairings timed side by side, each run in its own fresh process: grainbridge 1 thread vs LAMMPS
 1 rank, grainbridge 2 threads vs LAMMPS 2 MPI ranks (mpirun -np 2). The repeats are interleaved
@@ -51,6 +59,7 @@ PY = "/usr/bin/python3" if Path("/usr/bin/python3").exists() else sys.executable
 SCENE_DEF = {
     "cooling": dict(toml="cooling_n20000.toml", n=20000, steps=20000, lmp_in="cooling.in"),
     "settle": dict(toml="settle_n10000.toml", n=10000, steps=75000, lmp_in="settle.in"),
+    "pile": dict(toml="settle_n10000.toml", n=10000, steps=10000, short=1000, prep=75000, lmp_in="settle.in"),
 }
 
 
@@ -129,6 +138,49 @@ def check_same_start(data: Path, toml: Path) -> float:
     return float(max(np.abs(x - xs).max(), np.abs(v - vs).max()))
 
 
+def pile_dir(work: Path) -> Path:
+    return work / f"pile_n{SCENE_DEF['pile']['n']}"
+
+
+def prepare_pile(work: Path) -> Path:
+    """The settled pile (the settle scene after its 75000 steps, grainbridge on 2 threads) as a run
+    folder, made once, and the LAMMPS data file of the same state (positions wrapped into the
+    periodic box, velocities and spins; 17 digits)."""
+    run = pile_dir(work)
+    data = work / f"pile_n{SCENE_DEF['pile']['n']}.data"
+    if not (run / "checkpoint.h5").exists():
+        print(f"pile: settling the settle scene ({SCENE_DEF['pile']['prep']} steps, 2 threads) into {run} ...",
+              flush=True)
+        shutil.rmtree(run, ignore_errors=True)
+        spec = dict(prepare=str(run), toml=str(SCENES / SCENE_DEF["pile"]["toml"]), steps=SCENE_DEF["pile"]["prep"],
+                    threads=2)
+        run_worker(spec, 2)
+        data.unlink(missing_ok=True)
+    if not data.exists():
+        import h5py
+        import numpy as np
+        with h5py.File(run / "checkpoint.h5", "r") as f:
+            x, v, w, ids = f["x"][:], f["v"][:], f["omega"][:], f["ids"][:]
+            rad, mass = f["radius"][:], f["mass"][:]
+        lo, hi = np.array([0.0, 0.0, 0.0]), np.array([20.0, 20.0, 50.0])   # settle_n10000.toml's domain
+        xw = x.copy()
+        xw[:, :2] = lo[:2] + np.mod(x[:, :2] - lo[:2], hi[:2] - lo[:2])
+        o = np.argsort(ids)
+        rho = mass / (4.0 / 3.0 * np.pi * rad ** 3)
+        lines = [f"settled pile: {run.name}/checkpoint.h5 (benchmarks/dem_throughput.py)", "",
+                 f"{len(x)} atoms", "1 atom types", ""]
+        lines += [f"{lo[a]!r} {hi[a]!r} {c}lo {c}hi" for a, c in enumerate("xyz")]
+        lines += ["", "Atoms", ""]
+        lines += [f"{k} 1 {2 * rad[i]!r} {rho[i]!r} {xw[i, 0]!r} {xw[i, 1]!r} {xw[i, 2]!r}" for k, i in enumerate(o, 1)]
+        lines += ["", "Velocities", ""]
+        lines += [f"{k} {v[i, 0]!r} {v[i, 1]!r} {v[i, 2]!r} {w[i, 0]!r} {w[i, 1]!r} {w[i, 2]!r}"
+                  for k, i in enumerate(o, 1)]
+        tmp = data.with_suffix(".tmp")
+        tmp.write_text("\n".join(lines) + "\n")
+        tmp.replace(data)
+    return data
+
+
 def env_for(threads: int, extra: dict | None = None, tree: Path = REPO) -> dict:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(tree) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
@@ -169,6 +221,17 @@ def load_cols(path: Path):
     rows = [[float(x) for x in s.split()] for s in path.read_text().splitlines()
             if s.strip() and not s.lstrip().startswith("#")]
     return np.array(rows)
+
+
+def run_lammps_pile(exe: str, ranks: int, steps: int, short: int, data: Path, work: Path, tag: str) -> dict:
+    """LAMMPS on the settled pile: a short and a long run from the same data file; the loop rate
+    from their difference."""
+    s = run_lammps(exe, "pile", ranks, short, data, work, tag + "_short")
+    res = run_lammps(exe, "pile", ranks, steps, data, work, tag)
+    dt = res["loop_time"] - s["loop_time"]
+    res.update(short=short, loop_short=s["loop_time"], loop_long=res["loop_time"], loop_time=dt,
+               pst=SCENE_DEF["pile"]["n"] * (steps - short) / dt, process_wall=res["process_wall"] + s["process_wall"])
+    return res
 
 
 def run_lammps(exe: str, scene: str, ranks: int, steps: int, data: Path, work: Path, tag: str) -> dict:
@@ -213,6 +276,12 @@ def worker(spec: dict) -> dict:
     t_imp = time.perf_counter()
     from dem import Simulation, load_scene
     import numpy as np
+    if spec.get("prepare"):
+        sim = Simulation(load_scene(spec["toml"]), threads=spec["threads"])
+        sim.run(steps=spec["steps"], out=spec["prepare"])
+        return dict(code="grainbridge", prepared=spec["prepare"], step=sim.step_count)
+    if spec.get("resume"):
+        return pile_worker(spec, t_imp)
     t0 = time.perf_counter()
     sc = load_scene(spec["toml"]).with_steps(spec["steps"])
     t1 = time.perf_counter()
@@ -236,6 +305,35 @@ def worker(spec: dict) -> dict:
     return res
 
 
+def pile_worker(spec: dict, t_imp: float) -> dict:
+    """The settled pile: a warm-up resume + advance(10), then a short and a long run, each on a
+    fresh resume of the pile's checkpoint; the loop rate from their difference."""
+    from dem import Simulation
+    import numpy as np
+    t0 = time.perf_counter()
+    warm = Simulation.resume(spec["resume"], threads=spec["threads"])
+    warm.advance(10)
+    t1 = time.perf_counter()
+    res = dict(code="grainbridge", threads=spec["threads"], steps=spec["steps"], short=spec["short"],
+               n=warm.state.n, import_time=t0 - t_imp, first_time=t1 - t0)
+    del warm
+    times = {}
+    team = True
+    for n in (spec["short"], spec["steps"]):
+        sim = Simulation.resume(spec["resume"], threads=spec["threads"])
+        ta = time.perf_counter()
+        sim.advance(n)
+        times[n] = time.perf_counter() - ta
+        team = team and bool(getattr(sim, "_team", True))
+    dt = times[spec["steps"]] - times[spec["short"]]
+    row = sim.record()
+    res.update(run_time=dt, time_short=times[spec["short"]], time_long=times[spec["steps"]],
+               pst=sim.state.n * (spec["steps"] - spec["short"]) / dt, step=sim.step_count, rebuilds=sim.rebuilds,
+               E_trans=row["E_trans"], E_rot=row["E_rot"], zavg=float(np.mean(sim.state.x[:, 2])),
+               contacts=row["contacts"], team=team)
+    return res
+
+
 # ---------------------------------------------------------------------------------------- main
 def fmt(x: float) -> str:
     return f"{x:.3g}"
@@ -248,7 +346,12 @@ def main(argv=None):
                     help="steps of the settle scene (default: the whole run, 75000)")
     ap.add_argument("--cooling-steps", type=int, default=SCENE_DEF["cooling"]["steps"],
                     help="steps of the cooling scene (default 20000)")
-    ap.add_argument("--scenes", default="cooling,settle", help="comma list (default cooling,settle)")
+    ap.add_argument("--pile-steps", type=int, default=SCENE_DEF["pile"]["steps"],
+                    help="steps of the long pile run (default 10000)")
+    ap.add_argument("--pile-short", type=int, default=SCENE_DEF["pile"]["short"],
+                    help="steps of the short pile run, subtracted (default 1000)")
+    ap.add_argument("--scenes", default="cooling,settle",
+                    help="comma list of cooling, settle, pile (default cooling,settle)")
     ap.add_argument("--threads", default="1,2", help="grainbridge threads = LAMMPS ranks (default 1,2)")
     ap.add_argument("--work", default=str(REPO / "benchmarks" / "work"), help="work/output folder")
     ap.add_argument("--no-cold-compile", action="store_true", help="skip the cold-cache compile timing")
@@ -266,7 +369,12 @@ def main(argv=None):
     exe = ensure_lmp()
     scenes = [s.strip() for s in a.scenes.split(",") if s.strip()]
     threads = [int(t) for t in a.threads.split(",")]
-    steps = {"cooling": a.cooling_steps, "settle": a.settle_steps}
+    unknown = [s for s in scenes if s not in SCENE_DEF]
+    if unknown:
+        raise SystemExit(f"--scenes: unknown scene(s) {', '.join(unknown)}; allowed: {', '.join(SCENE_DEF)}")
+    if "pile" in scenes and not 0 < a.pile_short < a.pile_steps:
+        raise SystemExit(f"--pile-short = {a.pile_short}, --pile-steps = {a.pile_steps}: need 0 < short < steps")
+    steps = {"cooling": a.cooling_steps, "settle": a.settle_steps, "pile": a.pile_steps}
     meta = dict(machine=machine_info(), code_start=code_version(), lammps=lmp_version(exe),
                 python=sys.version.split()[0], repeats=a.repeats, steps=steps,
                 command=" ".join([Path(sys.executable).name] + sys.argv))
@@ -298,6 +406,10 @@ def main(argv=None):
     data = {}
     for s in scenes:
         d = SCENE_DEF[s]
+        if s == "pile":
+            data[s] = prepare_pile(work)
+            print(f"pile: {pile_dir(work).name}/checkpoint.h5 and {data[s].name}", flush=True)
+            continue
         data[s] = gen_data(work, s, d["n"])
         diff = check_same_start(data[s], SCENES / d["toml"])
         print(f"{s}: data file {data[s].name}; max |state(data) - state(scene)| = {diff:.2g}", flush=True)
@@ -331,6 +443,8 @@ def main(argv=None):
             d = SCENE_DEF[s]
             for t in threads:
                 spec = dict(toml=str(SCENES / d["toml"]), steps=steps[s], threads=t)
+                if s == "pile":
+                    spec.update(resume=str(pile_dir(work)), short=a.pile_short)
                 order = trees if rep % 2 == 0 else trees[::-1]     # alternate which tree runs first
                 got = {}
                 for code, tree in order:
@@ -350,7 +464,10 @@ def main(argv=None):
                     print(f"[{rep + 1}/{a.repeats}] {s} {t} thr: baseline {fmt(b['pst'])} pst/s ({b['run_time']:.2f} s), "
                           f"this tree {fmt(g['pst'])} ({g['run_time']:.2f} s), ratio {g['pst'] / b['pst']:.3f}; "
                           f"final E_trans and <z> {'identical' if same else 'DIFFER'}", flush=True)
-                lm = run_lammps(exe, s, t, steps[s], data[s], work, f"np{t}_r{rep}")
+                if s == "pile":
+                    lm = run_lammps_pile(exe, t, steps[s], a.pile_short, data[s], work, f"np{t}_r{rep}")
+                else:
+                    lm = run_lammps(exe, s, t, steps[s], data[s], work, f"np{t}_r{rep}")
                 lm.update(repeat=rep)
                 runs.append(lm)
                 extra = ""
@@ -452,7 +569,7 @@ def markdown(res: dict) -> str:
                      f"{r['E_trans_gb']:.6f}, LAMMPS {', '.join(f'{x:.6f}' for x in r['E_trans_lmp'])} "
                      f"(E0 = {r['E0_lmp']:.6f}); relative difference per repeat {rel}")
         else:
-            L.append(f"- settle, {r['threads']} thread(s)/rank(s): <z> at step {r['steps']} grainbridge "
+            L.append(f"- {r['scene']}, {r['threads']} thread(s)/rank(s): <z> at step {r['steps']} grainbridge "
                      f"{r['zavg_gb']:.4f}, LAMMPS {', '.join(f'{x:.4f}' for x in r['zavg_lmp'])}")
     return "\n".join(L) + "\n"
 
