@@ -279,10 +279,11 @@ def _cmd_calibrate(a) -> int:
         raise ValueError("give either CONFIG.toml (run the element tests it lists, then fit) or --data "
                          "CURVES.csv (fit curves already measured), not " + ("both" if a.config else "neither"))
     if a.config is not None:
-        given = [o for o, v in (("--dim", a.dim), ("--leave-out", a.leave_out), ("--substeps", a.substeps))
-                 if v is not None]
+        given = [o for o, v in (("--dim", a.dim), ("--leave-out", a.leave_out), ("--substeps", a.substeps),
+                                ("--moduli", a.moduli), ("--p-ref", a.p_ref)) if v is not None]
         if given:
-            raise ValueError(f"{', '.join(given)}: with CONFIG.toml, set dim, leave_out, substeps in its [calibrate] "
+            raise ValueError(f"{', '.join(given)}: with CONFIG.toml, set dim, leave_out, substeps, moduli, p_ref in "
+                             f"its [calibrate] "
                              f"table (one file says how the calibration was made)")
         from .calibrate import calibrate_config
         res = calibrate_config(a.config, a.out, executor=a.executor, workers=a.workers, force=a.force,
@@ -294,7 +295,8 @@ def _cmd_calibrate(a) -> int:
                              "curves already measured")
         dim = 2 if a.dim is None else a.dim
         res = calibrate_data(a.data, a.out, dim=dim, leave_out=a.leave_out, force=a.force, log=log.info,
-                             substeps=1 if a.substeps is None else a.substeps)
+                             substeps=1 if a.substeps is None else a.substeps, moduli=a.moduli or "auto",
+                             p_ref=a.p_ref)
     f = res["fit"]
     print(f"calibrate: {len(f.used)} curve(s) fitted ({dim}D), s² = {f.s2:.3g}; "
           + ", ".join(f"{k} = {f.value(k):.4g} ± {f.std[k]:.2g}" for k in f.std))
@@ -365,7 +367,7 @@ commands:
   grainbridge demo cooling [--quick] --out DIR [--threads T] [--quiet]
   grainbridge demo ring-cell [--quick] --out DIR [--threads T] [--quiet]
   grainbridge cg INPUT... --width W [--grid AXES] [--fields LIST] --out FILE [--force]
-  grainbridge calibrate --data CURVES.csv --out DIR [--dim 2|3] [--leave-out MODE|none] [--substeps N] [--force]
+  grainbridge calibrate --data CURVES.csv --out DIR [--dim 2|3] [--leave-out MODE|none] [--substeps N] [--moduli auto|constant|power] [--p-ref P] [--force]
   grainbridge calibrate CONFIG.toml --out DIR [--executor auto|process|mpi|serial] [--workers N] [--force]
 
 NAME is a bundled reference scene (grainbridge run --help lists them). Exit codes: 0 done;
@@ -492,6 +494,12 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--substeps", type=int, metavar="N",
                    help="--data: model increments per CSV row (default 1; more for coarse curves: report.md "
                         "estimates the increments' error)")
+    k.add_argument("--moduli", choices=["auto", "constant", "power"],
+                   help="--data: B, G constant, or B (p/p_ref)^n_B, G (p/p_ref)^n_G with n_B, n_G fitted "
+                        "(default auto: fitted when the curves' mean pressures are more than 1.5x apart)")
+    k.add_argument("--p-ref", type=float, metavar="P",
+                   help="--data: the power laws' reference pressure (default: the median of the curves' "
+                        "mean p, two significant digits)")
     k.add_argument("--executor", choices=["auto", "process", "mpi", "serial"], default="auto",
                    help="CONFIG: where the tests run: process (a pool on this machine), mpi (mpi4py.futures' "
                         "workers), serial (this process); auto (default): mpi under python -m mpi4py.futures, "

@@ -101,7 +101,8 @@ def test_bad_csv(tmp_path, text, msg):
 def test_cli_end_to_end(tmp_path, capsys):
     """``grainbridge calibrate --data`` on a tiny CSV (three curves of 31 rows, from
     ``python -m coupling.calibrate.example``'s generator): params.toml with exactly the keys B, G,
-    A0, A_max, beta_A, s_max and their _std, within 3 std of the truth, usable = true and no
+    A0, A_max, beta_A, s_max, n_B, n_G and their _std, p_ref and moduli (the curves are at one
+    pressure: n held at 0, "constant"), within 3 std of the truth, usable = true and no
     warnings; report.md with the
     left-out mode's prediction; one PNG per curve; a non-empty --out refused (exit 2) unless
     --force."""
@@ -113,7 +114,9 @@ def test_cli_end_to_end(tmp_path, capsys):
     assert main(["calibrate", "--data", str(tiny), "--out", str(out)]) == 0
     with open(out / "params.toml", "rb") as fh:
         d = tomllib.load(fh)
-    assert sorted(d) == sorted(list(PARAM_KEYS) + [f"{k}_std" for k in PARAM_KEYS] + ["usable", "warnings"])
+    keys = list(PARAM_KEYS) + ["n_B", "n_G"]              # n_B = n_G = 0, std 0: one pressure, constant moduli
+    assert sorted(d) == sorted(keys + [f"{k}_std" for k in keys] + ["p_ref", "moduli", "usable", "warnings"])
+    assert (d["n_B"], d["n_G"], d["n_B_std"], d["moduli"]) == (0.0, 0.0, 0.0, "constant")
     assert d["usable"] is True and d["warnings"] == []
     P, std = read_params(out / "params.toml", require_usable=True)
     for k in PARAM_KEYS:

@@ -169,3 +169,17 @@ def test_demo_biaxial_fem_quick(tmp_path, capsys):
     assert (tmp_path / "biaxial_fem.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     rows = (tmp_path / "biaxial_fem.csv").read_text().splitlines()
     assert rows[0].startswith("eps_zz,eps_xx_fem") and len(rows) == 1 + 41
+
+
+def test_power_law_moduli_homogeneous_specimen_equals_material_point():
+    """B = B (p/p_ref)^n_B, G = G (p/p_ref)^n_G (n_B = 0.5, n_G = 0.7, p_ref = 1; docs/constitutive.md):
+    the homogeneous specimen equals the material point to 1e-8 along the monotonic half of mode 3,
+    each increment in one Newton step (the moduli are those of the increment's start state, as in
+    the explicit law: the tangent stays exact); the constant-moduli material point (n = 0, the
+    null) misses by more than 1e-4."""
+    Pn = P.replace(n_B=0.5, n_G=0.7, p_ref=1.0)
+    seg = path.mode_path(3, AMP, STEPS, 2, side=P_SIDE)
+    h = fem.BiaxialSpecimen(Pn, p_side=P_SIDE, n=1).load_path(seg)
+    assert max(mismatch(h, reference(Pn, cycles=0)).values()) < TOL
+    assert h["newton"][1:] == [1] * STEPS
+    assert max(mismatch(h, reference(P, cycles=0)).values()) > 1e-4

@@ -15,7 +15,7 @@ from pathlib import Path
 from continuum.constitutive.law import check_dim
 
 from .data import CurveData, Curves, read_curves
-from .fit import Fit, check_substeps, fit_curves, prediction_error
+from .fit import Fit, check_moduli, check_p_ref, check_substeps, fit_curves, prediction_error
 from .report import read_params, read_status, write_report
 
 __all__ = ["calibrate_data", "calibrate_config", "load_config", "read_curves", "fit_curves", "read_params",
@@ -72,16 +72,21 @@ def _leave_out(curves, leave_out):
 
 
 def calibrate_data(data, out, dim: int = 2, leave_out=None, force: bool = False, log=None,
-                   substeps: int = 1, source=None, notes=None) -> dict:
+                   substeps: int = 1, source=None, notes=None, moduli: str = "auto", p_ref=None) -> dict:
     """Fit the law to the curves CSV ``data`` and write the results into the folder ``out``.
     ``leave_out``: a mode, a curve's label, "auto" (None) or "none" (module docstring). ``source``
     names the data in the outputs (default the file's name); ``notes``: Markdown lines report.md
     carries after its title (``grainbridge calibrate CONFIG.toml``: the element tests run).
     Returns {fit, loo_mode, loo_what, loo_fit, predictions, paths, curves}; ``loo_what`` is what was
-    left out ("mode 4", "p20") or None, ``loo_mode`` that mode (None for a curve left out)."""
+    left out ("mode 4", "p20") or None, ``loo_mode`` that mode (None for a curve left out).
+    ``moduli`` ("auto", "constant", "power") and ``p_ref``: the pressure-dependent moduli
+    (:func:`coupling.calibrate.fit.fit_keys`, :func:`~coupling.calibrate.fit.reference_pressure`),
+    chosen once from all curves: the validation fit has the same keys and p_ref."""
     say = log or (lambda m: None)
     dim = check_dim(dim)
     substeps = check_substeps(substeps)
+    check_moduli(moduli)
+    p_ref = check_p_ref(p_ref)
     outp = check_out(out, force)
     curves = read_curves(data)                         # every input checked before any output
     sel = _leave_out(curves.curves, leave_out)
@@ -93,12 +98,13 @@ def calibrate_data(data, out, dim: int = 2, leave_out=None, force: bool = False,
     for n, why in curves.dropped:
         say(f"line {n}: dropped ({why})")
     say(f"{len(curves.curves)} curve(s): " + ", ".join(f"{c.label} ({len(c)} rows)" for c in curves.curves))
-    fit = fit_curves(curves.curves, dim, log=say, substeps=substeps)
+    fit = fit_curves(curves.curves, dim, log=say, substeps=substeps, moduli=moduli, p_ref=p_ref)
     loo = None
     if sel is not None:
         rest = [c for c in curves.curves if not left(c)]
         try:
-            lfit = fit_curves(rest, dim, log=lambda m: say(f"without {what}: {m}"), substeps=substeps)
+            lfit = fit_curves(rest, dim, log=lambda m: say(f"without {what}: {m}"), substeps=substeps,
+                              p_ref=fit.params.p_ref, keys=fit.keys)
             kept = {id(p.curve) for p in fit.used}
             preds = [prediction_error(lfit, c, dim) for c in curves.curves if left(c) and id(c) in kept]
             loo = (what, lfit, preds)

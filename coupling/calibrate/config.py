@@ -6,6 +6,8 @@
     workers = 2              # processes on this machine (default: min(tests, cores))
     leave_out = "auto"       # a test's label, "auto" or "none": the test predicted by a fit without it
     substeps = 1             # model increments per curve row (grainbridge calibrate --substeps)
+    moduli = "auto"          # "auto", "constant" or "power": fit n_B, n_G of B, G ∝ (p/p_ref)^n
+    p_ref = 10.0             # the power laws' reference pressure (default: from the curves)
 
     [defaults]               # fields for every test: element = "biaxial" (default; BiaxialBox, docs/biaxial.md)
                              # or "periodic" (dem.element.ElementTest, docs/element.md), and its fields
@@ -36,7 +38,7 @@ from dem.biaxial import BiaxialBox
 from dem.element import ElementTest as PeriodicCell
 
 SECTIONS = ("calibrate", "defaults", "tests")
-CALIBRATE_KEYS = ("dim", "seed", "workers", "leave_out", "substeps")
+CALIBRATE_KEYS = ("dim", "seed", "workers", "leave_out", "substeps", "moduli", "p_ref")
 #: the element tests: the walled bi-axial box (2D, mode 3) and the periodic cell (2D/3D, modes 0-4)
 ELEMENTS = {"biaxial": BiaxialBox, "periodic": PeriodicCell}
 #: each element's fields a config may set (the seed is derived: [calibrate] seed; the periodic
@@ -70,6 +72,8 @@ class Config:
     leave_out: str
     substeps: int
     tests: tuple = field(default_factory=tuple)
+    moduli: str = "auto"           # coupling.calibrate.fit.MODULI
+    p_ref: float | None = None     # None: coupling.calibrate.fit.reference_pressure of the curves
 
 
 def derived_seed(seed: int, index: int) -> int:
@@ -125,6 +129,12 @@ def parse_config(d: dict, path="CONFIG.toml") -> Config:
         workers = _int(where, "workers", workers, 1, 4096)
     substeps = _int(where, "substeps", cal.get("substeps", 1), 1, 1000)
     leave_out = cal.get("leave_out", "auto")
+    from .fit import check_moduli, check_p_ref
+    try:
+        moduli = check_moduli(cal.get("moduli", "auto"))
+        p_ref = check_p_ref(cal.get("p_ref"))
+    except ValueError as e:
+        raise ValueError(f"{where}: {e}") from None
     defaults = d.get("defaults", {})
     if not isinstance(defaults, dict):
         raise ValueError(f"{name}: defaults must be a table [defaults]")
@@ -172,7 +182,7 @@ def parse_config(d: dict, path="CONFIG.toml") -> Config:
         raise ValueError(f"{name} [calibrate]: leave_out = {leave_out!r}: the config has that test only; "
                          f"nothing would be left to fit")
     return Config(name, dim, seed, workers, leave_out if leave_out in labels else leave_out.lower(), substeps,
-                  tuple(out))
+                  tuple(out), moduli, p_ref)
 
 
 def load_config(path) -> Config:

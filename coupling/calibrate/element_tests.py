@@ -358,7 +358,7 @@ def calibrate_config(config, out, runner=run_biaxial, executor: str = "auto", wo
         section += [note + ".", ""]
     try:
         res = calibrate_data(data, outp, dim=cfg.dim, leave_out=leave, force=True, log=log, substeps=cfg.substeps,
-                             source=f"the element tests of {Path(cfg.path).name} (CURVES.csv)", notes=section)
+                             moduli=cfg.moduli, p_ref=cfg.p_ref, source=f"the element tests of {Path(cfg.path).name} (CURVES.csv)", notes=section)
     except ValueError as e:                           # e.g. every curve screened out by the fit
         fail(f"the fit failed: {e}")
     res.update(outcomes=outcomes, config=cfg, executor=kind, workers=nw,

@@ -16,6 +16,13 @@ J the Jacobian of the weighted residuals (scipy.optimize.least_squares, two-poin
 s² = Σr²/(m − n); the parameters' standard deviations are the square roots of the diagonal of its
 block of the six (the nuisance parameters marginalised).
 
+Pressure-dependent moduli (``moduli = "power"``): B = B (p/p_ref)^n_B and G = G (p/p_ref)^n_G
+(``law.moduli``), n_B and n_G fitted with the six (eight parameters), p_ref fixed before the fit
+(:func:`reference_pressure`: the median of the curves' mean p, to two significant digits, unless
+given). ``"auto"`` (the default) fits them when the curves' mean pressures span more than a factor
+``SPAN`` (:func:`pressure_span`: tests run at more than one pressure), else keeps n_B = n_G = 0 —
+the constant-moduli law exactly; ``"constant"`` always keeps them 0.
+
 A curve that cannot be fitted — too short, diverging data, p ≤ 0 (``data.screen``), a model that
 gives non-finite values on it, or an RMS misfit above 20 % of its scale after the fit (the mean p
 for a stress, the largest strain range for a strain) — is reported
@@ -38,6 +45,61 @@ from .data import CONJUGATE, CurveData, infer_controls, screen
 MISFIT = 0.20
 #: the residual of a non-finite model value (in noise units), so that the optimiser backs away
 PENALTY = 1e3
+#: the exponents of the pressure-dependent moduli, fitted after PARAM_KEYS with ``moduli = "power"``
+POWER_KEYS = ("n_B", "n_G")
+MODULI = ("auto", "constant", "power")
+#: ``moduli = "auto"`` fits n_B, n_G when max/min of the curves' mean p exceeds this
+SPAN = 1.5
+
+
+def check_moduli(moduli) -> str:
+    if moduli not in MODULI:
+        raise ValueError(f"moduli = {moduli!r}: allowed {', '.join(map(repr, MODULI))}")
+    return moduli
+
+
+def check_p_ref(p_ref):
+    if p_ref is None:
+        return None
+    if isinstance(p_ref, bool) or not isinstance(p_ref, (int, float, np.integer, np.floating)) \
+            or not (math.isfinite(p_ref) and p_ref > 0.0):
+        raise ValueError(f"p_ref = {p_ref!r}: allowed a finite number > 0 (the stress unit of the data)")
+    return float(p_ref)
+
+
+def _mean_p(curves):
+    out = []
+    for c in curves:
+        p = np.asarray(c.p, dtype=float)
+        p = p[np.isfinite(p)]
+        if p.size and float(np.mean(p)) > 0.0:
+            out.append(float(np.mean(p)))
+    return out
+
+
+def pressure_span(curves) -> float:
+    """max/min of the curves' mean p (1 for fewer than two curves with a mean p > 0)."""
+    p = _mean_p(curves)
+    return max(p) / min(p) if len(p) >= 2 else 1.0
+
+
+def reference_pressure(curves) -> float:
+    """p_ref of the power laws: the median of the curves' mean p, rounded to two significant
+    digits (reproducible, and the same for a fit and its leave-one-out fit: it is taken once from
+    all curves). 1 if no curve starts at p > 0."""
+    p = _mean_p(curves)
+    if not p:
+        return 1.0
+    m = float(np.median(p))
+    return float(f"{m:.2g}")
+
+
+def fit_keys(curves, moduli: str = "auto") -> tuple:
+    """The parameters fitted: PARAM_KEYS, and POWER_KEYS for ``moduli = "power"`` or for "auto" on
+    curves whose mean p span more than a factor SPAN."""
+    moduli = check_moduli(moduli)
+    power = moduli == "power" or (moduli == "auto" and pressure_span(curves) > SPAN)
+    return PARAM_KEYS + (POWER_KEYS if power else ())
 
 
 @dataclass
@@ -128,13 +190,13 @@ def predict(pr: Prepared, params: Params, dim: int, u=None):
     return cv, out
 
 
-def _params(x) -> Params:
-    return Params(**dict(zip(PARAM_KEYS, (float(v) for v in x[:6]))))
+def _params(x, keys=PARAM_KEYS, p_ref=1.0) -> Params:
+    return Params(**dict(zip(keys, (float(v) for v in x[:len(keys)]))), p_ref=p_ref)
 
 
-def _residuals(x, preps, dim):
-    P = _params(x)
-    res, i = [], 6
+def _residuals(x, preps, dim, keys=PARAM_KEYS, p_ref=1.0):
+    P = _params(x, keys, p_ref)
+    res, i = [], len(keys)
     for pr in preps:
         u = x[i:i + pr.nfree]
         i += pr.nfree
@@ -151,47 +213,71 @@ def _slope(x, y):
     return float(np.polyfit(x, y, 1)[0])
 
 
-def initial_guess(preps, dim) -> np.ndarray:
+def _power_estimate(pts, p_ref):
+    """(modulus at p_ref, exponent) from (p, modulus) points at two or more pressures: a straight
+    line in log-log, the exponent clipped to [0, 1.5]; None for fewer than two distinct p."""
+    pts = [(p, m) for p, m in pts if p > 0 and m > 0]
+    if len({round(math.log(p), 3) for p, _ in pts}) < 2:
+        return None
+    lp, lm = np.log([p for p, _ in pts]), np.log([m for _, m in pts])
+    n = float(np.clip(np.polyfit(lp, lm, 1)[0], 0.0, 1.5))
+    return float(np.exp(np.mean(lm - n * (lp - math.log(p_ref))))), n
+
+
+def initial_guess(preps, dim, keys=PARAM_KEYS, p_ref=1.0) -> np.ndarray:
     """Estimates from the curves' shapes: B and A0 from isotropic curves' slopes, G from the shear
-    curves' initial slopes, s_max from their largest stress ratio; A_max and β_A on a coarse grid."""
+    curves' initial slopes, s_max from their largest stress ratio; with pressure-dependent moduli
+    n_B, n_G and the moduli at p_ref from those slopes at the curves' pressures (log-log line;
+    0.5 if one pressure only); A_max and β_A on a coarse grid."""
     B = A0 = G = None
     smax = 0.0
     gam_range = 0.0
+    bs, gs = [], []
     for pr in preps:
         c = pr.curve
         if float(np.std(c.gamma)) < 0.1 * float(np.std(c.eps_v)):               # isotropic-like
             b, a = _slope(c.eps_v, c.p), _slope(c.eps_v, c.tau)
             if b is not None and b > 0:
                 B, A0 = b / dim, a
+                bs.append((float(np.mean(c.p)), b / dim))
         else:
             n = max(3, len(c) // 10)
             g = _slope(c.gamma[:n], c.tau[:n])
             if g is not None and g > 0:
                 G = g / 2.0 if G is None else max(G, g / 2.0)
+                gs.append((float(np.mean(c.p[:n])), g / 2.0))
             smax = max(smax, float(np.max(np.abs(c.tau / c.p))))
             gam_range = max(gam_range, float(np.ptp(c.gamma)))
     G = G or (B or 1.0)
     B = B or G
     A0 = A0 or 0.0
+    power = len(keys) > len(PARAM_KEYS)
+    nB = nG = 0.5
+    if power:
+        eb, eg = _power_estimate(bs, p_ref), _power_estimate(gs, p_ref)
+        if eb:
+            B, nB = eb
+        if eg:
+            G, nG = eg
     smax = 1.05 * smax if smax > 0 else 0.5
     gam_range = gam_range or 1.0
     amp = math.sqrt(dim * B * 2.0 * G)
-    x = [B, G, A0, 0.0, 1.0, smax] + [u for pr in preps for u in pr.u0]
+    x = [B, G, A0, 0.0, 1.0, smax] + ([nB, nG] if power else []) + [u for pr in preps for u in pr.u0]
     best = None
     for am in (0.05, 0.2, 0.4, 0.7):
         for ba in (1.0, 4.0, 15.0, 60.0):
             x[3], x[4] = am * amp, ba / gam_range
-            cost = float(np.sum(_residuals(np.array(x), preps, dim) ** 2))
+            cost = float(np.sum(_residuals(np.array(x), preps, dim, keys, p_ref) ** 2))
             if best is None or cost < best[0]:
                 best = (cost, x[3], x[4])
     x[3], x[4] = best[1], best[2]
     return np.array(x, dtype=float)
 
 
-def _bounds(x0, preps):
+def _bounds(x0, preps, keys=PARAM_KEYS):
     tiny = 1e-12
-    lo = [tiny * x0[0], tiny * x0[1], -np.inf, 0.0, 0.0, tiny]
-    hi = [np.inf] * 6
+    lo = [tiny * x0[0], tiny * x0[1], -np.inf, 0.0, 0.0, tiny] + [0.0] * (len(keys) - 6)
+    hi = [np.inf] * 6 + [2.0] * (len(keys) - 6)          # n_B, n_G in [0, 2] (Params' range)
     for pr in preps:
         lo += [-np.inf] * pr.nfree
         hi += [np.inf] * pr.nfree
@@ -211,6 +297,7 @@ class Fit:
     nfev: int
     x: np.ndarray
     substeps: int = 1
+    keys: tuple = PARAM_KEYS         # the parameters fitted (PARAM_KEYS, + POWER_KEYS)
 
     def value(self, key):
         return getattr(self.params, key)
@@ -231,18 +318,26 @@ def misfit(pr: Prepared, ys) -> list:
             for y, d, t in zip(ys, pr.data, pr.targets)]
 
 
-def _lsq(x0, preps, dim):
-    lo, hi = _bounds(x0, preps)
+def _lsq(x0, preps, dim, keys=PARAM_KEYS, p_ref=1.0):
+    lo, hi = _bounds(x0, preps, keys)
     x0 = np.clip(x0, lo + 1e-300, hi)
-    return least_squares(_residuals, x0, bounds=(lo, hi), args=(preps, dim), x_scale="jac",
+    return least_squares(_residuals, x0, bounds=(lo, hi), args=(preps, dim, keys, p_ref), x_scale="jac",
                          xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=400)
 
 
-def fit_curves(curves, dim: int = 2, log=None, substeps: int = 1) -> Fit:
-    """Fit the six parameters to the curves (module docstring), with ``substeps`` model increments
-    per row. ``log(msg)`` receives progress."""
+def fit_curves(curves, dim: int = 2, log=None, substeps: int = 1, moduli: str = "auto", p_ref=None,
+               keys=None) -> Fit:
+    """Fit the six parameters (eight with pressure-dependent moduli: ``moduli``, ``p_ref``; module
+    docstring) to the curves, with ``substeps`` model increments per row. ``keys`` overrides the
+    choice of ``moduli`` (a leave-one-out fit takes its full fit's keys and p_ref). ``log(msg)``
+    receives progress."""
     dim = check_dim(dim)
     substeps = check_substeps(substeps)
+    check_moduli(moduli)
+    curves = list(curves)
+    p_ref = check_p_ref(p_ref) or reference_pressure(curves)
+    keys = tuple(keys) if keys is not None else fit_keys(curves, moduli)
+    nk = len(keys)
     say = log or (lambda m: None)
     left_out, preps = [], []
     for c in curves:
@@ -255,12 +350,12 @@ def fit_curves(curves, dim: int = 2, log=None, substeps: int = 1) -> Fit:
     for attempt in range(len(preps) + 1):
         if not preps:
             raise ValueError("no curve left to fit: " + "; ".join(f"{l}: {w}" for l, w in left_out))
-        x0 = initial_guess(preps, dim)
-        r1 = _lsq(x0, preps, dim)
+        x0 = initial_guess(preps, dim, keys, p_ref)
+        r1 = _lsq(x0, preps, dim, keys, p_ref)
         x1 = r1.x
-        P1 = _params(x1)
+        P1 = _params(x1, keys, p_ref)
         bad = []
-        i = 6
+        i = nk
         for pr in preps:
             u = x1[i:i + pr.nfree]
             i += pr.nfree
@@ -281,15 +376,15 @@ def fit_curves(curves, dim: int = 2, log=None, substeps: int = 1) -> Fit:
         preps = [p for p in preps if p is not worst[0]]
         for p in preps:
             p.sigma = [_floor(float(np.std(y)), t, p.curve) for y, t in zip(p.data, p.targets)]
-    r2 = _lsq(x1, preps, dim)
+    r2 = _lsq(x1, preps, dim, keys, p_ref)
     J = r2.jac
     m, n = J.shape
     s2 = float(np.sum(r2.fun ** 2)) / max(m - n, 1)
     cov = covariance(J, s2)
-    P = _params(r2.x)
-    std = {k: float(math.sqrt(cov[j, j])) if cov[j, j] >= 0.0 else math.inf for j, k in enumerate(PARAM_KEYS)}
-    return Fit(P, std, cov[:6, :6], preps, left_out, float(2.0 * r2.cost), s2, int(r1.nfev + r2.nfev), r2.x,
-               substeps)
+    P = _params(r2.x, keys, p_ref)
+    std = {k: float(math.sqrt(cov[j, j])) if cov[j, j] >= 0.0 else math.inf for j, k in enumerate(keys)}
+    return Fit(P, std, cov[:nk, :nk], preps, left_out, float(2.0 * r2.cost), s2, int(r1.nfev + r2.nfev), r2.x,
+               substeps, keys)
 
 
 def covariance(J, s2, rcond=1e-9):
@@ -353,13 +448,14 @@ def warnings(fit: Fit, dim: int) -> list:
         fit.params.check_stable(dim)
     except ValueError as e:
         out.append(f"the fitted law is unstable and cannot be used as it is: {e}")
+    keys = fit.keys
     with np.errstate(invalid="ignore", divide="ignore"):
-        sd = np.sqrt(np.clip(np.diag(fit.cov[:6, :6]), 1e-300, None))
-        corr = fit.cov[:6, :6] / np.outer(sd, sd)
-    for i in range(6):
-        for j in range(i + 1, 6):
+        sd = np.sqrt(np.clip(np.diag(fit.cov), 1e-300, None))
+        corr = fit.cov / np.outer(sd, sd)
+    for i in range(len(keys)):
+        for j in range(i + 1, len(keys)):
             if np.isfinite(corr[i, j]) and abs(corr[i, j]) > CORRELATED:
-                out.append(f"{PARAM_KEYS[i]} and {PARAM_KEYS[j]} are not determined separately by these curves "
+                out.append(f"{keys[i]} and {keys[j]} are not determined separately by these curves "
                            f"(correlation {corr[i, j]:+.2f}): their ± understate the uncertainty; add curves of "
                            f"other modes or pressures")
     if len(fit.used) == 1:
@@ -375,10 +471,10 @@ def usability(fit: Fit, dim: int) -> tuple:
     and the FEM material refuse otherwise). Correlated parameters and a single curve leave it
     usable: they make the ± unreliable, not the law (``warnings`` names them)."""
     why = []
-    bad = [k for k in PARAM_KEYS if not math.isfinite(float(fit.value(k)))]
+    bad = [k for k in fit.keys if not math.isfinite(float(fit.value(k)))]
     if bad:
         why.append(f"{', '.join(bad)} not finite")
-    lost = [k for k in PARAM_KEYS if not math.isfinite(float(fit.std[k]))]
+    lost = [k for k in fit.keys if not math.isfinite(float(fit.std[k]))]
     if lost:
         why.append(f"{', '.join(lost)} not determined by these curves (infinite standard deviation)")
     try:

@@ -1,7 +1,9 @@
 """What ``grainbridge calibrate --data`` writes, every file atomically (``dem.io.atomic``):
 
-* ``params.toml`` — the keys ``B, G, A0, A_max, beta_A, s_max`` and ``<key>_std`` for each (the
-  fit of all usable curves), ``usable`` (false when the fitted law cannot be used as it is:
+* ``params.toml`` — the keys ``B, G, A0, A_max, beta_A, s_max, n_B, n_G`` and ``<key>_std`` for
+  each (the fit of all usable curves; n_B = n_G = 0 with std 0 when the moduli were held constant:
+  ``moduli = "constant"``), ``p_ref`` (the reference pressure of the power laws, fixed) and
+  ``moduli``, ``usable`` (false when the fitted law cannot be used as it is:
   :func:`~coupling.calibrate.fit.usability`) and ``warnings`` (the fit's warnings, in words),
   readable back with :func:`read_params` (and :func:`read_status` for the flag);
 * ``report.md`` — the curves and how each was replayed, the rows and curves left out and why, the
@@ -26,18 +28,25 @@ from dem.io import atomic_write, atomic_write_text
 from .fit import predict, step_error, usability
 from .fit import warnings as fit_warnings
 
-UNITS = {"B": "stress", "G": "stress", "A0": "stress", "A_max": "stress", "beta_A": "-", "s_max": "-"}
+UNITS = {"B": "stress", "G": "stress", "A0": "stress", "A_max": "stress", "beta_A": "-", "s_max": "-",
+         "n_B": "-", "n_G": "-"}
+#: params.toml's keys of the pressure-dependent moduli (absent in files written before them: 0, 0, 1)
+POWER_KEYS = ("n_B", "n_G")
 
 
 def params_toml(fit, source: str, dim: int) -> str:
     lines = [f"# the anisotropic law (Magnanimo & Luding 2011) fitted by grainbridge calibrate to {source}",
              f"# {dim}D; B, G, A0, A_max in the stress unit of the data; beta_A, s_max dimensionless;",
              "# <key>_std: one standard deviation (s² (JᵀJ)⁻¹ at the least-squares solution)",
+             "# B = B (p/p_ref)^n_B, G = G (p/p_ref)^n_G (docs/constitutive.md); p_ref fixed, not fitted;",
+             "# moduli = \"constant\": n_B = n_G = 0 held (std 0), \"power\": n_B, n_G fitted",
              "# usable = false: the law as fitted cannot be used (unstable, or a parameter not determined:",
              "# infinite std); warnings: why, and what makes the uncertainties unreliable"]
-    for k in PARAM_KEYS:
+    for k in PARAM_KEYS + POWER_KEYS:
         lines.append(f"{k} = {float(fit.value(k))!r}")          # float(): never NumPy 2's np.float64(…)
-        lines.append(f"{k}_std = {float(fit.std[k])!r}")
+        lines.append(f"{k}_std = {float(fit.std.get(k, 0.0))!r}")
+    lines.append(f"p_ref = {float(fit.params.p_ref)!r}")
+    lines.append(f"moduli = \"{'power' if 'n_B' in fit.keys else 'constant'}\"")
     usable, why = usability(fit, dim)
     lines.append(f"usable = {'true' if usable else 'false'}")
     ws = [f"not usable: {w}" for w in why if not w.startswith("unstable")] + fit_warnings(fit, dim)
@@ -64,7 +73,9 @@ def read_params(path, require_usable: bool = False):
     if require_usable and d.get("usable") is False:
         raise ValueError(f"{path}: usable = false, the fitted law cannot be used as it is: "
                          + "; ".join(d.get("warnings", [])))
-    return Params(**{k: d[k] for k in PARAM_KEYS}), {k: d.get(f"{k}_std", math.nan) for k in PARAM_KEYS}
+    extra = {k: d[k] for k in POWER_KEYS + ("p_ref",) if k in d}
+    keys = PARAM_KEYS + tuple(k for k in POWER_KEYS if k in d)
+    return Params(**{k: d[k] for k in PARAM_KEYS}, **extra), {k: d.get(f"{k}_std", math.nan) for k in keys}
 
 
 def read_status(path) -> tuple:
@@ -162,18 +173,25 @@ def write_report(out, curves, fit, loo, dim, source, notes=None):
           f"(≈ 1 when the law describes the curves to their noise). ± one standard deviation from "
           f"s² (JᵀJ)⁻¹.", "",
           "| key | value | std | std/value | unit |", "|---|---|---|---|---|"]
-    for k in PARAM_KEYS:
+    for k in fit.keys:
         v, s = fit.value(k), fit.std[k]
         rel = f"{s / abs(v):.1%}" if v != 0 and math.isfinite(s) and s <= 100.0 * abs(v) else "—"
         note = " (not determined by these curves)" if not math.isfinite(s) else ""
         L.append(f"| {k} | {v:.6g} | {s:.3g}{note} | {rel} | {UNITS[k]} |")
+    if "n_B" in fit.keys:
+        L += ["", f"Pressure-dependent moduli fitted: B(p) = B (p/p_ref)^n_B, G(p) = G (p/p_ref)^n_G with "
+                  f"p_ref = {fit.params.p_ref:.6g} (fixed: the median of the curves' mean p, or given; "
+                  f"docs/constitutive.md)."]
+    else:
+        L += ["", "Constant moduli (n_B = n_G = 0 held: the curves are at one pressure, or "
+                  "`moduli = \"constant\"`)."]
     with np.errstate(invalid="ignore", divide="ignore"):
         sd = np.sqrt(np.clip(np.diag(fit.cov), 1e-300, None))
         corr = fit.cov / np.outer(sd, sd)
-    L += ["", "Correlations:", "", "| | " + " | ".join(PARAM_KEYS) + " |", "|---" * (len(PARAM_KEYS) + 1) + "|"]
-    for i, k in enumerate(PARAM_KEYS):
+    L += ["", "Correlations:", "", "| | " + " | ".join(fit.keys) + " |", "|---" * (len(fit.keys) + 1) + "|"]
+    for i, k in enumerate(fit.keys):
         L.append(f"| {k} | " + " | ".join(f"{corr[i, j]:+.2f}" if np.isfinite(corr[i, j]) else "—"
-                                          for j in range(len(PARAM_KEYS))) + " |")
+                                          for j in range(len(fit.keys))) + " |")
     usable, why = usability(fit, dim)
     if not usable:
         L += ["", "**The fitted law is not usable as it is** (params.toml: `usable = false`): "
@@ -188,7 +206,7 @@ def write_report(out, curves, fit, loo, dim, source, notes=None):
                  f"`python -m coupling.calibrate.example` writes them, need none.)" if err > 0.01 else ".")]
     L += ["", "## Residuals (model − data)", "",
           "| curve | quantity | RMS | RMS / scale | noise estimate σ |", "|---|---|---|---|---|"]
-    i = 6
+    i = len(fit.keys)
     for pr in fit.used:
         u = fit.x[i:i + pr.nfree]
         i += pr.nfree
@@ -210,8 +228,8 @@ def write_report(out, curves, fit, loo, dim, source, notes=None):
         L += [f"Fitted again without {what}; the law with those parameters then predicts {what} "
               f"from its measured first row (nothing of {what} fitted).", "",
               "| key | without " + _cell(what) + " | all curves |", "|---|---|---|"]
-        for k in PARAM_KEYS:
-            L.append(f"| {k} | {_fmt(lfit.value(k), lfit.std[k])} | {_fmt(fit.value(k), fit.std[k])} |")
+        for k in fit.keys:
+            L.append(f"| {k} | {_fmt(lfit.value(k), lfit.std.get(k, 0.0))} | {_fmt(fit.value(k), fit.std[k])} |")
         L += ["", "| curve | quantity | RMS prediction error | relative to the data's range |", "|---|---|---|---|"]
         for pr, cv, errs in preds:
             for t, (e, rel) in zip(pr.targets, errs):
