@@ -18,6 +18,8 @@ from continuum.constitutive.law import PARAM_KEYS, Params, initial_state
 from continuum.constitutive.path import drive_steps, mode_path, run_path
 from coupling.calibrate import calibrate_data, read_params, read_status
 from coupling.calibrate.config import parse_config
+from coupling.calibrate.element_tests import Outcome
+from coupling.calibrate.element_tests import tests_section as _tests_section
 from coupling.calibrate.example import TRUTH, rows_csv, synthetic_rows
 from coupling.calibrate.fit import POWER_KEYS, fit_curves, fit_keys, predict, pressure_span, reference_pressure
 
@@ -176,3 +178,19 @@ def test_config_moduli_keys_are_read():
     assert (c.moduli, c.p_ref) == ("power", 10.0)
     c = parse_config(tomllib.loads("[[tests]]\nlabel = 'a'\n"))
     assert (c.moduli, c.p_ref) == ("auto", None)
+
+
+def test_report_table_carries_each_tests_cost():
+    """report.md's table of tests: wall time, particles, steps (prep + loading) and particle-steps/s
+    = particles × steps / wall time (here 2000 × 30000 / 60 s = 1e6)."""
+    import tomllib
+    cfg = parse_config(tomllib.loads("[defaults]\nelement = 'periodic'\ncount = 2000\n[[tests]]\nlabel = 'a'\n"
+                                     "[[tests]]\nlabel = 'b'\n"))
+    rows = np.zeros((3, 6))
+    o = [Outcome(0, "a", None, rows, 60.0, [], dict(particles=2000, steps=30000, prep_steps=10000)),
+         Outcome(1, "b", "RuntimeError: x", None, 5.0)]
+    assert o[0].particle_steps_per_s() == pytest.approx(1e6) and o[1].particle_steps_per_s() is None
+    text = "\n".join(_tests_section(cfg, o, "run here"))
+    assert "| particles | steps (prep + loading) | particle-steps/s |" in text
+    assert "| 60 s | 2000 | 30000 (10000 + 20000) | 1e+06 |" in text
+    assert "| 5.0 s | — | — | — |" in text

@@ -46,6 +46,8 @@ from .data import COLUMNS
 EXECUTORS = ("auto", "process", "mpi", "serial")
 #: seconds between the box's progress lines (on a terminal only)
 PROGRESS_EVERY = 30.0
+#: the key of a runner's result that carries its cost (a dict: particles, steps, prep_steps)
+COST_KEY = "_cost"
 
 
 class ElementTestsFailed(SimulationError):
@@ -61,6 +63,12 @@ class Outcome:
     rows: np.ndarray | None
     seconds: float
     notes: list = field(default_factory=list)      # warnings the run logged (e.g. not quasi-static)
+    cost: dict = field(default_factory=dict)       # particles, steps (prep + loading), prep_steps: COST_KEY
+
+    def particle_steps_per_s(self):
+        """particles × steps / wall time of the whole test (preparation and loading), or None."""
+        n, st = self.cost.get("particles"), self.cost.get("steps")
+        return n * st / self.seconds if n and st and self.seconds > 0 else None
 
     @property
     def ok(self) -> bool:
@@ -72,10 +80,16 @@ def run_biaxial(test: ElementTest, folder: Path, progress=None) -> dict:
     (``dem.biaxial.run``, both phases) or the periodic cell (``dem.element.run``: preparation and
     loading of its mode)."""
     if test.element == "periodic":
-        from dem.element import run as run_cell
-        return run_cell(test.box, folder, progress)
+        from dem.element import load, prepare
+        sim = prepare(test.box, folder, progress)
+        prep_steps = int(sim.step_count)
+        curves = dict(load(test.box, sim, folder, progress))
+        curves[COST_KEY] = dict(particles=int(test.box.count), steps=int(sim.step_count), prep_steps=prep_steps)
+        return curves
     from dem.biaxial import run
-    return run(test.box, folder, progress)
+    curves = dict(run(test.box, folder, progress))
+    curves[COST_KEY] = dict(particles=int(test.box.count))
+    return curves
 
 
 class _Notes(logging.Handler):
@@ -141,11 +155,14 @@ def run_one(runner, test: ElementTest, folder) -> Outcome:
     loggers = [logging.getLogger(n) for n in ("dem", "coupling", "continuum")]
     for lg in loggers:
         lg.addHandler(notes)
-    rows, error = None, None
+    rows, error, cost = None, None, {}
     try:
         folder.mkdir(parents=True, exist_ok=True)
         progress = _box_progress(test.label) if sys.stderr.isatty() else None
-        rows = _rows(runner(test, folder, progress=progress))
+        got = runner(test, folder, progress=progress)
+        if isinstance(got, dict) and isinstance(got.get(COST_KEY), dict):
+            cost = dict(got[COST_KEY])
+        rows = _rows(got)
         error = _not_finite(rows)
         if error is None and not (folder / "curves.csv").exists():
             write_rows(folder / "curves.csv", rows)
@@ -157,7 +174,7 @@ def run_one(runner, test: ElementTest, folder) -> Outcome:
         for lg in loggers:
             lg.removeHandler(notes)
     return Outcome(test.index, test.label, error, rows if error is None else None,
-                   time.perf_counter() - t0, notes.notes)
+                   time.perf_counter() - t0, notes.notes, cost)
 
 
 def _cores() -> int:
@@ -270,7 +287,11 @@ def tests_section(cfg: Config, outcomes, how: str) -> list:
          f"`tests/<label>/`. Their curves, in the config's order, are `CURVES.csv` (the fit below "
          f"is `grainbridge calibrate --data CURVES.csv` of it). [calibrate] seed = {cfg.seed}: each test's "
          f"seed derived from it and the test's index.", "",
-         "| test | element | parameters (set by the config) | rows | wall time | result |", "|---|---|---|---|---|---|"]
+         "Cost: the test's wall time in its worker (preparation and loading, the Numba kernels loaded from "
+         "the cache or compiled), its particles, its time steps (preparation + loading) and particle-steps "
+         "per second of wall time.", "",
+         "| test | element | parameters (set by the config) | rows | wall time | particles | steps (prep + loading) "
+         "| particle-steps/s | result |", "|---|---|---|---|---|---|---|---|---|"]
     byi = {o.index: o for o in outcomes}
     for t in cfg.tests:
         o = byi.get(t.index)
@@ -278,7 +299,14 @@ def tests_section(cfg: Config, outcomes, how: str) -> list:
         res = "not run" if o is None else ("ran: its curve goes to the fit (Curves, below)" if o.ok
                                            else "**failed**, left out: " + o.error)
         tm = _fmt_time(o.seconds) if o is not None else "—"
-        L.append(f"| {t.label} | {t.element} | {describe(t)} | {rows} | {tm} | {res.replace('|', chr(92) + '|')} |")
+        c = o.cost if o is not None else {}
+        npart = str(c["particles"]) if c.get("particles") else "—"
+        steps = (f"{c['steps']} ({c['prep_steps']} + {c['steps'] - c['prep_steps']})" if c.get("steps")
+                 and "prep_steps" in c else (str(c["steps"]) if c.get("steps") else "—"))
+        rate = o.particle_steps_per_s() if o is not None else None
+        rate = f"{rate:.3g}" if rate else "—"
+        L.append(f"| {t.label} | {t.element} | {describe(t)} | {rows} | {tm} | {npart} | {steps} | {rate} "
+                 f"| {res.replace('|', chr(92) + '|')} |")
     L.append("")
     notes = [(o.label, n) for o in outcomes for n in o.notes]
     if notes:
