@@ -194,3 +194,15 @@ def test_report_table_carries_each_tests_cost():
     assert "| particles | steps (prep + loading) | particle-steps/s |" in text
     assert "| 60 s | 2000 | 30000 (10000 + 20000) | 1e+06 |" in text
     assert "| 5.0 s | — | — | — |" in text
+
+
+def test_shipped_quick_2d_config_is_valid():
+    """periodic_2d_quick.toml (its measured run: docs/calibrate.md) parses: nine 2D periodic cells
+    of 2000 disks, modes 0, 2, 4 at p0 = 5, 10, 20, two workers, m4_p10 left out, moduli auto (the
+    curves span a factor 4 in p: n_B, n_G fitted)."""
+    from pathlib import Path
+    from coupling.calibrate.config import load_config
+    c = load_config(Path(__file__).resolve().parents[1] / "coupling/calibrate/configs/periodic_2d_quick.toml")
+    assert [(t.box.mode, t.box.pressure) for t in c.tests] == [(m, p) for p in (5.0, 10.0, 20.0) for m in (0, 2, 4)]
+    assert all(t.box.count >= 2000 and t.box.dim == 2 and t.element == "periodic" for t in c.tests)
+    assert c.workers == 2 and c.leave_out == "m4_p10" and c.moduli == "auto" and c.p_ref is None
