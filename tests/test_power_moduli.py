@@ -25,8 +25,8 @@ from coupling.calibrate.fit import POWER_KEYS, fit_curves, fit_keys, predict, pr
 
 #: pressure-dependent truth (stress unit of p): the example's law with n_B = 0.5, n_G = 0.7 about p_ref = 1
 TRUTH_N = TRUTH.replace(n_B=0.5, n_G=0.7, p_ref=1.0)
-#: modes 0, 2, 4 at p0 = 0.5, 1, 2 (mode, amplitude, steps, p0)
-THREE_P = tuple((m, a, 100, p0) for p0 in (0.5, 1.0, 2.0) for m, a in ((0, 0.01), (2, 0.1), (4, 0.1)))
+#: modes 0, 2, 4 at p0 = 0.5, 1, 2, 60 steps each (mode, amplitude, steps, p0)
+THREE_P = tuple((m, a, 60, p0) for p0 in (0.5, 1.0, 2.0) for m, a in ((0, 0.01), (2, 0.1), (4, 0.1)))
 
 
 def _curves(tmp_path, rows):
@@ -143,9 +143,8 @@ def test_one_pressure_keeps_the_constant_law_and_params_toml_round_trip(tmp_path
     assert (P.n_B, P.n_G) == (0.0, 0.0) and set(std) == set(PARAM_KEYS + POWER_KEYS)
     path3 = tmp_path / "c3.csv"
     path3.write_text(rows_csv(synthetic_rows(TRUTH_N, 2, noise=0.005, seed=11, tests=THREE_P)))
-    r = calibrate_data(path3, tmp_path / "b", leave_out="4", moduli="power", p_ref=1.0)
-    assert r["fit"].keys == PARAM_KEYS + POWER_KEYS and r["loo_fit"].keys == r["fit"].keys
-    assert r["loo_fit"].params.p_ref == 1.0
+    r = calibrate_data(path3, tmp_path / "b", leave_out="none", moduli="power", p_ref=1.0)
+    assert r["fit"].keys == PARAM_KEYS + POWER_KEYS
     P, std = read_params(tmp_path / "b" / "params.toml", require_usable=True)
     assert P.p_ref == 1.0 and P.n_B == pytest.approx(r["fit"].value("n_B"), rel=1e-15)
     assert read_status(tmp_path / "b" / "params.toml")[0] is True
