@@ -296,6 +296,11 @@ def _cmd_calibrate(a) -> int:
         res = calibrate_data(a.data, a.out, dim=dim, leave_out=a.leave_out, force=a.force, log=log.info,
                              substeps=1 if a.substeps is None else a.substeps)
     f = res["fit"]
+    if f is None:                                     # [micro_macro] fit_law = false: the relations only
+        for p in res["paths"]:
+            print(f"wrote {p}")
+        print(f"calibrate: {time.perf_counter() - t0:.1f} s")
+        return 0
     print(f"calibrate: {len(f.used)} curve(s) fitted ({dim}D), s² = {f.s2:.3g}; "
           + ", ".join(f"{k} = {f.value(k):.4g} ± {f.std[k]:.2g}" for k in f.std))
     if not usability(f, dim)[0]:

@@ -69,6 +69,8 @@ RHO = {2: 4.0 / math.pi, 3: 6.0 / math.pi}       # a particle of diameter 1 has 
 #: the largest strain increment of one chunk (the affine step)
 MAX_CHUNK_STRAIN = 1e-4
 AXES = "xyz"
+#: the normal laws an element test runs: the linear spring-dashpot, Luding's elasto-plastic adhesive law
+LAWS = ("linear", "luding")
 
 
 def columns(dim: int) -> list[str]:
@@ -107,6 +109,11 @@ class ElementTest:
     prep_rate: float = 0.05          # the preparation's compression rate per axis [1/time]
     prep_max_time: float = 2000.0
     seed: int = 1
+    law: str = "linear"              # normal law: "linear" (from restitution, contact_time) or "luding"
+    k2_ratio: float = 5.0            # luding: k̂2/k1 (un/reloading over loading stiffness; 1: elastic)
+    kc_ratio: float = 0.0            # luding: kc/k1 (adhesive stiffness; 0: no adhesion)
+    plasticity_depth: float = 0.05   # luding: φ_f, the plastic overlap δ0 at the plastic limit over a12
+    preconsolidation: float = 0.0    # > pressure: prepare to this pressure first, then unload to p0
 
     def __post_init__(self):
         ints = [("dim", self.dim, 2, 3), ("count", self.count, 16, 10 ** 6), ("mode", self.mode, 0, 4),
@@ -128,6 +135,37 @@ class ElementTest:
                     and lo <= v <= hi):
                 what = f"{key} {lo} … {hi}" if key.startswith("|") else f"{lo} … {hi}"
                 raise ValueError(f"ElementTest.{key.strip('|')} = {getattr(self, key.strip('|'))!r}: allowed {what}")
+        if not isinstance(self.law, str) or self.law not in LAWS:
+            raise ValueError(f"ElementTest.law = {self.law!r}: allowed {', '.join(map(repr, LAWS))}")
+        lud = [("k2_ratio", self.k2_ratio, 1.0, 100.0), ("kc_ratio", self.kc_ratio, 0.0, 100.0),
+               ("plasticity_depth", self.plasticity_depth, 1e-9, 0.5), ("preconsolidation", self.preconsolidation,
+                                                                         0.0, 1e12)]
+        for key, v, lo, hi in lud:
+            if not (isinstance(v, (int, float, np.floating)) and not isinstance(v, bool) and math.isfinite(v)
+                    and lo <= v <= hi):
+                raise ValueError(f"ElementTest.{key} = {v!r}: allowed {lo} … {hi}")
+        if self.preconsolidation and (self.preconsolidation < self.pressure or self.phi_target):
+            raise ValueError(f"ElementTest.preconsolidation = {self.preconsolidation!r}: allowed 0 (prepare to "
+                             f"the pressure) or ≥ pressure = {self.pressure}, with phi_target = 0 (the servo "
+                             f"prepares to it, then unloads to the pressure)")
+        if self.law == "luding":
+            # the stiffest branch k̂2 at the smallest pair's reduced mass: dt ≤ t_c/10 and η·dt ≤ 0.05
+            from dem.laws.linear import DAMPING_STEP_LIMIT
+            from dem.species import time_step_limit_time
+            dmin = 1.0 - self.polydispersity
+            meff = 0.5 * self.rho * (math.pi / 4.0 * dmin ** 2 if self.dim == 2 else math.pi / 6.0 * dmin ** 3)
+            tc = time_step_limit_time(self.k2_ratio * self.stiffness(), self.damping(), meff)
+            eta_dt = self.damping() / (2.0 * meff) * self.dt
+            if self.dt > 0.1 * tc or eta_dt > DAMPING_STEP_LIMIT:
+                raise ValueError(f"ElementTest.k2_ratio = {self.k2_ratio!r}: with law = 'luding' the stiffest "
+                                 f"branch k̂2 = k2_ratio · k1 of the smallest pair (diameter {dmin:g}) has t_c = "
+                                 f"{tc:.4g}, so dt = contact_time/dt_fraction = {self.dt:.4g} must stay ≤ t_c/10 "
+                                 f"(and η·dt = {eta_dt:.3g} ≤ {DAMPING_STEP_LIMIT}); lower k2_ratio or raise "
+                                 f"dt_fraction")
+        elif (self.k2_ratio, self.kc_ratio, self.plasticity_depth) != (5.0, 0.0, 0.05):
+            raise ValueError(f"ElementTest.law = 'linear' with k2_ratio = {self.k2_ratio!r}, kc_ratio = "
+                             f"{self.kc_ratio!r}, plasticity_depth = {self.plasticity_depth!r}: these are the "
+                             f"luding law's; allowed: law = 'luding', or leave them at their defaults")
         if abs(2 * self.cycles - round(2 * self.cycles)) > 1e-12 or (self.cycles > 0.5 and self.cycles % 1):
             raise ValueError(f"ElementTest.cycles = {self.cycles!r}: allowed 0.5 (monotonic) or a whole number "
                              f"of cycles (1, 2, …)")
@@ -171,7 +209,13 @@ class ElementTest:
 
     def _scene(self, L: float, steps: int) -> dict:
         kt = 2.0 / 7.0 * self.stiffness()
-        law = {"normal": {"law": "linear", "restitution": self.restitution, "contact_time": self.contact_time},
+        if self.law == "luding":
+            k1 = self.stiffness()
+            normal = {"law": "luding", "k1": k1, "k2_max": self.k2_ratio * k1, "kc": self.kc_ratio * k1,
+                      "phi_f": self.plasticity_depth, "damping": self.damping()}
+        else:
+            normal = {"law": "linear", "restitution": self.restitution, "contact_time": self.contact_time}
+        law = {"normal": normal,
                "tangential": {"stiffness": kt, "damping": 0.0, "friction": self.friction}}
         d = self.dim
         return {"scene": {"name": f"element-{d}d", "dimension": d, "engine": "soft", "seed": int(self.seed)},
@@ -258,7 +302,9 @@ def prepare(test: ElementTest, out, progress: Optional[Callable] = _terminal_pro
     """Random particles (volume fraction ``phi_start``) in a periodic box, compressed isotropically:
     to ``phi_target`` (strain-controlled at ``prep_rate`` per axis, then held), or — ``phi_target`` =
     0 — by the servo on every axis to σ_aa = p0 (rate capped at ``prep_rate``); then relaxed until
-    E_kin < 1e-4 E_el (and, servo, every σ_aa within 1 % of p0). Returns the settled run."""
+    E_kin < 1e-4 E_el (and, servo, every σ_aa within 1 % of p0). With ``preconsolidation`` = p_c > 0
+    the servo first settles the cell at σ_aa = p_c (the same criteria), then unloads it to p0 (Luding's
+    contacts keep the largest overlap δ_max of p_c). Returns the settled run."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     D, n = test.dim, test.count
@@ -295,9 +341,14 @@ def prepare(test: ElementTest, out, progress: Optional[Callable] = _terminal_pro
             if held and m["E_el"] == 0.0 and m["E_kin"] < 1e-12:
                 done = True                                          # below jamming: at rest, no contacts
         else:
-            de = np.clip(dtc * (test.pressure - diag) / G, -cap, cap)
-            done = (np.all(np.abs(diag / test.pressure - 1.0) < 0.01)
+            # pre-consolidation: first to p_c (settled), then unloaded to p0 by the same servo
+            target = test.preconsolidation if (test.preconsolidation and not held) else test.pressure
+            de = np.clip(dtc * (target - diag) / G, -cap, cap)
+            done = (np.all(np.abs(diag / target - 1.0) < 0.01)
                     and m["E_kin"] < 1e-4 * max(m["E_el"], 1e-300))
+            if done and target != test.pressure:
+                held, done = True, False
+                de = np.clip(dtc * (test.pressure - diag) / G, -cap, cap)
         if progress:
             progress("prepare", sim.time, test.prep_max_time)
         if done:

@@ -35,7 +35,7 @@ import numpy as np
 from dem.biaxial import BiaxialBox
 from dem.element import ElementTest as PeriodicCell
 
-SECTIONS = ("calibrate", "defaults", "tests")
+SECTIONS = ("calibrate", "defaults", "tests", "micro_macro")
 CALIBRATE_KEYS = ("dim", "seed", "workers", "leave_out", "substeps")
 #: the element tests: the walled bi-axial box (2D, mode 3) and the periodic cell (2D/3D, modes 0-4)
 ELEMENTS = {"biaxial": BiaxialBox, "periodic": PeriodicCell}
@@ -45,6 +45,7 @@ ELEMENT_FIELDS = {k: tuple(f.name for f in dataclasses.fields(cls) if f.name not
                   for k, cls in ELEMENTS.items()}
 BOX_FIELDS = ELEMENT_FIELDS["biaxial"]
 INT_FIELDS = ("count", "row_every", "mode", "chunk")
+STR_FIELDS = ("law",)
 ALL_FIELDS = tuple(dict.fromkeys(ELEMENT_FIELDS["biaxial"] + ELEMENT_FIELDS["periodic"]))
 TEST_KEYS = ("label", "element") + ALL_FIELDS
 LABEL = re.compile(r"[A-Za-z0-9_.-]{1,64}")
@@ -70,6 +71,7 @@ class Config:
     leave_out: str
     substeps: int
     tests: tuple = field(default_factory=tuple)
+    micro_macro: dict = field(default_factory=dict)     # [micro_macro], checked (micro_macro.options)
 
 
 def derived_seed(seed: int, index: int) -> int:
@@ -91,6 +93,10 @@ def _box_value(where, key, v, cls=BiaxialBox):
         if isinstance(v, bool) or not isinstance(v, int):
             raise ValueError(f"{where}: {key} = {v!r}: allowed an integer ({cls.__name__}.{key})")
         return v
+    if key in STR_FIELDS:
+        if not isinstance(v, str):
+            raise ValueError(f"{where}: {key} = {v!r}: allowed a string ({cls.__name__}.{key})")
+        return v
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise ValueError(f"{where}: {key} = {v!r}: allowed a number ({cls.__name__}.{key})")
     return float(v)
@@ -109,7 +115,10 @@ def parse_config(d: dict, path="CONFIG.toml") -> Config:
     name = str(path)
     for k in d:
         if k not in SECTIONS:
-            raise ValueError(f"{name}: unknown section [{k}]; allowed [calibrate], [defaults], [[tests]]")
+            raise ValueError(f"{name}: unknown section [{k}]; allowed [calibrate], [defaults], [[tests]], "
+                             f"[micro_macro]")
+    from .micro_macro import options
+    mm = options(d.get("micro_macro"), f"{name} [micro_macro]")
     cal = d.get("calibrate", {})
     if not isinstance(cal, dict):
         raise ValueError(f"{name}: calibrate must be a table [calibrate]")
@@ -172,7 +181,7 @@ def parse_config(d: dict, path="CONFIG.toml") -> Config:
         raise ValueError(f"{name} [calibrate]: leave_out = {leave_out!r}: the config has that test only; "
                          f"nothing would be left to fit")
     return Config(name, dim, seed, workers, leave_out if leave_out in labels else leave_out.lower(), substeps,
-                  tuple(out))
+                  tuple(out), mm)
 
 
 def load_config(path) -> Config:

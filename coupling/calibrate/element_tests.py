@@ -304,6 +304,22 @@ def _auto_leave_out(good, leave_out):
     return "none", None
 
 
+def _micro_macro(cfg: Config, good, outp, say):
+    """The micro–macro relations of the tests (coupling.calibrate.micro_macro) when the config's
+    [micro_macro] asks for them or its tests differ in friction or adhesion: (report.md lines,
+    result, paths), or None."""
+    from . import micro_macro as mmod
+    opts = cfg.micro_macro or mmod.options(None)
+    if not mmod.wanted(cfg.tests, opts):
+        return None
+    items = [(o.label, cfg.tests[o.index].box, {"gamma": o.rows[:, 3], "p": o.rows[:, 4], "tau": o.rows[:, 5]})
+             for o in good if cfg.tests[o.index].element == "periodic"]
+    res, lines, paths = mmod.run(outp, items, opts["steady_from"])
+    for line in mmod.summary(res):
+        say(f"calibrate: {line}")
+    return lines, res, paths
+
+
 def calibrate_config(config, out, runner=run_biaxial, executor: str = "auto", workers=None,
                      force: bool = False, log=None, progress=None) -> dict:
     """Run the element tests of ``config`` (a CONFIG.toml path or a Config) and calibrate the law on
@@ -352,6 +368,12 @@ def calibrate_config(config, out, runner=run_biaxial, executor: str = "auto", wo
              "; ".join(f"{o.label}: {o.error}" for o in bad))
     data = outp / "CURVES.csv"
     write_rows(data, [(*r, o.label) for o in good for r in o.rows], label=True)
+    mm = _micro_macro(cfg, good, outp, say)
+    section += mm[0] if mm else []
+    if mm and not cfg.micro_macro["fit_law"]:         # [micro_macro] fit_law = false: no law fitted
+        atomic_write_text(outp / "report.md", "\n".join(title + section))
+        return dict(fit=None, loo_what=None, loo_fit=None, predictions=[], outcomes=outcomes, config=cfg,
+                    executor=kind, workers=nw, micro_macro=mm[1], paths=[data, outp / "report.md"] + mm[2])
     leave, note = _auto_leave_out(good, cfg.leave_out)
     if note:
         say(f"calibrate: {note}")
@@ -361,8 +383,8 @@ def calibrate_config(config, out, runner=run_biaxial, executor: str = "auto", wo
                              source=f"the element tests of {Path(cfg.path).name} (CURVES.csv)", notes=section)
     except ValueError as e:                           # e.g. every curve screened out by the fit
         fail(f"the fit failed: {e}")
-    res.update(outcomes=outcomes, config=cfg, executor=kind, workers=nw,
-               paths=[data] + res["paths"])
+    res.update(outcomes=outcomes, config=cfg, executor=kind, workers=nw, micro_macro=mm[1] if mm else None,
+               paths=[data] + res["paths"] + (mm[2] if mm else []))
     return res
 
 

@@ -1,0 +1,171 @@
+"""Micro–macro relations (coupling.calibrate.micro_macro): the fits and plots on synthetic data
+(fast), the ElementTest luding fields' refusals (fast), and DEM checks (slow)."""
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+import pytest
+
+from coupling.calibrate import micro_macro as mm
+from dem.element import ElementTest
+
+
+def test_locus_exact_line_and_std():
+    p = np.array([1.0, 3.0, 6.0])
+    tau = 0.7 + 0.25 * p
+    L = mm.fit_locus(p, tau, [0.01, 0.01, 0.01])
+    assert L.c == pytest.approx(0.7, abs=1e-12) and L.mu == pytest.approx(0.25, abs=1e-12)
+    # exact data: χ² = 0, so the std is that of the stated errors, (AᵀWA)⁻¹
+    A = np.stack([np.ones(3), p], 1) / 0.01
+    cov = np.linalg.inv(A.T @ A)
+    assert L.c_std == pytest.approx(math.sqrt(cov[0, 0]), rel=1e-12)
+    assert L.mu_std == pytest.approx(math.sqrt(cov[1, 1]), rel=1e-12)
+    assert L.dof == 1 and L.chi2 == pytest.approx(0.0, abs=1e-18)
+
+
+def test_locus_std_matches_scatter():
+    # many noisy loci: the fitted std is the spread of the estimates (within 15 %)
+    rng = np.random.default_rng(3)
+    p = np.array([1.0, 2.0, 4.0, 8.0])
+    cs, mus, sc, sm = [], [], [], []
+    for _ in range(400):
+        tau = 0.5 + 0.1 * p + rng.normal(0, 0.05, p.size)
+        L = mm.fit_locus(p, tau, [0.05] * 4)
+        cs.append(L.c), mus.append(L.mu), sc.append(L.c_std), sm.append(L.mu_std)
+    assert np.mean(mus) == pytest.approx(0.1, abs=3 * np.std(mus) / 20)
+    assert np.std(cs) == pytest.approx(np.median(sc), rel=0.15)
+    assert np.std(mus) == pytest.approx(np.median(sm), rel=0.15)
+    # equal weights: s² (AᵀA)⁻¹; two points only: undetermined std (inf), not a fake 0
+    L = mm.fit_locus(p, 0.5 + 0.1 * p + np.array([0.01, -0.01, 0.01, -0.01]))
+    assert math.isfinite(L.c_std) and L.c_std > 0
+    L2 = mm.fit_locus([1.0, 2.0], [0.6, 0.7])
+    assert L2.mu == pytest.approx(0.1) and math.isinf(L2.mu_std)
+
+
+def test_locus_refusals():
+    with pytest.raises(ValueError, match="2 or more different pressures"):
+        mm.fit_locus([5.0], [1.0], [0.1])
+    with pytest.raises(ValueError, match="2 or more different pressures; got 2 point"):
+        mm.fit_locus([5.0, 5.0], [1.0, 1.1], [0.1, 0.1])
+    with pytest.raises(ValueError, match="tau_std"):
+        mm.fit_locus([1.0, 2.0], [1.0, 1.1], [0.1, 0.0])
+    with pytest.raises(ValueError, match="NaN"):
+        mm.fit_locus([1.0, np.nan], [1.0, 1.1])
+
+
+def test_critical_state_and_refusal():
+    g = np.linspace(0.0, 0.2, 101)
+    tau = np.where(g < 0.05, 40 * g, 2.0) + 0.01 * np.sin(50 * g)
+    st = mm.critical_state(g, np.full_like(g, 5.0), tau, steady_from=0.5)
+    assert st.rows == int(np.sum(g >= 0.1)) and st.p == 5.0 and st.p_std == 0.0
+    assert st.tau == pytest.approx(2.0, abs=0.01) and 0 < st.tau_std < 0.01
+    with pytest.raises(ValueError, match="holds 3 rows; allowed at least 10"):
+        mm.critical_state(g[:6], g[:6], g[:6])
+
+
+def test_cohesion_fit_and_null():
+    x = np.array([0.0727, 0.1333, 0.2286])
+    c = 3.0 * x
+    C = mm.fit_cohesion(np.r_[0.0, x], np.r_[0.01, c], [0.02] * 4)
+    assert C.c0 == pytest.approx(3.0, rel=1e-12) and C.c0_std == pytest.approx(0.02 / math.sqrt(np.sum(x ** 2)))
+    assert C.ratios == pytest.approx((3.0, 3.0, 3.0))
+    # null: c independent of kc (constant) is not c0 x: χ² far above its dof
+    N = mm.fit_cohesion(x, np.full(3, 0.4), [0.02] * 3)
+    assert N.chi2 / N.dof > 10 and max(N.ratios) / min(N.ratios) > 3
+    with pytest.raises(ValueError, match="no adhesive group"):
+        mm.fit_cohesion([0.0, 0.0], [0.1, 0.2], [0.1, 0.1])
+
+
+def test_adhesion_factor():
+    assert mm.adhesion_factor("luding", 5.0, 1.0) == pytest.approx(0.8 / 6.0)
+    assert mm.adhesion_factor("luding", 5.0, 0.0) == 0.0 and mm.adhesion_factor("linear", 5.0, 1.0) == 0.0
+    # exactly −f_min/(k2 δ_max) of one contact at δ_max = δ* (the law's own kernel, case 12)
+    from dem.laws.luding import hysteresis
+    k1, r, rc, phi, a12 = 1e4, 5.0, 1.0, 0.05, 0.5
+    k2, kc = r * k1, rc * k1
+    dsf = k2 / (k2 - k1) * phi
+    dstar = dsf * a12
+    d0 = phi * a12
+    dmin = d0 * k2 / (k2 + kc)
+    f, _ = hysteresis(k1, k2, kc, phi, dsf, dmin * (1 - 1e-9), a12, dstar)
+    assert -f / (k2 * dstar) == pytest.approx(mm.adhesion_factor("luding", r, rc), rel=1e-6)
+
+
+def _synthetic_items(c0=2.0, noise=0.0, seed=0):
+    rng = np.random.default_rng(seed)
+    items = []
+    g = np.linspace(0, 0.2, 81)
+    for mu in (0.0, 0.5):
+        for p0 in (2.0, 6.0):
+            box = ElementTest(mode=4, friction=mu, pressure=p0)
+            tau = (0.1 + 0.3 * mu) * p0 * np.minimum(g / 0.02, 1.0) + noise * rng.normal(size=g.size)
+            items.append((f"mu{mu}_p{p0}", box, dict(gamma=g, p=np.full_like(g, p0), tau=tau)))
+    for kc in (0.5, 1.0, 2.0):
+        box0 = dict(mode=4, friction=0.5, law="luding", k2_ratio=5.0, kc_ratio=kc, plasticity_depth=0.002)
+        x = mm.adhesion_factor("luding", 5.0, kc)
+        for p0 in (1.0, 3.0, 6.0):
+            tau = (c0 * x + 0.25 * p0) * np.minimum(g / 0.02, 1.0) + noise * rng.normal(size=g.size)
+            items.append((f"kc{kc}_p{p0}", ElementTest(pressure=p0, **box0), dict(gamma=g, p=np.full_like(g, p0),
+                                                                                  tau=tau)))
+    items.append(("lonely", ElementTest(mode=4, friction=0.3, pressure=4.0),
+                  dict(gamma=g, p=np.full_like(g, 4.0), tau=0.1 * np.ones_like(g))))
+    return items
+
+
+def test_analyse_writes_csv_pngs_and_section(tmp_path):
+    res, lines, paths = mm.run(tmp_path, _synthetic_items(noise=1e-3))
+    names = sorted(p.name for p in paths)
+    assert names == ["cohesion.png", "macro_friction.png", "micro_macro.csv", "yield_loci.png"]
+    assert all(p.stat().st_size > 1000 for p in paths)
+    fr = res["friction"]
+    assert [r[0] for r in fr] == [0.0, 0.5]
+    assert fr[0][1] == pytest.approx(0.1, abs=0.01) and fr[1][1] == pytest.approx(0.25, abs=0.01)
+    assert res["cohesion"].c0 == pytest.approx(2.0, rel=0.05)
+    # the one-pressure group is refused, said so, not raised
+    assert any("lonely" in e or "2 or more different pressures" in e for e in res["errors"])
+    text = "\n".join(lines)
+    assert text.startswith("## Micro–macro relations") and "c0 = " in text and "yield_loci.png" in text
+    rows = list(csv.DictReader(open(tmp_path / "micro_macro.csv")))
+    assert sum(r["row"] == "test" for r in rows) == 14 and rows[-1]["row"] == "c0"
+
+
+def test_options_and_wanted():
+    assert mm.options(None) == {"enabled": "auto", "fit_law": True, "steady_from": 0.5}
+    for t, msg in (({"steady_from": 1.5}, "steady_from = 1.5: allowed a number in"),
+                   ({"enabled": "yes"}, "enabled = 'yes'"), ({"fit_law": 1}, "fit_law = 1"),
+                   ({"stedy": 1}, "unknown key 'stedy'")):
+        with pytest.raises(ValueError, match=msg):
+            mm.options(t)
+
+    class T:
+        def __init__(self, **kw):
+            self.element, self.box = "periodic", ElementTest(**kw)
+    same = [T(pressure=2.0), T(pressure=4.0)]
+    assert not mm.wanted(same, mm.options(None)) and mm.wanted(same, mm.options({"enabled": True}))
+    assert mm.wanted([T(friction=0.1), T(friction=0.2)], mm.options(None))
+
+
+@pytest.mark.parametrize("kw, msg", [
+    (dict(law="hertz"), "ElementTest.law = 'hertz': allowed 'linear', 'luding'"),
+    (dict(law="luding", k2_ratio=0.5), r"ElementTest.k2_ratio = 0.5: allowed 1.0 … 100.0"),
+    (dict(law="luding", kc_ratio=-1.0), r"ElementTest.kc_ratio = -1.0: allowed 0.0 … 100.0"),
+    (dict(law="luding", plasticity_depth=0.0), r"ElementTest.plasticity_depth = 0.0: allowed"),
+    (dict(law="luding", k2_ratio=40.0), r"ElementTest.k2_ratio = 40.0: .*t_c/10"),
+    (dict(kc_ratio=1.0), r"ElementTest.law = 'linear' with .*kc_ratio = 1.0"),
+    (dict(preconsolidation=5.0, pressure=10.0), r"ElementTest.preconsolidation = 5.0: allowed 0 .* ≥ pressure"),
+    (dict(preconsolidation=20.0, phi_target=0.8), r"ElementTest.preconsolidation = 20.0"),
+])
+def test_element_luding_refusals(kw, msg):
+    with pytest.raises(ValueError, match=msg):
+        ElementTest(**kw)
+
+
+def test_element_luding_scene():
+    t = ElementTest(law="luding", k2_ratio=3.0, kc_ratio=0.5, plasticity_depth=0.002)
+    n = t._scene(10.0, 100)["interactions"][0]["normal"]
+    k1 = t.stiffness()
+    assert n == {"law": "luding", "k1": k1, "k2_max": 3.0 * k1, "kc": 0.5 * k1, "phi_f": 0.002,
+                 "damping": t.damping()}
+    assert ElementTest()._scene(10.0, 100)["interactions"][0]["normal"]["law"] == "linear"
