@@ -204,8 +204,11 @@ class ElementTest:
         return -math.log(self.restitution) / self.contact_time
 
     def servo_modulus(self) -> float:
-        """k' τ_s: a stress error Δσ moves the box at the strain rate Δσ/(k' τ_s)."""
-        return self.stiffness() * self.relax * self.contact_time
+        """k' τ_s: a stress error Δσ moves the box at the strain rate Δσ/(k' τ_s). k' is the stiffest
+        branch: k_n, or for the luding law k̂2 = k2_ratio · k1 (a pre-loaded packing un/reloads on the
+        k2 lines; with k1 the loop gain would be k2_ratio times too high and the servo oscillates)."""
+        k = self.stiffness() * (self.k2_ratio if self.law == "luding" else 1.0)
+        return k * self.relax * self.contact_time
 
     def _scene(self, L: float, steps: int) -> dict:
         kt = 2.0 / 7.0 * self.stiffness()

@@ -327,8 +327,11 @@ def plot(out, res) -> list:
     plt.close(fig)
     if res["friction"]:
         fig, ax = plt.subplots(figsize=(4.8, 3.8), dpi=100)
-        mu = [r[0] for r in res["friction"]]
-        ax.errorbar(mu, [r[1] for r in res["friction"]], yerr=[r[2] for r in res["friction"]], fmt="o-", capsize=3)
+        for law in dict.fromkeys(r[3].fields.get("law", "linear") for r in res["friction"]):
+            rows = [r for r in res["friction"] if r[3].fields.get("law", "linear") == law]
+            ax.errorbar([r[0] for r in rows], [r[1] for r in rows], yerr=[r[2] for r in rows], fmt="o-", capsize=3,
+                        label=f"{law} law" + (", kc = 0" if law == "luding" else ""))
+        ax.legend(fontsize=7)
         ax.set_xlabel("micro (sliding) friction μ [-]")
         ax.set_ylabel("macro friction μ_macro [-]")
         ax.set_title("macro against micro friction (no adhesion)", fontsize=10)
