@@ -114,6 +114,7 @@ class ElementTest:
     kc_ratio: float = 0.0            # luding: kc/k1 (adhesive stiffness; 0: no adhesion)
     plasticity_depth: float = 0.05   # luding: φ_f, the plastic overlap δ0 at the plastic limit over a12
     preconsolidation: float = 0.0    # > pressure: prepare to this pressure first, then unload to p0
+    settle_ratio: float = 1e-4       # the preparation is done when E_kin < settle_ratio · E_el
 
     def __post_init__(self):
         ints = [("dim", self.dim, 2, 3), ("count", self.count, 16, 10 ** 6), ("mode", self.mode, 0, 4),
@@ -139,7 +140,8 @@ class ElementTest:
             raise ValueError(f"ElementTest.law = {self.law!r}: allowed {', '.join(map(repr, LAWS))}")
         lud = [("k2_ratio", self.k2_ratio, 1.0, 100.0), ("kc_ratio", self.kc_ratio, 0.0, 100.0),
                ("plasticity_depth", self.plasticity_depth, 1e-9, 0.5), ("preconsolidation", self.preconsolidation,
-                                                                         0.0, 1e12)]
+                                                                         0.0, 1e12),
+               ("settle_ratio", self.settle_ratio, 1e-12, 0.1)]
         for key, v, lo, hi in lud:
             if not (isinstance(v, (int, float, np.floating)) and not isinstance(v, bool) and math.isfinite(v)
                     and lo <= v <= hi):
@@ -305,7 +307,7 @@ def prepare(test: ElementTest, out, progress: Optional[Callable] = _terminal_pro
     """Random particles (volume fraction ``phi_start``) in a periodic box, compressed isotropically:
     to ``phi_target`` (strain-controlled at ``prep_rate`` per axis, then held), or — ``phi_target`` =
     0 — by the servo on every axis to σ_aa = p0 (rate capped at ``prep_rate``); then relaxed until
-    E_kin < 1e-4 E_el (and, servo, every σ_aa within 1 % of p0). With ``preconsolidation`` = p_c > 0
+    E_kin < ``settle_ratio`` · E_el (1e-4; and, servo, every σ_aa within 1 % of p0). With ``preconsolidation`` = p_c > 0
     the servo first settles the cell at σ_aa = p_c (the same criteria), then unloads it to p0 (Luding's
     contacts keep the largest overlap δ_max of p_c). Returns the settled run."""
     out = Path(out)
@@ -340,7 +342,7 @@ def prepare(test: ElementTest, out, progress: Optional[Callable] = _terminal_pro
                     held = True
             else:
                 de = np.zeros(D)
-            done = held and m["E_kin"] < 1e-4 * max(m["E_el"], 1e-300)
+            done = held and m["E_kin"] < test.settle_ratio * max(m["E_el"], 1e-300)
             if held and m["E_el"] == 0.0 and m["E_kin"] < 1e-12:
                 done = True                                          # below jamming: at rest, no contacts
         else:
@@ -348,7 +350,7 @@ def prepare(test: ElementTest, out, progress: Optional[Callable] = _terminal_pro
             target = test.preconsolidation if (test.preconsolidation and not held) else test.pressure
             de = np.clip(dtc * (target - diag) / G, -cap, cap)
             done = (np.all(np.abs(diag / target - 1.0) < 0.01)
-                    and m["E_kin"] < 1e-4 * max(m["E_el"], 1e-300))
+                    and m["E_kin"] < test.settle_ratio * max(m["E_el"], 1e-300))
             if done and target != test.pressure:
                 held, done = True, False
                 de = np.clip(dtc * (test.pressure - diag) / G, -cap, cap)

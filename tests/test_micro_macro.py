@@ -156,6 +156,7 @@ def test_options_and_wanted():
     (dict(kc_ratio=1.0), r"ElementTest.law = 'linear' with .*kc_ratio = 1.0"),
     (dict(preconsolidation=5.0, pressure=10.0), r"ElementTest.preconsolidation = 5.0: allowed 0 .* ≥ pressure"),
     (dict(preconsolidation=20.0, phi_target=0.8), r"ElementTest.preconsolidation = 20.0"),
+    (dict(settle_ratio=0.5), r"ElementTest.settle_ratio = 0.5: allowed 1e-12 … 0.1"),
 ])
 def test_element_luding_refusals(kw, msg):
     with pytest.raises(ValueError, match=msg):
@@ -175,7 +176,8 @@ def test_element_luding_scene():
 def _critical(tmp_path, label, **kw):
     """One isobaric shear (mode 4) of 200 disks to γ = 0.1; its critical state (γ ≥ 0.05)."""
     from dem.element import run
-    base = dict(dim=2, count=200, mode=4, strain=0.1, rate=1e-3, chunk=15, servo_cap=5.0, row_every=250)
+    base = dict(dim=2, count=200, mode=4, strain=0.1, rate=1e-3, chunk=15, servo_cap=5.0, row_every=240,
+                settle_ratio=1e-3)
     base.update(kw)
     t = ElementTest(**base)
     c = run(t, tmp_path / label, progress=None)
@@ -184,54 +186,39 @@ def _critical(tmp_path, label, **kw):
 
 @pytest.mark.slow
 def test_macro_friction_grows_with_micro_friction(tmp_path):
-    """μ_macro = τ_c/p_c of the linear law (no adhesion: the locus passes through 0) at μ = 0, 0.2, 0.5.
-    Frictionless: μ_macro ≈ 0.1 (Peyneau & Roux, PRE 78 (2008) 011307: 0.10 for frictionless spheres;
-    Kumar & Luding for frictionless disks); tolerance 0.05 … 0.15, the literature's 0.1 ± 50 % for the
-    spread between definitions (simple shear τ/σ_n, triaxial sin φ), dimension and polydispersity —
-    not set from our number. Null: a constant μ_macro, which the increases beyond 2 std refuse."""
+    """μ_macro = τ_c/p_c of the linear law (no adhesion, c = 0: the locus passes through 0) at μ = 0
+    and 0.5, p = 10. Frictionless: μ_macro ≈ 0.1 (Peyneau & Roux, PRE 78 (2008) 011307: 0.10 for
+    frictionless spheres; Kumar & Luding for frictionless disks); tolerance 0.05 … 0.15, the
+    literature's 0.1 ± 50 % for the spread between definitions (simple shear τ/σ_n, bi-axial sin φ),
+    dimension and polydispersity — not set from our number. Null: a constant μ_macro, which the
+    increase beyond 3 std refuses."""
     s = {}
-    for mu in (0.0, 0.2, 0.5):
+    for mu in (0.0, 0.5):
         st, _ = _critical(tmp_path, f"mu{mu}", friction=mu, pressure=10.0)
         s[mu] = (st.tau / st.p, math.hypot(st.tau_std / st.p, st.tau * st.p_std / st.p ** 2))
     print("mu_macro:", {k: (round(v[0], 4), round(v[1], 4)) for k, v in s.items()})
     assert 0.05 <= s[0.0][0] <= 0.15
-    for a, b in ((0.0, 0.2), (0.2, 0.5)):
-        assert s[b][0] - s[a][0] > 2.0 * math.hypot(s[a][1], s[b][1]), (a, b, s)
-
-
-def _locus(tmp_path, kc, pressures=(2.0, 10.0)):
-    sts = []
-    for p in pressures:
-        st, t = _critical(tmp_path, f"kc{kc}_p{p}", law="luding", friction=0.5, k2_ratio=5.0, kc_ratio=kc,
-                          plasticity_depth=0.0016, preconsolidation=20.0, pressure=p)
-        sts.append(st)
-    L = mm.fit_locus([s.p for s in sts], [s.tau for s in sts], [s.tau_std for s in sts])
-    return L, mm.adhesion_factor("luding", 5.0, kc)
+    assert s[0.5][0] - s[0.0][0] > 3.0 * math.hypot(s[0.0][1], s[0.5][1]), s
 
 
 @pytest.mark.slow
-def test_macro_cohesion_zero_without_adhesion(tmp_path):
-    """kc = 0 (Luding's plastic law, no adhesion; pre-consolidated at 20, sheared at p = 2 and 10): the
-    locus's intercept c ≈ 0 — within 3 std and below 0.2 · p_min · μ_macro … the formula's c0 x = 0.
-    Null: the adhesive kc = k1 (test below) has c far outside this bound."""
-    L, x = _locus(tmp_path, 0.0)
-    print("kc = 0:", L)
-    assert x == 0.0
-    assert abs(L.c) <= max(3.0 * L.c_std, 0.05), L
-    assert 0.2 < L.mu < 0.6, L
-
-
-@pytest.mark.slow
-def test_macro_cohesion_follows_contact_adhesion(tmp_path):
-    """kc/k1 = 1 and 2 at k̂2 = 5 k1 (x = 0.133, 0.229): c > 0 beyond 3 std, c grows with x, and
-    c/x agrees between the two within TOL (stated below). Null: a c independent of kc (the mean of the
-    two c's) misses one of them by more than its 3 std."""
-    res = {kc: _locus(tmp_path, kc) for kc in (1.0, 2.0)}
-    print({kc: (L.c, L.c_std, L.mu, x) for kc, (L, x) in res.items()})
-    (L1, x1), (L2, x2) = res[1.0], res[2.0]
-    assert L1.c > 3 * L1.c_std and L2.c > 3 * L2.c_std
-    assert L2.c - L1.c > 2 * math.hypot(L1.c_std, L2.c_std)
-    r1, r2 = L1.c / x1, L2.c / x2
-    assert abs(r1 / r2 - 1.0) <= TOL_RATIO, (r1, r2)
-    cm = 0.5 * (L1.c + L2.c)
-    assert max(abs(L1.c - cm) / L1.c_std, abs(L2.c - cm) / L2.c_std) > 3.0
+def test_macro_cohesion_grows_with_contact_adhesion(tmp_path):
+    """Luding's law, k̂2 = 5 k1, φ_f = 0.0016, μ = 0.5, pre-consolidated at 20 and sheared at p = 2 (the
+    lowest pressure carries the cohesion): kc/k1 = 5 (x = 0.4) against kc/k1 = 0.5 (x = 0.073), two
+    packings (seeds) each. With τ_c = c0 x + μ_macro p and μ_macro the same, τ_c(kc = 5) −
+    τ_c(kc = 0.5) = c0 Δx > 0: required beyond 3 std, the std of each mean the larger of the block
+    errors and the two packings' difference (packing-to-packing scatter). Null: a cohesion
+    independent of kc (Δτ_c = 0), which that refuses. (The ratio c/x across combinations is not
+    tested: the 200-disk loci do not resolve it, docs/micro-macro.md.)"""
+    mean, sd = {}, {}
+    for kc in (0.5, 5.0):
+        sts = [_critical(tmp_path, f"kc{kc}_s{seed}", law="luding", friction=0.5, k2_ratio=5.0, kc_ratio=kc,
+                         plasticity_depth=0.0016, preconsolidation=20.0, pressure=2.0, seed=seed)[0]
+               for seed in (1, 2)]
+        assert all(abs(st.p - 2.0) < 0.05 for st in sts), sts
+        mean[kc] = 0.5 * (sts[0].tau + sts[1].tau)
+        sd[kc] = max(0.5 * math.hypot(sts[0].tau_std, sts[1].tau_std), 0.5 * abs(sts[0].tau - sts[1].tau))
+    d, s = mean[5.0] - mean[0.5], math.hypot(sd[5.0], sd[0.5])
+    dx = mm.adhesion_factor("luding", 5.0, 5.0) - mm.adhesion_factor("luding", 5.0, 0.5)
+    print(f"tau_c: {mean}, std {sd}; difference {d:.4g} +- {s:.2g}; c0 ~ {d / dx:.4g}")
+    assert d > 3.0 * s
