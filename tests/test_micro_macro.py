@@ -222,3 +222,40 @@ def test_macro_cohesion_grows_with_contact_adhesion(tmp_path):
     dx = mm.adhesion_factor("luding", 5.0, 5.0) - mm.adhesion_factor("luding", 5.0, 0.5)
     print(f"tau_c: {mean}, std {sd}; difference {d:.4g} +- {s:.2g}; c0 ~ {d / dx:.4g}")
     assert d > 3.0 * s
+
+
+def _law_runner(test, folder, progress=None):
+    """Synthetic mode-4 curves: τ = (c0 x + μ_m p) after γ = 0.02, μ_m = 0.1 + 0.3 μ (no DEM)."""
+    b = test.box
+    g = np.linspace(0.0, 0.12, 61)
+    x = mm.adhesion_factor(b.law, b.k2_ratio, b.kc_ratio)
+    tau = (2.0 * x + (0.1 + 0.3 * b.friction) * b.pressure) * np.minimum(g / 0.02, 1.0)
+    tau = tau + 1e-3 * np.sin(37.0 * g + b.pressure)
+    return dict(mode=np.full(g.size, 4.0), step=np.arange(g.size) * 100.0, eps_v=np.zeros(g.size), gamma=g,
+                p=np.full(g.size, b.pressure), tau=tau)
+
+
+def test_calibrate_config_writes_the_section(tmp_path):
+    from coupling.calibrate import calibrate_config
+    cfg = tmp_path / "mm.toml"
+    tests = "".join(f'[[tests]]\nlabel = "mu{mu}_p{p}"\nfriction = {mu}\npressure = {p}\n\n'
+                    for mu in (0.0, 0.5) for p in (5.0, 10.0))
+    tests += "".join(f'[[tests]]\nlabel = "kc{kc}_p{p}"\nlaw = "luding"\nkc_ratio = {kc}\npressure = {p}\n'
+                     f'preconsolidation = 20.0\n\n' for kc in (0.5, 2.0) for p in (2.0, 10.0))
+    cfg.write_text('[calibrate]\ndim = 2\n\n[micro_macro]\nfit_law = false\n\n[defaults]\nelement = "periodic"\n'
+                   'mode = 4\nstrain = 0.12\n\n' + tests)
+    res = calibrate_config(cfg, tmp_path / "out", runner=_law_runner, executor="serial")
+    rep = (tmp_path / "out" / "report.md").read_text()
+    assert "## Micro–macro relations" in rep and "## Element tests" in rep
+    assert not (tmp_path / "out" / "params.toml").exists() and res["fit"] is None
+    r = res["micro_macro"]
+    assert [f[1] for f in r["friction"]] == pytest.approx([0.1, 0.25], abs=1e-3)
+    assert r["cohesion"].c0 == pytest.approx(2.0, rel=0.02)
+    for name in ("micro_macro.csv", "yield_loci.png", "macro_friction.png", "cohesion.png"):
+        assert (tmp_path / "out" / name).is_file()
+    # a [micro_macro] key that does not exist is refused before anything runs
+    bad = tmp_path / "bad.toml"
+    bad.write_text(cfg.read_text().replace("fit_law = false", "fitlaw = false"))
+    with pytest.raises(ValueError, match=r"\[micro_macro\]: unknown key 'fitlaw'"):
+        calibrate_config(bad, tmp_path / "out2", runner=_law_runner, executor="serial")
+    assert not (tmp_path / "out2").exists()
