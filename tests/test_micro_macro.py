@@ -259,3 +259,17 @@ def test_calibrate_config_writes_the_section(tmp_path):
     with pytest.raises(ValueError, match=r"\[micro_macro\]: unknown key 'fitlaw'"):
         calibrate_config(bad, tmp_path / "out2", runner=_law_runner, executor="serial")
     assert not (tmp_path / "out2").exists()
+
+
+def test_shipped_config_loads():
+    """micro_macro_quick.toml parses (every test checked) and asks for the relations only."""
+    from pathlib import Path
+
+    from coupling.calibrate.config import load_config
+    cfg = load_config(Path(__file__).resolve().parents[1] / "coupling" / "calibrate" / "configs"
+                      / "micro_macro_quick.toml")
+    assert len(cfg.tests) == 20 and cfg.micro_macro == {"enabled": True, "fit_law": False, "steady_from": 0.5}
+    lud = [t.box for t in cfg.tests if t.box.law == "luding"]
+    # the same k̂2 δ*/a12 = k1 r²/(r − 1) φ_f for every combination (the pre-consolidation c0 stands for)
+    f = {round(b.k2_ratio ** 2 / (b.k2_ratio - 1.0) * b.plasticity_depth, 12) for b in lud}
+    assert f == {0.01} and all(b.preconsolidation == 20.0 for b in lud)
