@@ -331,9 +331,12 @@ def plot(out, res) -> list:
             rows = [r for r in res["friction"] if r[3].fields.get("law", "linear") == law]
             ax.errorbar([r[0] for r in rows], [r[1] for r in rows], yerr=[r[2] for r in rows], fmt="o-", capsize=3,
                         label=f"{law} law" + (", kc = 0" if law == "luding" else ""))
+            pts = [(r[0], st.tau / st.p) for r in rows for st in r[3].states]
+            ax.plot([q[0] for q in pts], [q[1] for q in pts], "x", color="0.4", ms=5,
+                    label="τ/p of each test" if law == "linear" else None)
         ax.legend(fontsize=7)
         ax.set_xlabel("micro (sliding) friction μ [-]")
-        ax.set_ylabel("macro friction μ_macro [-]")
+        ax.set_ylabel("macro friction: locus slope μ_macro, τ/p [-]")
         ax.set_title("macro against micro friction (no adhesion)", fontsize=10)
         fig.tight_layout()
         paths.append(out / "macro_friction.png")
