@@ -41,9 +41,9 @@ STEADY_FROM = 0.5
 #: block means for the standard error of a steady mean
 BLOCKS = 5
 #: what makes two tests one contact-parameter group: every ElementTest field but these
-NOT_CONTACT = ("pressure", "seed", "preconsolidation", "strain", "hold", "cycles", "row_every")
+NOT_CONTACT = ("pressure", "seed", "strain", "hold", "cycles", "row_every")   # preconsolidation: a group's own
 #: the fields that name a group in the outputs
-GROUP_KEYS = ("law", "friction", "k2_ratio", "kc_ratio", "plasticity_depth")
+GROUP_KEYS = ("law", "friction", "k2_ratio", "kc_ratio", "plasticity_depth", "preconsolidation")
 
 
 # ---------------------------------------------------------------------- options
@@ -78,7 +78,7 @@ def group_of(box) -> tuple:
 
 def wanted(tests, opts) -> bool:
     """Whether the micro–macro analysis runs: asked for, or (auto) the periodic tests differ in
-    friction or adhesion (law, k2_ratio, kc_ratio, plasticity_depth)."""
+    friction, adhesion or pre-consolidation (GROUP_KEYS)."""
     if opts["enabled"] is not True and opts["enabled"] is not False:
         boxes = [t.box for t in tests if t.element == "periodic"]
         keys = {tuple(getattr(b, k, None) for k in GROUP_KEYS) for b in boxes}
@@ -232,6 +232,8 @@ class Group:
         s = f"{f.get('law', 'linear')}, μ = {f.get('friction', 0):g}"
         if f.get("law") == "luding":
             s += f", k2/k1 = {f['k2_ratio']:g}, kc/k1 = {f['kc_ratio']:g}, φ_f = {f['plasticity_depth']:g}"
+        if f.get("preconsolidation"):
+            s += f", p_c = {f['preconsolidation']:g}"
         return s
 
 
