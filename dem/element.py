@@ -55,8 +55,10 @@ from typing import Callable, Optional
 import numpy as np
 
 from dem.io.atomic import atomic_write
+from dem.laws.linear import DAMPING_STEP_LIMIT
 from dem.scene import scene_from_dict
 from dem.simulation import Simulation
+from dem.species import time_step_limit_time
 
 log = logging.getLogger(__name__)
 
@@ -152,8 +154,6 @@ class ElementTest:
                              f"prepares to it, then unloads to the pressure)")
         if self.law == "luding":
             # the stiffest branch k̂2 at the smallest pair's reduced mass: dt ≤ t_c/10 and η·dt ≤ 0.05
-            from dem.laws.linear import DAMPING_STEP_LIMIT
-            from dem.species import time_step_limit_time
             dmin = 1.0 - self.polydispersity
             meff = 0.5 * self.rho * (math.pi / 4.0 * dmin ** 2 if self.dim == 2 else math.pi / 6.0 * dmin ** 3)
             tc = time_step_limit_time(self.k2_ratio * self.stiffness(), self.damping(), meff)
