@@ -93,6 +93,14 @@ label = "m4"
     ("[calibrate]\nleave_out = 'p9'\n[[tests]]\nlabel = 'p1'\n", "leave_out = 'p9': allowed a test's label (p1), 'auto' or 'none'"),
     ("[[tests]]\nelement = 'cell'\n", "element = 'cell': allowed 'biaxial', 'periodic'"),
     ("[box]\n[[tests]]\n", "unknown section [box]"),
+    # a bad value that came from [defaults] is blamed on [defaults], with the test it broke
+    ("[defaults]\ncount = 5\n[[tests]]\nlabel = 'a'\n",
+     "cal.toml [defaults] (for [[tests]] #1 (a)): BiaxialBox.count = 5: allowed 16 … 1000000"),
+    ("[defaults]\ncount = 64.0\n[[tests]]\n", "[defaults] (for [[tests]] #1 (t1)): count = 64.0: allowed an integer"),
+    ("[defaults]\nperiod = 5.0\n[[tests]]\nelement = 'periodic'\n",
+     "[defaults] (for [[tests]] #1 (t1)) (element 'periodic'): unknown key 'period'"),
+    ("[defaults]\ncount = 5\n[[tests]]\ncount = 64\nfriction = -1.0\n",
+     "[[tests]] #1 (t1): BiaxialBox.friction = -1.0"),
     ("[[tests]\n", "not valid TOML"),
 ])
 def test_config_refusals_name_key_value_and_range(tmp_path, text, msg):

@@ -167,14 +167,22 @@ def parse_config(d: dict, path="CONFIG.toml") -> Config:
             raise ValueError(f"{where}: label = {label!r} is also test #{labels[label] + 1}'s; labels must differ")
         labels[label] = i
         where = f"{name} [[tests]] #{i + 1} ({label})"
+        via = f"{name} [defaults] (for [[tests]] #{i + 1} ({label}))"
+
+        def origin(key):
+            """Where a value came from: the test's own table, or [defaults]."""
+            return where if key in t else via
         merged = dict(defaults, **{k: v for k, v in t.items() if k != "label"})
         element = merged.pop("element", "biaxial")
         if element not in ELEMENTS:
-            raise ValueError(f"{where}: element = {element!r}: allowed {', '.join(map(repr, ELEMENTS))} (the "
-                             f"walled bi-axial box, 2D, mode 3; the periodic cell, modes 0-4: docs/element.md)")
+            raise ValueError(f"{origin('element')}: element = {element!r}: allowed {', '.join(map(repr, ELEMENTS))} "
+                             f"(the walled bi-axial box, 2D, mode 3; the periodic cell, modes 0-4: docs/element.md)")
         cls = ELEMENTS[element]
-        _unknown(f"{where} (element {element!r})", merged, ELEMENT_FIELDS[element])
-        vals = {k: _box_value(where, k, v, cls) for k, v in merged.items()}
+        own = {k: v for k, v in merged.items() if k in t}
+        _unknown(f"{where} (element {element!r})", own, ELEMENT_FIELDS[element])
+        _unknown(f"{via} (element {element!r})", {k: v for k, v in merged.items() if k not in t},
+                 ELEMENT_FIELDS[element])
+        vals = {k: _box_value(origin(k), k, v, cls) for k, v in merged.items()}
         if element == "biaxial" and dim != 2:
             raise ValueError(f"{where}: element = 'biaxial' with [calibrate] dim = {dim}: the bi-axial box is 2D; "
                              f"allowed dim = 2, or element = 'periodic'")
@@ -182,7 +190,8 @@ def parse_config(d: dict, path="CONFIG.toml") -> Config:
         try:
             box = cls(**vals, **extra, seed=derived_seed(seed, i))
         except ValueError as e:
-            raise ValueError(f"{where}: {e}") from None
+            m = re.match(rf"{cls.__name__}\.(\w+) = ", str(e))
+            raise ValueError(f"{origin(m.group(1)) if m else where}: {e}") from None
         out.append(ElementTest(i, label, element, box, tuple(sorted(vals.items()))))
     if not isinstance(leave_out, str) or (leave_out not in labels and leave_out.lower() not in ("auto", "none")):
         raise ValueError(f"{name} [calibrate]: leave_out = {leave_out!r}: allowed a test's label "
