@@ -911,6 +911,11 @@ QUICK = dict(setup=dict(r_inner=4.0, r_split=12.0, r_outer=16.0, omega=0.005), h
 #: about 33,000 free and 2,500 glued spheres; the quick cell's drive and sampling
 FULL = dict(setup=dict(r_inner=6.0, r_split=36.0, r_outer=47.0, omega=0.005, wedge=90.0), heights=(18.0,),
             run=QUICK["run"])
+#: the small cell of the cross-check (tests/test_shearcell.py): a 45° wedge (r_min = 7.32 d) with a gap
+#: R_o − R_i = 18.5 d, several band widths, so that a straight line or a step cannot pass for a band;
+#: H/R_s = 0.2 and 0.35: about 1,050 and 1,850 free and 260 glued spheres; the quick cell's drive
+SMALL = dict(setup=dict(r_inner=7.5, r_split=20.0, r_outer=26.0, omega=0.005, wedge=45.0), heights=(4.0, 7.0),
+             run=QUICK["run"])
 #: the tiny cell of the slow test
 TINY = dict(setup=dict(r_inner=3.0, r_split=8.0, r_outer=11.0, height=3.0, omega=0.02),
             run=dict(t_max=150.0, window=25.0, tolerance=0.05, t_sample=40.0, sample_interval=2.0, width=1.0))

@@ -203,30 +203,42 @@ def test_compare_cells_chain_on_continuum_cells(cells, tmp_path):
 
 @pytest.mark.slow
 def test_cross_check_on_a_small_dem_cell(tmp_path):
-    """The real cross-check on a DEM cell (coupling.splitbottom, its contact defaults):
-    R_i, R_s, R_o = 4, 10, 14 d, H = 4 d, Ω = 0.05 √(g/d), 2451 free + 570 glued spheres, driven to
-    the steady criterion, 40 samples over 40 √(d/g). 107–139 s on one core. Asserted: the files,
-    the μ(I) fit, the step null failing. The issue's check itself is NOT reached on this cell: the
-    non-local model passes it (measured L2 9.3 %, |ΔR_c| 0.35 d), but so does the least-squares
-    straight line (9.3 %), so the check does not tell a band from no band here. The test is an
-    xfail saying which of the two happened, with the numbers (docs/shearcell.md)."""
-    from coupling.splitbottom import SplitBottomSetup, run_split_bottom
-    s = SplitBottomSetup(r_inner=4.0, r_split=10.0, r_outer=14.0, height=4.0, omega=0.05)
-    run_split_bottom(s, tmp_path / "dem", t_max=200.0, window=20.0, t_sample=40.0, sample_interval=1.0,
-                     snapshots=2, progress=None)
-    res = compare_cells([tmp_path / "dem"], tmp_path / "out", fit_height=0)
+    """The issue's cross-check on DEM cells (coupling.splitbottom.SMALL, its contact defaults): a 45°
+    wedge of R_i, R_s, R_o = 7.5, 20, 26 d at Ω = 0.005 √(g/d), filled to H = 4 and 7 d (H/R_s = 0.2,
+    0.35; about 1,050 and 1,850 free + 260 glued spheres), each driven to the steady criterion and
+    sampled over 120 √(d/g): 42 s and 64 s of DEM on one core. μ(I) from both bands, A from H = 4,
+    the DEM's pressure. Measured (docs/shearcell.md, "The small cell"): at the predicted height
+    H = 7 the non-local model's L2 2.3 %, |ΔR_c| 0.12 d; the straight line 18 %, the step 32 %; the
+    local band 0.48 and 0.85 of the DEM's width. The tolerances are the issue's (10 % L2, 2 d);
+    "measurably narrower" is W_local ≤ 0.8 W_DEM at the shallow height and < W_DEM at both, and the
+    non-local band (1.02 and 1.02 of the DEM's) is the null that must fail it."""
+    from coupling.splitbottom import SMALL, SplitBottomSetup, run_split_bottom
+    folders = []
+    for H in SMALL["heights"]:
+        f = tmp_path / f"H{H:g}"
+        run_split_bottom(SplitBottomSetup(**SMALL["setup"], height=H), f, snapshots=2, progress=None, **SMALL["run"])
+        folders.append(f)
+    res = compare_cells(folders, tmp_path / "out", fit_height=0, plots=False)
     header = (tmp_path / "out" / "shear_band.csv").read_text().splitlines()[0]
     assert tuple(header.split(",")) == SHEAR_BAND_COLUMNS
-    assert res["mu"].n >= 10 and 0.1 < res["mu"].mu_s_lin < 0.6
-    c, ck = res["checks"][0]
-    assert not ck["step"].passed and ck["step"].l2 > 0.2
-    nl, line = ck["nonlocal"], ck["line"]
-    numbers = (f"non-local L2 {nl.l2:.1%}, |dR_c| {nl.dRc:.2f} d; straight line L2 {line.l2:.1%}; step L2 "
-               f"{ck['step'].l2:.1%}; A = {res['amplitude'].A:.3g}{' (at the bound)' if res['amplitude'].at_bound else ''}")
-    if line.passed:
-        pytest.xfail(f"the check does not discriminate on this cell: the straight-line null passes ({numbers})")
-    if not nl.passed:
-        pytest.xfail(f"the non-local model misses the DEM cell ({numbers})")
+    assert res["mu"].n >= 50 and 0.1 < res["mu"].mu_s_lin < 0.6 and not res["amplitude"].at_bound
+    assert len(res["checks"]) == 2 and not res["failed"]
+    (c0, ck0), (c1, ck1) = res["checks"]
+    numbers = "; ".join(f"H = {c.H:.3g}: " + ", ".join(f"{m} L2 {v.l2:.1%} |dR_c| {v.dRc:.2f} d" for m, v in ck.items())
+                        for c, ck in res["checks"])
+    # the height A was not fitted on: a prediction, within the issue's 10 % L2 and 2 d
+    assert ck1["nonlocal"].passed, numbers
+    assert ck0["nonlocal"].passed, numbers
+    # the nulls fail the same check at both heights: the check can tell a band from no band
+    for ck in (ck0, ck1):
+        assert not ck["line"].passed and not ck["step"].passed, numbers
+    # the local band measurably narrower than the DEM's; the non-local band (the null) is not
+    ratio = {m: [r[f"W_{m}"] / r["W_dem"] for r in res["rows"]] for m in ("local", "nonlocal")}
+
+    def narrower(q):
+        return q[0] <= 0.8 and max(q) < 1.0
+    assert narrower(ratio["local"]), ratio
+    assert not narrower(ratio["nonlocal"]), ratio
 
 
 def test_demo_shear_cell_refusals(tmp_path, capsys):
