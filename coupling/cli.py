@@ -485,11 +485,12 @@ def build_parser() -> argparse.ArgumentParser:
                         "FEniCSx (shear_band.csv, fields, PNGs; docs/shearcell.md)")
     d.add_argument("--quick", action="store_true", help="short version. cooling: N = 2000 to t = 2τ, and a long event-driven run of N = 20000 to the onset "
                    "of clustering (default: N = 10⁵ for both); ring-cell: R_i = 8 d, R_o = 18 d (default 20 d, 40 d); "
-                   "shear-cell: R_i, R_s, R_o = 4, 10, 14 d, H/R_s = 0.3, 0.45, 0.6, minutes (default: the lecture's quarter "
-                   "cell, 6, 36, 47 d on a 90° wedge, H/R_s = 0.2, 0.35, 0.5, about 30 minutes on 2 cores, one thread per cell)")
+                   "shear-cell: R_i, R_s, R_o = 7.5, 20, 26 d on a 45° wedge, H/R_s = 0.2, 0.3, 0.4, a few minutes (default: the "
+                   "lecture's quarter cell, 6, 36, 47 d on a 90° wedge, H/R_s = 0.2, 0.35, 0.5, about 30 minutes on 2 cores); "
+                   "one thread per cell")
     d.add_argument("--out", required=True, help="output folder (made if missing)")
-    d.add_argument("--threads", type=int, default=1, help="threads for the force loop (default 1; the full-size "
-                                                           "shear cell: 1, its wedges run on one thread)")
+    d.add_argument("--threads", type=int, default=1, help="threads for the force loop (default 1; the shear "
+                                                           "cell: 1, its wedges run on one thread)")
     d.add_argument("--quiet", action="store_true", help="no progress bar")
     d.add_argument("--force", action="store_true", help="write into a non-empty --out folder")
     d.set_defaults(func=_cmd_demo)

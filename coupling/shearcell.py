@@ -827,8 +827,9 @@ def _plots(out: Path, sols, mu: MuIFit, masks, cells, rows, Rs):
 #: R_i, R_s, R_o = 6, 36, 47 d on a 90° wedge, one thread per cell) at H/R_s = 0.2, 0.35, 0.5
 #: (about 13,000, 23,000 and 33,000 free spheres), driven and sampled as coupling.splitbottom's QUICK.
 DEMO = {
-    "quick": dict(setup=dict(r_inner=4.0, r_split=10.0, r_outer=14.0, omega=0.05), heights=(0.3, 0.45, 0.6),
-                  run=dict(t_max=200.0, window=20.0, t_sample=40.0, sample_interval=1.0, snapshots=2),
+    "quick": dict(setup=dict(r_inner=7.5, r_split=20.0, r_outer=26.0, omega=0.005, wedge=45.0), heights=(0.2, 0.3, 0.4),
+                  run=dict(t_max=800.0, window=100.0, tolerance=0.05, t_sample=120.0, sample_interval=4.0, width=1.0,
+                           snapshots=2),
                   cells_per_d=2.0),
     "full": dict(setup=dict(r_inner=6.0, r_split=36.0, r_outer=47.0, omega=0.005, wedge=90.0),
                  heights=(0.2, 0.35, 0.5),

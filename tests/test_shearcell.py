@@ -242,22 +242,28 @@ def test_cross_check_on_a_small_dem_cell(tmp_path):
 
 
 def test_demo_shear_cell_refusals(tmp_path, capsys):
-    """The CLI refuses, before any compute: the full size (90° wedges) on more than one thread, naming
+    """The CLI refuses, before any compute: either size (90° and 45° wedges) on more than one thread, naming
     the value and what is allowed; the demo's API a size it does not define. The full size's cells
-    are the quarter cell of coupling.splitbottom.FULL at H/R_s between 0.2 and 0.6 (the issue's range)."""
+    are the quarter cell of coupling.splitbottom.FULL, the quick ones the cross-check's SMALL cell, both
+    at H/R_s between 0.2 and 0.6 (the issue's range)."""
     from coupling import splitbottom
     from coupling.cli import main
     from coupling.shearcell import DEMO, demo_shear_cell
     assert main(["demo", "shear-cell", "--out", str(tmp_path / "o"), "--threads", "2"]) == 2
     err = capsys.readouterr().err
     assert "threads = 2" in err and "90° wedges" in err and "allowed 1" in err, err
+    assert main(["demo", "shear-cell", "--quick", "--out", str(tmp_path / "o"), "--threads", "2"]) == 2
+    err = capsys.readouterr().err
+    assert "threads = 2" in err and "45° wedges" in err and "allowed 1" in err, err
     assert not (tmp_path / "o").exists()
     with pytest.raises(ValueError, match="size = 'huge': allowed quick, full"):
         demo_shear_cell(tmp_path / "o", "huge")
-    full = DEMO["full"]
-    assert {k: full["setup"][k] for k in ("r_inner", "r_split", "r_outer", "wedge")} == \
-        {k: splitbottom.FULL["setup"][k] for k in ("r_inner", "r_split", "r_outer", "wedge")}
-    assert len(full["heights"]) >= 3 and 0.2 <= min(full["heights"]) and max(full["heights"]) <= 0.6
+    for size, ref in (("full", splitbottom.FULL), ("quick", splitbottom.SMALL)):
+        cfg = DEMO[size]
+        assert cfg["setup"] == ref["setup"], size
+        assert len(cfg["heights"]) >= 3 and 0.2 <= min(cfg["heights"]) and max(cfg["heights"]) <= 0.6, size
+    # the quick cells are the cross-check's (test_cross_check_on_a_small_dem_cell), with its drive
+    assert {k: DEMO["quick"]["run"][k] for k in splitbottom.SMALL["run"]} == splitbottom.SMALL["run"]
 
 
 
