@@ -826,6 +826,8 @@ def _plots(out: Path, sols, mu: MuIFit, masks, cells, rows, Rs):
 #: "full": the lecture's quarter cell (coupling.splitbottom.FULL: MercuryDPM's ShearCell3D geometry
 #: R_i, R_s, R_o = 6, 36, 47 d on a 90° wedge, one thread per cell) at H/R_s = 0.2, 0.35, 0.5
 #: (about 13,000, 23,000 and 33,000 free spheres), driven and sampled as coupling.splitbottom's QUICK.
+#: "quick": the cross-check's small cell (coupling.splitbottom.SMALL: a 45° wedge of 7.5, 20, 26 d,
+#: one thread per cell) at H/R_s = 0.2, 0.3, 0.4 (about 1,050, 1,600 and 2,100 free spheres), the same drive.
 DEMO = {
     "quick": dict(setup=dict(r_inner=7.5, r_split=20.0, r_outer=26.0, omega=0.005, wedge=45.0), heights=(0.2, 0.3, 0.4),
                   run=dict(t_max=800.0, window=100.0, tolerance=0.05, t_sample=120.0, sample_interval=4.0, width=1.0,

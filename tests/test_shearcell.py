@@ -207,7 +207,7 @@ def test_cross_check_on_a_small_dem_cell(tmp_path):
     wedge of R_i, R_s, R_o = 7.5, 20, 26 d at Ω = 0.005 √(g/d), filled to H = 4 and 7 d (H/R_s = 0.2,
     0.35; about 1,050 and 1,850 free + 260 glued spheres), each driven to the steady criterion and
     sampled over 120 √(d/g): 42 s and 64 s of DEM on one core. μ(I) from both bands, A from H = 4,
-    the DEM's pressure. Measured (docs/shearcell.md, "The small cell"): at the predicted height
+    the DEM's pressure. Measured (docs/shearcell.md, "A small DEM cell: the issue's cross-check"): at the predicted height
     H = 7 the non-local model's L2 2.3 %, |ΔR_c| 0.12 d; the straight line 18 %, the step 32 %; the
     local band 0.48 and 0.85 of the DEM's width. The tolerances are the issue's (10 % L2, 2 d);
     "measurably narrower" is W_local ≤ 0.8 W_DEM at the shallow height and < W_DEM at both, and the
