@@ -704,11 +704,11 @@ def compare_cells(folders: Sequence, out, *, fit_height: Optional[int] = None, p
                solve_seconds=solve_seconds, W_power=cW, csv=out / "shear_band.csv", out=out,
                seconds=time.perf_counter() - t0)
     if plots:
-        res["pngs"] = _plots(out, sols, mu, masks, cells, rows, Rs)
+        res["pngs"] = _plots(out, sols, mu, masks, cells, rows, Rs, checks)
     return res
 
 
-def _plots(out: Path, sols, mu: MuIFit, masks, cells, rows, Rs):
+def _plots(out: Path, sols, mu: MuIFit, masks, cells, rows, Rs, checks=None):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -730,16 +730,23 @@ def _plots(out: Path, sols, mu: MuIFit, masks, cells, rows, Rs):
     fig.savefig(pngs["fields"], dpi=110)
     plt.close(fig)
     # surface profiles
-    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    fig, ax = plt.subplots(figsize=(10.5, 4.2))
     for i, (c, loc, non) in enumerate(sols):
         col = f"C{i}"
-        ax.plot(c.r_surface, c.omega_surface, "o", ms=3, color=col, label=f"DEM H = {c.H:.3g}")
+        ck = checks[i][1] if checks is not None else None
+        verdict = "" if ck is None else "".join(
+            f"; {name} L2 {ck[key].l2:.0%} {'pass' if ck[key].passed else 'fail'}"
+            for key, name in (("nonlocal", "non-local"), ("local", "local"), ("line", "line")))
+        ax.plot(c.r_surface, c.omega_surface, "o", ms=3, color=col, label=f"DEM H = {c.H:.3g}{verdict}")
         ax.plot(c.r_surface, model_surface(c, loc), ":", color=col, label="local" if i == 0 else None)
         ax.plot(c.r_surface, model_surface(c, non), "-", color=col, label="non-local" if i == 0 else None)
+        ax.plot(c.r_surface, line_model(c.r_surface, c.omega_surface), "-.", lw=0.7, color=col, alpha=0.6,
+                label="straight-line null" if i == 0 else None)
     ax.axvline(Rs, color="k", lw=0.5)
     ax.set_xlabel("r")
     ax.set_ylabel("surface ω/Ω" + (" (mean over the DEM's surface layer)" if cells[0].surface_layer else ""))
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), title="check: L2 ≤ 10 %, |ΔR_c| ≤ 2 d",
+              title_fontsize=7)
     pngs["surface"] = out / "surface_profiles.png"
     fig.tight_layout()
     fig.savefig(pngs["surface"], dpi=110)
