@@ -273,3 +273,25 @@ def test_shipped_config_loads():
     # the same k̂2 δ*/a12 = k1 r²/(r − 1) φ_f for every combination (the pre-consolidation c0 stands for)
     f = {round(b.k2_ratio ** 2 / (b.k2_ratio - 1.0) * b.plasticity_depth, 12) for b in lud}
     assert f == {0.01} and all(b.preconsolidation == 20.0 for b in lud)
+
+
+def test_shipped_cohesion_config_loads():
+    """micro_macro_cohesion.toml (docs/micro-macro.md, "Resolved"): 24 tests of 1000 disks, Luding's
+    law with k̂2 δ* = 0.01 k1 a12 pre-consolidated at 20, x = 0, 0.133, 0.4, 0.64 at p = 2, 5, 10, two
+    packings (different seeds) per point."""
+    from pathlib import Path
+
+    from coupling.calibrate.config import load_config
+    from coupling.calibrate.micro_macro import adhesion_factor
+    cfg = load_config(Path(__file__).resolve().parents[1] / "coupling" / "calibrate" / "configs"
+                      / "micro_macro_cohesion.toml")
+    assert len(cfg.tests) == 24 and cfg.micro_macro == {"enabled": True, "fit_law": False, "steady_from": 0.5}
+    boxes = [t.box for t in cfg.tests]
+    assert all(b.law == "luding" and b.count == 1000 and b.mode == 4 and b.preconsolidation == 20.0 for b in boxes)
+    assert {round(b.k2_ratio ** 2 / (b.k2_ratio - 1.0) * b.plasticity_depth, 12) for b in boxes} == {0.01}
+    points = {}
+    for b in boxes:
+        points.setdefault((round(adhesion_factor(b.law, b.k2_ratio, b.kc_ratio), 4), b.pressure), set()).add(b.seed)
+    assert sorted({x for x, _ in points}) == [0.0, 0.1333, 0.4, 0.64]
+    assert sorted({p for _, p in points}) == [2.0, 5.0, 10.0]
+    assert all(len(seeds) == 2 for seeds in points.values())
