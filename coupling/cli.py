@@ -44,7 +44,7 @@ def _cmd_run_lammps(a) -> int:
     a.ranks = 1 if a.ranks is None else a.ranks
     a.lmp = a.lmp or "lmp"
     if a.ranks < 1:
-        raise ValueError(f"--ranks = {a.ranks} must be >= 1")
+        raise ValueError(f"--ranks = {a.ranks}: allowed an integer >= 1")
     from dem import load_scene
     from dem.data import scene_path
     from dem.lammps import run_lammps
@@ -606,13 +606,13 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     from dem import RunInterrupted, SceneError, SimulationError
     if getattr(a, "steps", None) is not None and a.steps < 0:
-        print(f"error: --steps = {a.steps} must be >= 0", file=sys.stderr)
+        print(f"error: --steps = {a.steps}: allowed an integer >= 0", file=sys.stderr)
         return 2
     if getattr(a, "snapshots_every", None) is not None and a.snapshots_every < 0:
-        print(f"error: --snapshots-every = {a.snapshots_every} must be >= 0 (0: no snapshots)", file=sys.stderr)
+        print(f"error: --snapshots-every = {a.snapshots_every}: allowed an integer >= 0 (0: no snapshots)", file=sys.stderr)
         return 2
     if getattr(a, "threads", 1) < 1:
-        print(f"error: --threads = {a.threads} must be >= 1", file=sys.stderr)
+        print(f"error: --threads = {a.threads}: allowed an integer >= 1", file=sys.stderr)
         return 2
     if getattr(a, "threads", 1) > _cores():
         print(f"warning: --threads = {a.threads} is more than the {_cores()} cores this process may use: "

@@ -255,6 +255,8 @@ def test_demo_shear_cell_refusals(tmp_path, capsys):
     assert main(["demo", "shear-cell", "--quick", "--out", str(tmp_path / "o"), "--threads", "2"]) == 2
     err = capsys.readouterr().err
     assert "threads = 2" in err and "45° wedges" in err and "allowed 1" in err, err
+    assert main(["demo", "shear-cell", "--quick", "--out", str(tmp_path / "o"), "--threads", "0"]) == 2
+    assert "--threads = 0: allowed an integer >= 1" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
     with pytest.raises(ValueError, match="size = 'huge': allowed quick, full"):
         demo_shear_cell(tmp_path / "o", "huge")
