@@ -828,24 +828,29 @@ def _plots(out: Path, sols, mu: MuIFit, masks, cells, rows, Rs, checks=None):
 
 
 # --- the demo ---------------------------------------------------------------------------------------------
-#: the DEM cells of :func:`demo_shear_cell`: ``setup`` (coupling.splitbottom.SplitBottomSetup
-#: keywords, all heights), the heights H/R_s, ``run`` (run_split_bottom keywords), the continuum mesh.
+#: the DEM cells of :func:`demo_shear_cell`: ``cell``, the name of a coupling.splitbottom size whose
+#: ``setup`` (SplitBottomSetup keywords, all heights) and ``run`` (run_split_bottom keywords) the demo
+#: takes, the heights H/R_s, the VTU ``snapshots`` per height, the continuum mesh.
 #: "full": the lecture's quarter cell (coupling.splitbottom.FULL: MercuryDPM's ShearCell3D geometry
 #: R_i, R_s, R_o = 6, 36, 47 d on a 90° wedge, one thread per cell) at H/R_s = 0.2, 0.35, 0.5
 #: (about 13,000, 23,000 and 33,000 free spheres), driven and sampled as coupling.splitbottom's QUICK.
 #: "quick": the cross-check's small cell (coupling.splitbottom.SMALL: a 45° wedge of 7.5, 20, 26 d,
 #: one thread per cell) at H/R_s = 0.2, 0.3, 0.4 (about 1,050, 1,600 and 2,100 free spheres), the same drive.
 DEMO = {
-    "quick": dict(setup=dict(r_inner=7.5, r_split=20.0, r_outer=26.0, omega=0.005, wedge=45.0), heights=(0.2, 0.3, 0.4),
-                  run=dict(t_max=800.0, window=100.0, tolerance=0.05, t_sample=120.0, sample_interval=4.0, width=1.0,
-                           snapshots=2),
-                  cells_per_d=2.0),
-    "full": dict(setup=dict(r_inner=6.0, r_split=36.0, r_outer=47.0, omega=0.005, wedge=90.0),
-                 heights=(0.2, 0.35, 0.5),
-                 run=dict(t_max=800.0, window=100.0, tolerance=0.05, t_sample=120.0, sample_interval=4.0, width=1.0,
-                          snapshots=4),
-                 cells_per_d=2.0),
+    "quick": dict(cell="SMALL", heights=(0.2, 0.3, 0.4), snapshots=2, cells_per_d=2.0),
+    "full": dict(cell="FULL", heights=(0.2, 0.35, 0.5), snapshots=4, cells_per_d=2.0),
 }
+
+
+def demo_cells(size: str) -> tuple:
+    """``DEMO[size]``'s cell: (setup, run) keywords, taken from its coupling.splitbottom size."""
+    from . import splitbottom
+    if size not in DEMO:
+        raise ValueError(f"size = {size!r}: allowed {', '.join(DEMO)}")
+    cfg = DEMO[size]
+    ref = getattr(splitbottom, cfg["cell"])
+    return dict(ref["setup"]), dict(ref["run"], snapshots=cfg["snapshots"])
+
 
 
 def _run_one(args):
@@ -876,11 +881,11 @@ def demo_shear_cell(out, size: str = "quick", threads: int = 1, workers: int = 2
         raise ValueError(f"workers = {workers!r}: allowed an integer >= 1")
     out = Path(out)
     cfg = DEMO[size]
-    s = dict(cfg["setup"])
+    s, run = demo_cells(size)
     if s.get("wedge", 360.0) != 360.0 and threads != 1:
         raise ValueError(f"threads = {threads!r}: the {size} cells are {s['wedge']:g}° wedges, which run on one "
                          f"thread; allowed 1 (the cells already run side by side, one process each: {workers} at a time)")
-    jobs = [(dict(s, height=h * s["r_split"]), dict(cfg["run"]), out / "dem" / f"H{h:.2f}", threads,
+    jobs = [(dict(s, height=h * s["r_split"]), dict(run), out / "dem" / f"H{h:.2f}", threads,
              progress is not None) for h in cfg["heights"]]
     t0 = time.perf_counter()
     say = progress or (lambda m: None)

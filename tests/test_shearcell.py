@@ -248,7 +248,7 @@ def test_demo_shear_cell_refusals(tmp_path, capsys):
     at H/R_s between 0.2 and 0.6 (the issue's range)."""
     from coupling import splitbottom
     from coupling.cli import main
-    from coupling.shearcell import DEMO, demo_shear_cell
+    from coupling.shearcell import DEMO, demo_cells, demo_shear_cell
     assert main(["demo", "shear-cell", "--out", str(tmp_path / "o"), "--threads", "2"]) == 2
     err = capsys.readouterr().err
     assert "threads = 2" in err and "90° wedges" in err and "allowed 1" in err, err
@@ -261,11 +261,11 @@ def test_demo_shear_cell_refusals(tmp_path, capsys):
     with pytest.raises(ValueError, match="size = 'huge': allowed quick, full"):
         demo_shear_cell(tmp_path / "o", "huge")
     for size, ref in (("full", splitbottom.FULL), ("quick", splitbottom.SMALL)):
-        cfg = DEMO[size]
-        assert cfg["setup"] == ref["setup"], size
-        assert len(cfg["heights"]) >= 3 and 0.2 <= min(cfg["heights"]) and max(cfg["heights"]) <= 0.6, size
-    # the quick cells are the cross-check's (test_cross_check_on_a_small_dem_cell), with its drive
-    assert {k: DEMO["quick"]["run"][k] for k in splitbottom.SMALL["run"]} == splitbottom.SMALL["run"]
+        heights = DEMO[size]["heights"]
+        setup, run = demo_cells(size)
+        # the quick cells are the cross-check's (test_cross_check_on_a_small_dem_cell), with its drive
+        assert setup == ref["setup"] and {k: run[k] for k in ref["run"]} == ref["run"], size
+        assert len(heights) >= 3 and 0.2 <= min(heights) and max(heights) <= 0.6, size
 
 
 
