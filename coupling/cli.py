@@ -236,7 +236,8 @@ def _cmd_demo(a) -> int:
 
 def _demo_shear_cell(a) -> int:
     from .shearcell import demo_shear_cell
-    say = (lambda msg: None) if a.quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
+    # --quiet: no progress at all (a callable, even a silent one, turns on the workers' own lines)
+    say = None if a.quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
     res = demo_shear_cell(a.out, "quick" if a.quick else "full", threads=a.threads, workers=2, progress=say)
     mu = res["mu"]
     print(f"shear cell: {len(res['cells'])} DEM cells in {res['dem_seconds']:.0f} s (2 processes), all in "
