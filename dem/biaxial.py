@@ -41,6 +41,7 @@ import numpy as np
 
 from dem.io.atomic import atomic_write
 from dem.scene import scene_from_dict
+from dem.element import free_spin, settled
 from dem.simulation import Simulation
 
 log = logging.getLogger(__name__)
@@ -192,7 +193,9 @@ def prepare(box: BiaxialBox, out: Path, progress=None) -> Simulation:
         vs = sim.wall_loads()["servo"][:, 1]
         ok = (abs(fs - box.pressure * (t - b)) < 0.01 * box.pressure * (t - b)
               and abs(ft - box.pressure * (r - l)) < 0.01 * box.pressure * (r - l)
-              and np.all(np.abs(vs[2:]) < 1e-6 * L) and row["E_trans"] + row["E_rot"] < 1e-4 * max(row["E_el"], 1e-300))
+              and np.all(np.abs(vs[2:]) < 1e-6 * L)
+              and settled(dict(E_kin=row["E_trans"] + row["E_rot"], E_el=row["E_el"],
+                               E_spin_free=free_spin(sim)), 1e-4))
         if progress:
             progress("prep", sim.time, box.prep_max_time)
         if ok:

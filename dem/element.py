@@ -125,7 +125,7 @@ class ElementTest:
     kc_ratio: float = 0.0            # luding: kc/k1 (adhesive stiffness; 0: no adhesion)
     plasticity_depth: float = 0.05   # luding: φ_f, the plastic overlap δ0 at the plastic limit over a12
     preconsolidation: float = 0.0    # > pressure: prepare to this pressure first, then unload to p0
-    settle_ratio: float = 1e-4       # the preparation is done when E_kin < settle_ratio · E_el
+    settle_ratio: float = 1e-4       # the preparation is done when E_kin < settle_ratio · E_el (or: settled())
     normal_servo: bool = False       # mode 5: servo σ_yy (3D σ_zz) to p0 (constant pressure); False: constant volume
 
     def __post_init__(self):
@@ -252,7 +252,8 @@ class ElementTest:
 def measure(sim: Simulation, dim: int) -> dict:
     """The cell's state now: ``sigma`` (D, D; compression positive, contact virial + kinetic part
     over the current volume), ``fabric`` (D, D), ``coordination``, ``phi``, ``E_kin``, ``E_el``,
-    ``overlap`` (mean overlap of the touching pairs), ``V``, ``L``."""
+    ``overlap`` (mean overlap of the touching pairs), ``V``, ``L``, and ``E_spin_free``: the
+    rotational energy of the particles with no contact (rattlers)."""
     p = sim.state
     lo, L = sim.box
     V = float(np.prod(L[:dim]))
@@ -272,7 +273,40 @@ def measure(sim: Simulation, dim: int) -> dict:
     vol = (math.pi * p.radius ** 2) if dim == 2 else (4.0 / 3.0 * math.pi * p.radius ** 3)
     dg = sim.diagnostics()
     return dict(sigma=sig, fabric=fab, coordination=2.0 * m / p.n, phi=float(np.sum(vol)) / V,
-                E_kin=dg["E_trans"] + dg["E_rot"], E_el=dg["E_el"], overlap=ov, V=V, L=L[:dim].copy())
+                E_kin=dg["E_trans"] + dg["E_rot"], E_el=dg["E_el"], overlap=ov, V=V, L=L[:dim].copy(),
+                E_spin_free=free_spin(sim, c))
+
+
+def free_spin(sim: Simulation, contacts: Optional[dict] = None) -> float:
+    """½ Σ I ω² of the particles that touch nothing, neither a particle nor a wall (rattlers);
+    ``contacts``: ``sim.contacts()`` if already at hand."""
+    p = sim.state
+    ij = (sim.contacts() if contacts is None else contacts)["ij"]
+    touching = np.bincount(ij.ravel(), minlength=p.n)[:p.n] > 0 if ij.size else np.zeros(p.n, bool)
+    om = p.omega[~touching]
+    return 0.5 * float(np.sum(p.inertia[~touching] * np.einsum("ij,ij->i", om, om)))
+
+
+#: the settle test's second branch: the energy without the rattlers' spin below this fraction of
+#: settle_ratio · E_el (:func:`settled`)
+SPIN_BRANCH = 0.1
+
+
+def settled_energy(m: dict) -> float:
+    """E_kin less the spin of the particles that touch nothing (``E_spin_free``)."""
+    return max(m["E_kin"] - m.get("E_spin_free", 0.0), 0.0)
+
+
+def settled(m: dict, ratio: float) -> bool:
+    """The preparation's kinetic test: E_kin < ratio · E_el, or, when the spin of particles that
+    touch nothing holds E_kin above that, the energy without that spin below SPIN_BRANCH · ratio ·
+    E_el. A rattler spinning in its cage keeps its spin for ever (nothing acts on it) and carries no
+    stress: in a cell of 1000 disks one held E_kin/E_el at 1.8e-4 for good while E_trans/E_el fell
+    below 1e-7, and the preparation ran to prep_max_time and failed (docs/element.md). The first
+    branch alone is the test as it was, so a preparation that settled before stops where it did;
+    the second fires only where the rattlers' spin is most of what is left."""
+    limit = ratio * max(m["E_el"], 1e-300)
+    return m["E_kin"] < limit or settled_energy(m) < SPIN_BRANCH * limit
 
 
 def _principal(sig: np.ndarray, dim: int) -> tuple[float, float]:
@@ -322,7 +356,8 @@ def prepare(test: ElementTest, out, progress: Optional[Callable] = _terminal_pro
     """Random particles (volume fraction ``phi_start``) in a periodic box, compressed isotropically:
     to ``phi_target`` (strain-controlled at ``prep_rate`` per axis, then held), or — ``phi_target`` =
     0 — by the servo on every axis to σ_aa = p0 (rate capped at ``prep_rate``); then relaxed until
-    E_kin < ``settle_ratio`` · E_el (1e-4; and, servo, every σ_aa within 1 % of p0). With ``preconsolidation`` = p_c > 0
+    E_kin < ``settle_ratio`` · E_el (1e-4; or the energy without the spin of particles that touch
+    nothing a tenth of that, :func:`settled`; and, servo, every σ_aa within 1 % of p0). With ``preconsolidation`` = p_c > 0
     the servo first settles the cell at σ_aa = p_c (the same criteria), then unloads it to p0 (Luding's
     contacts keep the largest overlap δ_max of p_c). Returns the settled run."""
     out = Path(out)
@@ -357,15 +392,15 @@ def prepare(test: ElementTest, out, progress: Optional[Callable] = _terminal_pro
                     held = True
             else:
                 de = np.zeros(D)
-            done = held and m["E_kin"] < test.settle_ratio * max(m["E_el"], 1e-300)
-            if held and m["E_el"] == 0.0 and m["E_kin"] < 1e-12:
+            done = held and settled(m, test.settle_ratio)
+            if held and m["E_el"] == 0.0 and settled_energy(m) < 1e-12:
                 done = True                                          # below jamming: at rest, no contacts
         else:
             # pre-consolidation: first to p_c (settled), then unloaded to p0 by the same servo
             target = test.preconsolidation if (test.preconsolidation and not held) else test.pressure
             de = np.clip(dtc * (target - diag) / G, -cap, cap)
             done = (np.all(np.abs(diag / target - 1.0) < 0.01)
-                    and m["E_kin"] < test.settle_ratio * max(m["E_el"], 1e-300))
+                    and settled(m, test.settle_ratio))
             if done and target != test.pressure:
                 held, done = True, False
                 de = np.clip(dtc * (test.pressure - diag) / G, -cap, cap)
@@ -380,7 +415,8 @@ def prepare(test: ElementTest, out, progress: Optional[Callable] = _terminal_pro
         sim.advance(k)
     raise RuntimeError(f"the preparation did not settle within prep_max_time = {test.prep_max_time} "
                        f"(phi = {m['phi']:.4g}, sigma_aa = {[float(v) for v in diag]}, "
-                       f"E_kin/E_el = {m['E_kin'] / max(m['E_el'], 1e-300):.3g}); raise ElementTest.prep_max_time")
+                       f"E_kin/E_el = {m['E_kin'] / max(m['E_el'], 1e-300):.3g}, without the rattlers' spin "
+                       f"{settled_energy(m) / max(m['E_el'], 1e-300):.3g}); raise ElementTest.prep_max_time")
 
 
 def clone(sim: Simulation) -> Simulation:

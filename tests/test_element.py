@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from dem.element import ElementTest, clone, columns, driven_strain, load, measure, prepare
+from dem.element import ElementTest, clone, columns, driven_strain, load, measure, prepare, settled, settled_energy
 from dem.io.checkpoint import read_checkpoint, write_checkpoint
 from dem.scene import scene_from_dict
 from dem.simulation import Simulation
@@ -277,6 +277,51 @@ def test_prepare_to_a_volume_fraction(tmp_path):
     assert m["phi"] == pytest.approx(0.84, abs=1e-12)
     assert m["E_kin"] < 1e-4 * m["E_el"]
     assert np.all(np.diag(m["sigma"]) > P0)
+
+
+@pytest.mark.slow
+def test_the_spin_of_a_particle_that_touches_nothing_is_not_counted_by_the_settle_test(tmp_path):
+    """Three disks: two touching (distance 0.995 < 1), one alone, all spinning (ω_z = 2, 3, 40).
+    free_spin is ½ I ω² of the lone one only (I = ½ m a², m = ρ π a², a = ½); settled_energy is
+    E_kin less it. Null: E_kin itself counts all three spins. settled(): E_kin below the limit, or
+    the energy without the lone spin below a tenth of it."""
+    (tmp_path / "three.csv").write_text("id,x,y,vx,vy,wz,diameter\n1,5.0,5.0,0,0,2.0,1.0\n"
+                                        "2,5.995,5.0,0,0,3.0,1.0\n3,12.0,12.0,0,0,40.0,1.0\n")
+    law = {"normal": {"law": "linear", "restitution": 0.5, "contact_time": 0.05},
+           "tangential": {"stiffness": 591.0, "damping": 0.0, "friction": 0.5}}
+    d = {"scene": {"name": "three", "dimension": 2, "engine": "soft", "seed": 1},
+         "domain": {"lower": [0.0, 0.0], "upper": [20.0, 20.0], "gravity": [0.0, 0.0], "periodic": [True, True]},
+         "species": [{"name": "grain", "density": 4.0 / math.pi}], "particles": {"file": "three.csv", "species": "grain"},
+         "interactions": [dict(species=["grain", "grain"], **law)], "run": {"dt": 0.001, "steps": 10, "skin": 0.1}}
+    sim = Simulation(scene_from_dict(d, base_dir=tmp_path))
+    m = measure(sim, 2)
+    inertia = 0.5 * (4.0 / math.pi * math.pi * 0.25) * 0.25          # ½ m a², m = 1
+    assert m["E_spin_free"] == pytest.approx(0.5 * inertia * 40.0 ** 2, rel=1e-12)
+    assert m["E_kin"] == pytest.approx(0.5 * inertia * (2.0 ** 2 + 3.0 ** 2 + 40.0 ** 2), rel=1e-12)
+    rest = 0.5 * inertia * (2.0 ** 2 + 3.0 ** 2)
+    assert settled_energy(m) == pytest.approx(rest, rel=1e-12)
+    # the limit ratio · E_el against E_kin (first branch) and against ten times the rest (second)
+    for limit, want in ((1.01 * m["E_kin"], True), (10.1 * rest, True), (9.9 * rest, False), (5.0 * rest, False)):
+        assert settled(dict(m, E_el=limit / 1e-4), 1e-4) is want, limit
+
+
+@pytest.mark.slow
+def test_a_cell_whose_rattler_spins_for_ever_still_settles(tmp_path):
+    """1000 disks at p0 = 10 (the 1000-disk periodic_quick cell's mode-4 packing, seed 2749604155):
+    on the AMD EPYC guest of 2026-12-25 one particle that touches nothing kept its spin, E_rot/E_el
+    = 1.787e-4 from t = 120 on while E_trans/E_el fell below 1e-7, so with E_kin counting the spin
+    the preparation ran to prep_max_time (2000, 305 s) and the test was left out of the calibration.
+    With the test's second branch (the energy without that spin below a tenth of the limit,
+    dem.element.settled) it settles (before t = 40 there). Another CPU
+    rounds to another packing, which may have no such rattler; the test then checks only that the
+    preparation settles, as it should."""
+    t = ElementTest(count=1000, mode=4, pressure=P0, rate=1e-3, row_every=200, strain=0.1, seed=2749604155,
+                    prep_max_time=400.0)
+    sim = prepare(t, tmp_path, progress=None)
+    m = measure(sim, 2)
+    assert settled(m, 1e-4)
+    assert np.all(np.abs(np.diag(m["sigma"]) / P0 - 1.0) < 0.01)
+    assert sim.time < 400.0
 
 
 @pytest.fixture(scope="module")
