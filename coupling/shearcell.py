@@ -852,7 +852,6 @@ def demo_cells(size: str) -> tuple:
     return dict(ref["setup"]), dict(ref["run"], snapshots=cfg["snapshots"])
 
 
-
 def _run_one(args):
     from coupling.splitbottom import SplitBottomSetup, run_split_bottom
     setup_kw, run_kw, workdir, threads, verbose = args

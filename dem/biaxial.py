@@ -39,9 +39,9 @@ from pathlib import Path
 
 import numpy as np
 
+from dem.element import free_spin, settled
 from dem.io.atomic import atomic_write
 from dem.scene import scene_from_dict
-from dem.element import free_spin, settled
 from dem.simulation import Simulation
 
 log = logging.getLogger(__name__)
